@@ -1,0 +1,55 @@
+//! Output files written atomically (a temporary file in the same folder,
+//! then a rename) so an interrupted run never leaves a truncated result, and
+//! never over one of the command's inputs.
+
+use super::FileError;
+use std::io::Write;
+use std::path::Path;
+
+/// Refuse an output path that names the same file as one of the inputs
+/// (`(role, path)` pairs), whatever the spelling of the paths.
+pub fn check_not_input(output: &Path, inputs: &[(&str, &Path)]) -> Result<(), FileError> {
+    let out = match std::fs::canonicalize(output) {
+        Ok(p) => p,
+        Err(_) => return Ok(()), // does not exist yet: cannot be an input
+    };
+    for (role, input) in inputs {
+        if let Ok(inp) = std::fs::canonicalize(input) {
+            if inp == out {
+                return Err(FileError::WouldOverwrite {
+                    path: output.display().to_string(),
+                    role: role.to_string(),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Write `bytes` to `path` through a temporary file and a rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), FileError> {
+    let err = |source| FileError::Write {
+        path: path.display().to_string(),
+        source,
+    };
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => std::path::PathBuf::from("."),
+    };
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "out".into());
+    let tmp = dir.join(format!(".{name}.hexcal-tmp-{}", std::process::id()));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if let Err(e) = result {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(err(e));
+    }
+    Ok(())
+}

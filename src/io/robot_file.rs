@@ -1,0 +1,327 @@
+//! The robot file (`format = "hexcal-robot/1"`, TOML; documented in
+//! `docs/formats.md`): reading with line-precise errors, and writing.
+
+use super::{line_column, FileError};
+use crate::params::{Geometry, Leg, Target};
+use crate::robot::{Limits, Robot, Workspace};
+use nalgebra::Vector3;
+use serde::Deserialize;
+use std::fmt::Write as _;
+use std::path::Path;
+use toml::Spanned;
+
+/// The format tag every robot file starts with.
+pub const FORMAT: &str = "hexcal-robot/1";
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRobot {
+    format: Spanned<String>,
+    name: String,
+    leg: Spanned<Vec<Spanned<RawLeg>>>,
+    target: Option<RawTarget>,
+    limits: RawLimits,
+    workspace: RawWorkspace,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawLeg {
+    a: Spanned<[f64; 3]>,
+    ra: Spanned<[f64; 3]>,
+    b: Spanned<[f64; 3]>,
+    l: Spanned<f64>,
+    gain: Option<Spanned<f64>>,
+    theta1: Spanned<f64>,
+    theta2: Spanned<f64>,
+    beta: Spanned<f64>,
+    d: Spanned<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawTarget {
+    a0: Option<Spanned<[f64; 3]>>,
+    ra0: Option<Spanned<[f64; 3]>>,
+    b0: Option<Spanned<[f64; 3]>>,
+    rb0: Option<Spanned<[f64; 3]>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawLimits {
+    stroke: Spanned<[f64; 2]>,
+    ujoint: Spanned<f64>,
+    sjoint: Spanned<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawWorkspace {
+    home: Spanned<[f64; 6]>,
+    x: Spanned<[f64; 2]>,
+    y: Spanned<[f64; 2]>,
+    z: Spanned<[f64; 2]>,
+    rz: Spanned<[f64; 2]>,
+    ry: Spanned<[f64; 2]>,
+    rx: Spanned<[f64; 2]>,
+}
+
+struct Checker<'a> {
+    path: &'a str,
+    text: &'a str,
+}
+
+impl Checker<'_> {
+    fn at(&self, offset: usize, message: String) -> FileError {
+        let (line, column) = line_column(self.text, offset);
+        FileError::At {
+            path: self.path.to_string(),
+            line,
+            column: Some(column),
+            message,
+        }
+    }
+
+    fn finite<const N: usize>(&self, key: &str, v: &Spanned<[f64; N]>) -> Result<[f64; N], FileError> {
+        if let Some(x) = v.get_ref().iter().find(|x| !x.is_finite()) {
+            return Err(self.at(
+                v.span().start,
+                format!("key '{key}': expected finite numbers, found {x}"),
+            ));
+        }
+        Ok(*v.get_ref())
+    }
+
+    fn scalar(&self, key: &str, v: &Spanned<f64>) -> Result<f64, FileError> {
+        let x = *v.get_ref();
+        if !x.is_finite() {
+            return Err(self.at(v.span().start, format!("key '{key}': expected a finite number, found {x}")));
+        }
+        Ok(x)
+    }
+
+    fn range(&self, key: &str, v: &Spanned<[f64; 2]>) -> Result<[f64; 2], FileError> {
+        let r = self.finite(key, v)?;
+        if r[0] > r[1] {
+            return Err(self.at(v.span().start, format!("key '{key}': expected [min, max] with min <= max, found [{}, {}]", r[0], r[1])));
+        }
+        Ok(r)
+    }
+}
+
+fn vec3(v: [f64; 3]) -> Vector3<f64> {
+    Vector3::new(v[0], v[1], v[2])
+}
+
+fn rad3(v: [f64; 3]) -> Vector3<f64> {
+    vec3(v).map(f64::to_radians)
+}
+
+/// Read a robot file from disk.
+pub fn read_robot(path: &Path) -> Result<Robot, FileError> {
+    let label = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|source| FileError::Read {
+        path: label.clone(),
+        source,
+    })?;
+    parse_robot(&text, &label)
+}
+
+/// Parse the text of a robot file; `path` labels the errors.
+pub fn parse_robot(text: &str, path: &str) -> Result<Robot, FileError> {
+    let ck = Checker { path, text };
+    let raw: RawRobot = toml::from_str(text).map_err(|e| {
+        let msg = e.message().to_string();
+        match e.span() {
+            Some(s) => ck.at(s.start, msg),
+            None => FileError::Content {
+                path: path.to_string(),
+                message: msg,
+            },
+        }
+    })?;
+    if raw.format.get_ref() != FORMAT {
+        return Err(ck.at(
+            raw.format.span().start,
+            format!("key 'format': expected \"{FORMAT}\", found \"{}\"", raw.format.get_ref()),
+        ));
+    }
+    let legs_raw = raw.leg.get_ref();
+    if legs_raw.len() != 6 {
+        return Err(ck.at(
+            raw.leg.span().start,
+            format!("expected exactly six [[leg]] tables (legs 1..6 in order), found {}", legs_raw.len()),
+        ));
+    }
+    let mut legs = Vec::with_capacity(6);
+    for (i, sl) in legs_raw.iter().enumerate() {
+        let n = i + 1;
+        let rl = sl.get_ref();
+        let key = |k: &str| format!("leg {n}: {k}");
+        let gain = match &rl.gain {
+            Some(g) => ck.scalar(&key("gain"), g)?,
+            None => 1.0,
+        };
+        if gain == 0.0 {
+            return Err(ck.at(rl.gain.as_ref().map_or(sl.span().start, |g| g.span().start), format!("key 'leg {n}: gain': expected a non-zero gain")));
+        }
+        legs.push(Leg {
+            a: vec3(ck.finite(&key("a"), &rl.a)?),
+            ra: rad3(ck.finite(&key("ra"), &rl.ra)?),
+            b: vec3(ck.finite(&key("b"), &rl.b)?),
+            l: ck.scalar(&key("l"), &rl.l)?,
+            gain,
+            theta1: ck.scalar(&key("theta1"), &rl.theta1)?.to_radians(),
+            theta2: ck.scalar(&key("theta2"), &rl.theta2)?.to_radians(),
+            beta: ck.scalar(&key("beta"), &rl.beta)?.to_radians(),
+            d: ck.scalar(&key("d"), &rl.d)?,
+        });
+    }
+    let mut target = Target::default();
+    if let Some(t) = &raw.target {
+        if let Some(v) = &t.a0 {
+            target.a0 = vec3(ck.finite("target.a0", v)?);
+        }
+        if let Some(v) = &t.ra0 {
+            target.ra0 = rad3(ck.finite("target.ra0", v)?);
+        }
+        if let Some(v) = &t.b0 {
+            target.b0 = vec3(ck.finite("target.b0", v)?);
+        }
+        if let Some(v) = &t.rb0 {
+            target.rb0 = rad3(ck.finite("target.rb0", v)?);
+        }
+    }
+    let lim = &raw.limits;
+    let stroke = ck.range("limits.stroke", &lim.stroke)?;
+    let angle_limit = |key: &str, v: &Spanned<f64>| -> Result<f64, FileError> {
+        let x = ck.scalar(key, v)?;
+        if !(x > 0.0 && x <= 90.0) {
+            return Err(ck.at(v.span().start, format!("key '{key}': expected an angle in (0, 90] deg, found {x}")));
+        }
+        Ok(x.to_radians())
+    };
+    let limits = Limits {
+        stroke,
+        ujoint: angle_limit("limits.ujoint", &lim.ujoint)?,
+        sjoint: angle_limit("limits.sjoint", &lim.sjoint)?,
+    };
+    let ws = &raw.workspace;
+    let home = ck.finite("workspace.home", &ws.home)?;
+    let deg2 = |r: [f64; 2]| [r[0].to_radians(), r[1].to_radians()];
+    let workspace = Workspace {
+        home_p: Vector3::new(home[0], home[1], home[2]),
+        home_angles: Vector3::new(home[3], home[4], home[5]).map(f64::to_radians),
+        xyz: [
+            ck.range("workspace.x", &ws.x)?,
+            ck.range("workspace.y", &ws.y)?,
+            ck.range("workspace.z", &ws.z)?,
+        ],
+        angles: [
+            deg2(ck.range("workspace.rz", &ws.rz)?),
+            deg2(ck.range("workspace.ry", &ws.ry)?),
+            deg2(ck.range("workspace.rx", &ws.rx)?),
+        ],
+    };
+    let legs: [Leg; 6] = legs.try_into().expect("six legs checked above");
+    Ok(Robot {
+        name: raw.name,
+        geometry: Geometry { legs, target },
+        limits,
+        workspace,
+    })
+}
+
+fn num(x: f64) -> String {
+    // Debug formatting is the shortest text that reads back to the same f64.
+    let x = if x == 0.0 { 0.0 } else { x }; // no "-0.0"
+    format!("{x:?}")
+}
+
+fn arr(v: &[f64]) -> String {
+    let items: Vec<String> = v.iter().map(|&x| num(x)).collect();
+    format!("[{}]", items.join(", "))
+}
+
+fn deg3(v: &Vector3<f64>) -> [f64; 3] {
+    [v[0].to_degrees(), v[1].to_degrees(), v[2].to_degrees()]
+}
+
+/// The text of a robot file for `robot` (full precision: reading it back
+/// gives the same numbers to the last bit in mm, to 1 ulp in angles).
+pub fn robot_to_toml(robot: &Robot) -> String {
+    let mut s = String::new();
+    let g = &robot.geometry;
+    let _ = writeln!(s, "format = \"{FORMAT}\"");
+    let _ = writeln!(s, "name = {}", toml_string(&robot.name));
+    for leg in &g.legs {
+        let _ = writeln!(s, "\n[[leg]]");
+        let _ = writeln!(s, "a = {}", arr(leg.a.as_slice()));
+        let _ = writeln!(s, "ra = {}", arr(&deg3(&leg.ra)));
+        let _ = writeln!(s, "b = {}", arr(leg.b.as_slice()));
+        let _ = writeln!(s, "l = {}", num(leg.l));
+        let _ = writeln!(s, "gain = {}", num(leg.gain));
+        let _ = writeln!(s, "theta1 = {}", num(leg.theta1.to_degrees()));
+        let _ = writeln!(s, "theta2 = {}", num(leg.theta2.to_degrees()));
+        let _ = writeln!(s, "beta = {}", num(leg.beta.to_degrees()));
+        let _ = writeln!(s, "d = {}", num(leg.d));
+    }
+    let t = &g.target;
+    let _ = writeln!(s, "\n[target]");
+    let _ = writeln!(s, "a0 = {}", arr(t.a0.as_slice()));
+    let _ = writeln!(s, "ra0 = {}", arr(&deg3(&t.ra0)));
+    let _ = writeln!(s, "b0 = {}", arr(t.b0.as_slice()));
+    let _ = writeln!(s, "rb0 = {}", arr(&deg3(&t.rb0)));
+    let l = &robot.limits;
+    let _ = writeln!(s, "\n[limits]");
+    let _ = writeln!(s, "stroke = {}", arr(&l.stroke));
+    let _ = writeln!(s, "ujoint = {}", num(l.ujoint.to_degrees()));
+    let _ = writeln!(s, "sjoint = {}", num(l.sjoint.to_degrees()));
+    let w = &robot.workspace;
+    let _ = writeln!(s, "\n[workspace]");
+    let h = deg3(&w.home_angles);
+    let _ = writeln!(s, "home = {}", arr(&[w.home_p[0], w.home_p[1], w.home_p[2], h[0], h[1], h[2]]));
+    for (k, name) in ["x", "y", "z"].iter().enumerate() {
+        let _ = writeln!(s, "{name} = {}", arr(&w.xyz[k]));
+    }
+    for (k, name) in ["rz", "ry", "rx"].iter().enumerate() {
+        let r = w.angles[k];
+        let _ = writeln!(s, "{name} = {}", arr(&[r[0].to_degrees(), r[1].to_degrees()]));
+    }
+    s
+}
+
+fn toml_string(s: &str) -> String {
+    let mut out = String::from("\"");
+    for c in s.chars() {
+        match c {
+            '"' => out.push_str("\\\""),
+            '\\' => out.push_str("\\\\"),
+            c if c.is_control() => {
+                let _ = write!(out, "\\u{:04X}", c as u32);
+            }
+            c => out.push(c),
+        }
+    }
+    out.push('"');
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::robot::example_robot;
+
+    #[test]
+    fn round_trip_example() {
+        let r = example_robot();
+        let text = robot_to_toml(&r);
+        let back = parse_robot(&text, "x.toml").unwrap();
+        let (a, b) = (r.geometry.to_vector(), back.geometry.to_vector());
+        for k in 0..a.len() {
+            assert!((a[k] - b[k]).abs() <= 1e-15 * a[k].abs().max(1.0), "{k}");
+        }
+        assert_eq!(back.name, r.name);
+    }
+}

@@ -1,0 +1,220 @@
+//! One 2RP3R leg: the chain `H_i`, the position of `B_i` in the leg frame,
+//! the closed-form leg inverse and its derivatives (MODEL.md section 2).
+
+use crate::params::Leg;
+use crate::rotation::{euler, rx, ry, rz};
+use nalgebra::{Matrix3, Matrix4, Vector3};
+
+/// Why a point cannot be reached by a leg whatever its joint ranges.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum LegInverseError {
+    /// The U-joint axes are parallel (`beta` near +-90 deg): no inverse.
+    #[error("U-joint axes are parallel (beta near 90 deg)")]
+    DegenerateUJoint,
+    /// The point is closer to the first U-joint axis than the chain allows.
+    #[error("point too close to the first U-joint axis")]
+    TooClose,
+    /// A non-finite value reached the leg inverse.
+    #[error("non-finite input")]
+    NonFinite,
+}
+
+/// The constant part of one leg's chain, precomputed from its parameters.
+#[derive(Clone, Debug)]
+pub struct LegModel {
+    /// `A_i` in `o`.
+    pub a: Vector3<f64>,
+    /// `Ra_i`.
+    pub ra: Matrix3<f64>,
+    /// `B_i` in `c`.
+    pub b: Vector3<f64>,
+    /// `sin(pi/2 + beta)`.
+    pub sin_g: f64,
+    /// `cos(pi/2 + beta)`.
+    pub cos_g: f64,
+    /// U-joint axis distance.
+    pub d: f64,
+    /// Leg-sensor offset.
+    pub l: f64,
+    /// Leg-sensor gain.
+    pub gain: f64,
+    /// Encoder offsets.
+    pub theta: [f64; 2],
+}
+
+/// Joint values `q_i1, q_i2, q_i3` of one leg.
+pub type LegJoints = [f64; 3];
+
+impl LegModel {
+    /// Precompute a leg from its parameters.
+    pub fn new(leg: &Leg) -> LegModel {
+        let g = std::f64::consts::FRAC_PI_2 + leg.beta;
+        LegModel {
+            a: leg.a,
+            ra: euler(&leg.ra),
+            b: leg.b,
+            sin_g: g.sin(),
+            cos_g: g.cos(),
+            d: leg.d,
+            l: leg.l,
+            gain: leg.gain,
+            theta: [leg.theta1, leg.theta2],
+        }
+    }
+
+    /// `T_i`: position of `B_i` in the leg frame for joint values `q`.
+    pub fn position(&self, q: &LegJoints) -> Vector3<f64> {
+        let (s2, c2) = q[1].sin_cos();
+        let y = -q[2] * s2;
+        let z = self.d + q[2] * c2;
+        let (xg, yg) = (-y * self.sin_g, y * self.cos_g);
+        let (s1, c1) = q[0].sin_cos();
+        Vector3::new(xg, c1 * yg - s1 * z, s1 * yg + c1 * z)
+    }
+
+    /// `B_i` in `o` for joint values `q`: `a_i + Ra_i T_i`.
+    pub fn point(&self, q: &LegJoints) -> Vector3<f64> {
+        self.a + self.ra * self.position(q)
+    }
+
+    /// Direction of the prismatic axis in the leg frame.
+    pub fn axis(&self, q: &LegJoints) -> Vector3<f64> {
+        let (s2, c2) = q[1].sin_cos();
+        let (xg, yg) = (s2 * self.sin_g, -s2 * self.cos_g);
+        let (s1, c1) = q[0].sin_cos();
+        Vector3::new(xg, c1 * yg - s1 * c2, s1 * yg + c1 * c2)
+    }
+
+    /// Closed-form leg inverse: joint values placing `B_i` at `v` (leg frame).
+    pub fn inverse(&self, v: &Vector3<f64>) -> Result<LegJoints, LegInverseError> {
+        if !(v[0].is_finite() && v[1].is_finite() && v[2].is_finite()) {
+            return Err(LegInverseError::NonFinite);
+        }
+        if self.sin_g.abs() < 1e-9 {
+            return Err(LegInverseError::DegenerateUJoint);
+        }
+        let s = v[0] / self.sin_g;
+        let sc = s * self.cos_g;
+        let r2 = v[1] * v[1] + v[2] * v[2] - sc * sc;
+        if !(r2 > 0.0) {
+            return Err(LegInverseError::TooClose);
+        }
+        let r = r2.sqrt();
+        let c = r - self.d;
+        let q3 = s.hypot(c);
+        let q2 = s.atan2(c);
+        let mut q1 = v[2].atan2(v[1]) - r.atan2(-sc);
+        q1 = wrap_angle(q1);
+        Ok([q1, q2, q3])
+    }
+
+    /// Gradient of `q_i3` with respect to `v` (leg frame), at a point where
+    /// [`LegModel::inverse`] succeeds.
+    pub fn q3_gradient(&self, v: &Vector3<f64>) -> Vector3<f64> {
+        let s = v[0] / self.sin_g;
+        let sc = s * self.cos_g;
+        let r = (v[1] * v[1] + v[2] * v[2] - sc * sc).sqrt();
+        let c = r - self.d;
+        let q3 = s.hypot(c);
+        let dr_ds = -sc * self.cos_g / r;
+        Vector3::new(
+            (s + c * dr_ds) / (q3 * self.sin_g),
+            c * v[1] / (r * q3),
+            c * v[2] / (r * q3),
+        )
+    }
+
+    /// The homogeneous chain `H_i = Rx(q1) Rz(pi/2+beta) Tz(d) Rx(q2) Tz(q3)
+    /// Rx(q4) Ry(q5) Rz(q6)` from frame `a_i` to frame `b_i`.
+    pub fn chain(&self, q: &[f64; 6]) -> Matrix4<f64> {
+        let gamma = self.sin_g.atan2(self.cos_g);
+        let rot = |m: Matrix3<f64>| m.to_homogeneous();
+        let tz = |t: f64| Matrix4::new_translation(&Vector3::new(0.0, 0.0, t));
+        rot(rx(q[0]))
+            * rot(rz(gamma))
+            * tz(self.d)
+            * rot(rx(q[1]))
+            * tz(q[2])
+            * rot(rx(q[3]))
+            * rot(ry(q[4]))
+            * rot(rz(q[5]))
+    }
+}
+
+/// Wrap an angle to (-pi, pi].
+pub fn wrap_angle(a: f64) -> f64 {
+    let two_pi = 2.0 * std::f64::consts::PI;
+    let mut w = a % two_pi;
+    if w <= -std::f64::consts::PI {
+        w += two_pi;
+    } else if w > std::f64::consts::PI {
+        w -= two_pi;
+    }
+    w
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn leg() -> LegModel {
+        LegModel::new(&Leg {
+            a: Vector3::new(1.0, 2.0, 3.0),
+            ra: Vector3::new(0.2, -0.1, 0.3),
+            b: Vector3::zeros(),
+            l: 0.5,
+            gain: 1.0,
+            theta1: 0.0,
+            theta2: 0.0,
+            beta: 0.02,
+            d: 0.7,
+        })
+    }
+
+    #[test]
+    fn leg_inverse_inverts_chain() {
+        let m = leg();
+        for &q in &[[0.1, -0.2, 600.0], [-0.5, 0.4, 520.0], [0.0, 0.0, 700.0]] {
+            let h = m.chain(&[q[0], q[1], q[2], 0.3, -0.2, 0.1]);
+            let t = Vector3::new(h[(0, 3)], h[(1, 3)], h[(2, 3)]);
+            assert!((t - m.position(&q)).norm() < 1e-10);
+            let back = m.inverse(&t).unwrap();
+            for k in 0..3 {
+                assert!((back[k] - q[k]).abs() < 1e-12, "{back:?} vs {q:?}");
+            }
+            // The prismatic axis is the chain's z after Tz(q3).
+            let h3 = m.chain(&[q[0], q[1], q[2], 0.0, 0.0, 0.0]);
+            let z = Vector3::new(h3[(0, 2)], h3[(1, 2)], h3[(2, 2)]);
+            assert!((z - m.axis(&q)).norm() < 1e-14);
+        }
+    }
+
+    #[test]
+    fn q3_gradient_matches_finite_differences() {
+        let m = leg();
+        let v = m.position(&[0.2, -0.3, 640.0]);
+        let g = m.q3_gradient(&v);
+        for k in 0..3 {
+            let h = 1e-4;
+            let mut vp = v;
+            vp[k] += h;
+            let mut vm = v;
+            vm[k] -= h;
+            let fd = (m.inverse(&vp).unwrap()[2] - m.inverse(&vm).unwrap()[2]) / (2.0 * h);
+            assert!((fd - g[k]).abs() < 1e-8, "{k}: {fd} vs {}", g[k]);
+        }
+    }
+
+    #[test]
+    fn unreachable_point_is_an_error() {
+        let m = leg();
+        assert_eq!(
+            m.inverse(&Vector3::new(10.0, 0.0, 0.0)),
+            Err(LegInverseError::TooClose)
+        );
+        assert_eq!(
+            m.inverse(&Vector3::new(f64::NAN, 0.0, 0.1)),
+            Err(LegInverseError::NonFinite)
+        );
+    }
+}

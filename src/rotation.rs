@@ -1,0 +1,158 @@
+//! Small rotation helpers: elementary rotations, the `Euler(az, ay, ax) =
+//! Rz(az) Ry(ay) Rx(ax)` convention of the robot file, its partial
+//! derivatives, and the inverse map from a rotation matrix to angles.
+
+use nalgebra::{Matrix3, Vector3};
+
+/// Rotation about x by `a` radians.
+pub fn rx(a: f64) -> Matrix3<f64> {
+    let (s, c) = a.sin_cos();
+    Matrix3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c)
+}
+
+/// Rotation about y by `a` radians.
+pub fn ry(a: f64) -> Matrix3<f64> {
+    let (s, c) = a.sin_cos();
+    Matrix3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c)
+}
+
+/// Rotation about z by `a` radians.
+pub fn rz(a: f64) -> Matrix3<f64> {
+    let (s, c) = a.sin_cos();
+    Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+}
+
+/// `Rz(az) Ry(ay) Rx(ax)` for angles stored as `(az, ay, ax)` in radians.
+pub fn euler(angles: &Vector3<f64>) -> Matrix3<f64> {
+    rz(angles[0]) * ry(angles[1]) * rx(angles[2])
+}
+
+/// The Euler rotation and its three partial derivatives with respect to
+/// `az`, `ay`, `ax`.
+pub fn euler_with_derivatives(angles: &Vector3<f64>) -> (Matrix3<f64>, [Matrix3<f64>; 3]) {
+    let (z, y, x) = (rz(angles[0]), ry(angles[1]), rx(angles[2]));
+    let r = z * y * x;
+    let d_az = skew(&Vector3::z()) * r;
+    let d_ay = z * skew(&Vector3::y()) * y * x;
+    let d_ax = r * skew(&Vector3::x());
+    (r, [d_az, d_ay, d_ax])
+}
+
+/// Angles `(az, ay, ax)` of a rotation matrix in the `Rz Ry Rx` convention,
+/// with `ay` in [-pi/2, pi/2].
+pub fn euler_angles(r: &Matrix3<f64>) -> Vector3<f64> {
+    let ay = (-r[(2, 0)]).atan2(r[(0, 0)].hypot(r[(1, 0)]));
+    let az = r[(1, 0)].atan2(r[(0, 0)]);
+    let ax = r[(2, 1)].atan2(r[(2, 2)]);
+    Vector3::new(az, ay, ax)
+}
+
+/// Cross-product matrix: `skew(a) * b == a.cross(&b)`.
+pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::new(0.0, -v[2], v[1], v[2], 0.0, -v[0], -v[1], v[0], 0.0)
+}
+
+/// Rotation matrix of a rotation vector (axis times angle, radians).
+pub fn exp_so3(w: &Vector3<f64>) -> Matrix3<f64> {
+    *nalgebra::Rotation3::new(*w).matrix()
+}
+
+/// Rotation vector of a rotation matrix (inverse of [`exp_so3`]), accurate
+/// near the identity (angle from `atan2`, not `acos`).
+pub fn log_so3(r: &Matrix3<f64>) -> Vector3<f64> {
+    let w = Vector3::new(
+        r[(2, 1)] - r[(1, 2)],
+        r[(0, 2)] - r[(2, 0)],
+        r[(1, 0)] - r[(0, 1)],
+    ) * 0.5;
+    let s = w.norm();
+    let c = (r.trace() - 1.0) * 0.5;
+    let angle = s.atan2(c);
+    if angle < 1e-3 {
+        // sin(angle)/angle ~ 1 - angle^2/6
+        return w * (1.0 + angle * angle / 6.0);
+    }
+    if std::f64::consts::PI - angle > 1e-6 {
+        return w * (angle / s);
+    }
+    nalgebra::Rotation3::from_matrix_unchecked(*r).scaled_axis()
+}
+
+/// Angle in radians of the rotation `a^T b` (distance between two rotations).
+pub fn angle_between(a: &Matrix3<f64>, b: &Matrix3<f64>) -> f64 {
+    log_so3(&(a.transpose() * b)).norm()
+}
+
+/// Proper-rotation least-squares fit (Kabsch): the `(R, p)` minimising
+/// `sum |y_i - (p + R x_i)|^2`. Returns `None` when the points are degenerate
+/// (collinear or coincident), where the rotation is not determined.
+pub fn kabsch(x: &[Vector3<f64>], y: &[Vector3<f64>]) -> Option<(Matrix3<f64>, Vector3<f64>)> {
+    let n = x.len() as f64;
+    let cx = x.iter().sum::<Vector3<f64>>() / n;
+    let cy = y.iter().sum::<Vector3<f64>>() / n;
+    let mut h = Matrix3::zeros();
+    for (xi, yi) in x.iter().zip(y) {
+        h += (yi - cy) * (xi - cx).transpose();
+    }
+    let svd = h.svd(true, true);
+    let (u, vt) = (svd.u?, svd.v_t?);
+    let s = svd.singular_values;
+    if !(s[1] > 1e-12 * s[0].max(1e-300)) {
+        return None;
+    }
+    let det = (u * vt).determinant();
+    let d = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, det.signum()));
+    let r = u * d * vt;
+    Some((r, cy - r * cx))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn euler_round_trip_and_derivatives() {
+        let a = Vector3::new(0.3, -0.4, 1.1);
+        let r = euler(&a);
+        assert!((euler_angles(&r) - a).norm() < 1e-14);
+        let nal = nalgebra::Rotation3::from_euler_angles(a[2], a[1], a[0]);
+        assert!((nal.matrix() - r).norm() < 1e-14);
+        let (_, d) = euler_with_derivatives(&a);
+        for k in 0..3 {
+            let h = 1e-6;
+            let mut ap = a;
+            ap[k] += h;
+            let mut am = a;
+            am[k] -= h;
+            let fd = (euler(&ap) - euler(&am)) / (2.0 * h);
+            assert!((fd - d[k]).norm() < 1e-9, "derivative {k}");
+        }
+    }
+
+    #[test]
+    fn log_is_the_inverse_of_exp() {
+        for w in [
+            Vector3::new(1e-9, -2e-9, 3e-10),
+            Vector3::new(0.01, 0.2, -0.3),
+            Vector3::new(1.0, -2.0, 0.5),
+            Vector3::new(0.0, 0.0, 3.14159),
+        ] {
+            let back = log_so3(&exp_so3(&w));
+            assert!((back - w).norm() <= 1e-12 * w.norm().max(1e-3), "{w:?} -> {back:?}");
+        }
+    }
+
+    #[test]
+    fn kabsch_recovers_rigid_motion() {
+        let r = euler(&Vector3::new(0.2, 0.1, -0.3));
+        let p = Vector3::new(1.0, 2.0, 3.0);
+        let x: Vec<_> = (0..5)
+            .map(|i| Vector3::new(i as f64, (i * i) as f64, (i as f64).sin()))
+            .collect();
+        let y: Vec<_> = x.iter().map(|xi| p + r * xi).collect();
+        let (rr, pp) = kabsch(&x, &y).unwrap();
+        assert!((rr - r).norm() < 1e-12 && (pp - p).norm() < 1e-12);
+        let line: Vec<_> = (0..4).map(|i| Vector3::new(i as f64, 0.0, 0.0)).collect();
+        assert!(kabsch(&line, &line).is_none());
+    }
+}

@@ -1,0 +1,208 @@
+//! Simulation of a calibration campaign: perturbing a nominal robot by the
+//! paper's error amplitudes, drawing reachable poses, and producing the
+//! sensor readings the real cell would give (MODEL.md section 7).
+
+use crate::kinematics::{Kinematics, KinematicsError, Readings};
+use crate::params::{leg_offset, target_offset, Geometry, ParamVector, LEG_PARAMS, N_PARAMS, TARGET_OFFSET};
+use crate::robot::{Pose, Workspace};
+use crate::rotation::kabsch;
+use nalgebra::Vector3;
+use rand::{Rng, SeedableRng};
+use rand_distr::{Distribution, Normal};
+
+/// The seeded, portable random generator used for every random step.
+pub type SimRng = rand_chacha::ChaCha8Rng;
+
+/// A generator from a seed (the same seed gives the same stream on every
+/// platform).
+pub fn rng(seed: u64) -> SimRng {
+    SimRng::seed_from_u64(seed)
+}
+
+/// The paper's error amplitudes (internal units), per parameter: 5 mm on
+/// `a0`, `b0`; 1 deg on `ra0`, `rb0`; 1 mm on `a_i`, `b_i`, `l_i`; 0.1 deg
+/// on `ra_i` and the encoder offsets; 0.01 mm on `d_i`; 0.01 deg on
+/// `beta_i`; gains are not perturbed.
+pub fn paper_amplitudes() -> ParamVector {
+    use leg_offset::*;
+    let mut v = [0.0; N_PARAMS];
+    let deg = f64::to_radians;
+    for i in 0..6 {
+        let o = i * LEG_PARAMS;
+        for k in 0..3 {
+            v[o + A + k] = 1.0;
+            v[o + B + k] = 1.0;
+            v[o + RA + k] = deg(0.1);
+        }
+        v[o + L] = 1.0;
+        v[o + THETA1] = deg(0.1);
+        v[o + THETA2] = deg(0.1);
+        v[o + D] = 0.01;
+        v[o + BETA] = deg(0.01);
+    }
+    for k in 0..3 {
+        v[TARGET_OFFSET + target_offset::A0 + k] = 5.0;
+        v[TARGET_OFFSET + target_offset::B0 + k] = 5.0;
+        v[TARGET_OFFSET + target_offset::RA0 + k] = deg(1.0);
+        v[TARGET_OFFSET + target_offset::RB0 + k] = deg(1.0);
+    }
+    v
+}
+
+/// Add independent uniform errors in `[-amp_k, amp_k]` to every parameter
+/// `k` whose `keep[k]` is false.
+pub fn perturb(g: &Geometry, amplitudes: &ParamVector, keep: &[bool; N_PARAMS], rng: &mut SimRng) -> Geometry {
+    let mut v = g.to_vector();
+    for k in 0..N_PARAMS {
+        // Draw for every parameter so that keeping one leaves the others'
+        // errors unchanged for the same seed.
+        let u: f64 = rng.random_range(-1.0..=1.0);
+        if !keep[k] {
+            v[k] += u * amplitudes[k];
+        }
+    }
+    Geometry::from_vector(&v)
+}
+
+/// No reachable pose could be drawn often enough.
+#[derive(Debug, thiserror::Error)]
+#[error("found only {found} reachable poses of {wanted} after {attempts} random draws in the workspace box; last rejection: {last}")]
+pub struct NotEnoughPoses {
+    /// Poses found.
+    pub found: usize,
+    /// Poses wanted.
+    pub wanted: usize,
+    /// Draws made.
+    pub attempts: usize,
+    /// The last reason a pose was rejected.
+    pub last: String,
+}
+
+/// A uniformly random pose of the workspace box (not checked).
+pub fn random_box_pose(ws: &Workspace, rng: &mut SimRng) -> Pose {
+    let r = ws.ranges();
+    let off: [f64; 6] = std::array::from_fn(|k| {
+        if r[k][0] < r[k][1] {
+            rng.random_range(r[k][0]..=r[k][1])
+        } else {
+            r[k][0]
+        }
+    });
+    ws.pose_at(&off)
+}
+
+/// `count` random poses of the workspace box that every joint limit allows.
+pub fn random_poses(kin: &Kinematics, ws: &Workspace, count: usize, rng: &mut SimRng) -> Result<Vec<Pose>, NotEnoughPoses> {
+    let max_attempts = 1000 * count.max(1) + 10_000;
+    let mut out = Vec::with_capacity(count);
+    let mut attempts = 0;
+    let mut last = String::from("none");
+    while out.len() < count {
+        if attempts >= max_attempts {
+            return Err(NotEnoughPoses {
+                found: out.len(),
+                wanted: count,
+                attempts,
+                last,
+            });
+        }
+        attempts += 1;
+        let pose = random_box_pose(ws, rng);
+        match kin.inverse_checked(&pose) {
+            Ok(_) => out.push(pose),
+            Err(e) => last = e.to_string(),
+        }
+    }
+    Ok(out)
+}
+
+/// Sensor noise: independent Gaussian errors whose standard deviations are
+/// the stated accuracies.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct NoiseModel {
+    /// Leg-sensor standard deviation (sensor units; mm for gain 1).
+    pub leg: f64,
+    /// Encoder standard deviation (rad).
+    pub encoder: f64,
+    /// Standard deviation of each coordinate of each measured target point
+    /// of the external device (mm).
+    pub device_point: f64,
+    /// Radius of the device's three-point target around `b0` (mm).
+    pub device_radius: f64,
+}
+
+impl NoiseModel {
+    /// The paper's cell: leg sensors 4 um, encoders 0.001 deg, coordinate
+    /// measuring machine 5 um per point (three points at 100 mm from `b0`).
+    pub fn paper() -> NoiseModel {
+        NoiseModel {
+            leg: 0.004,
+            encoder: 0.001f64.to_radians(),
+            device_point: 0.005,
+            device_radius: 100.0,
+        }
+    }
+
+    /// No noise at all.
+    pub fn none() -> NoiseModel {
+        NoiseModel {
+            leg: 0.0,
+            encoder: 0.0,
+            device_point: 0.0,
+            device_radius: 100.0,
+        }
+    }
+
+    /// Whether every standard deviation is zero.
+    pub fn is_none(&self) -> bool {
+        self.leg == 0.0 && self.encoder == 0.0 && self.device_point == 0.0
+    }
+}
+
+/// One simulated configuration: what the sensors and the device report.
+#[derive(Clone, Copy, Debug)]
+pub struct Sample {
+    /// Leg and encoder readings.
+    pub readings: Readings,
+    /// Device reading: `b0` relative to `a0`.
+    pub device: Pose,
+}
+
+fn normal(sigma: f64) -> Normal<f64> {
+    Normal::new(0.0, sigma.max(0.0)).expect("finite non-negative sigma")
+}
+
+/// The device reading measured through three target points with noise.
+pub fn noisy_device(reading: &Pose, noise: &NoiseModel, rng: &mut SimRng) -> Pose {
+    let n = normal(noise.device_point);
+    let r = noise.device_radius;
+    let local: [Vector3<f64>; 3] = std::array::from_fn(|j| {
+        let t = 2.0 * std::f64::consts::PI * j as f64 / 3.0;
+        Vector3::new(r * t.cos(), r * t.sin(), 0.0)
+    });
+    let measured: [Vector3<f64>; 3] = std::array::from_fn(|j| {
+        let e = Vector3::new(n.sample(rng), n.sample(rng), n.sample(rng));
+        reading.p + reading.r * local[j] + e
+    });
+    if noise.device_point == 0.0 {
+        return *reading;
+    }
+    let (rr, p) = kabsch(&local, &measured).expect("three target points are not collinear");
+    Pose { r: rr, p }
+}
+
+/// Simulate the cell at one pose: exact readings from the inverse
+/// kinematics, plus noise.
+pub fn simulate_pose(kin: &Kinematics, pose: &Pose, noise: &NoiseModel, rng: &mut SimRng) -> Result<Sample, KinematicsError> {
+    let joints = kin.inverse_checked(pose)?;
+    let mut readings = kin.readings(&joints);
+    let nl = normal(noise.leg);
+    let ne = normal(noise.encoder);
+    for i in 0..6 {
+        readings.legs[i] += nl.sample(rng);
+        readings.phi[i][0] += ne.sample(rng);
+        readings.phi[i][1] += ne.sample(rng);
+    }
+    let device = noisy_device(&kin.device_reading(pose), noise, rng);
+    Ok(Sample { readings, device })
+}
