@@ -1,0 +1,293 @@
+//! Commands of the robot model and simulation: `example-robot`, `ik`, `fk`,
+//! `perturb`, `poses`, `simulate`.
+
+use super::{check_outputs, emit, load_robot, warn, CliError};
+use clap::{Args, ValueEnum};
+use hexcal::io::robot_file::robot_to_toml;
+use hexcal::io::table::{self, encoder_columns, joint_columns, leg_columns, Group, POSE_COLUMNS};
+use hexcal::kinematics::{fk, Kinematics};
+use hexcal::params::{match_params, N_PARAMS};
+use hexcal::robot::Pose;
+use hexcal::sim::{self, NoiseModel};
+use std::path::PathBuf;
+
+/// `hexcal example-robot`
+#[derive(Args)]
+pub struct ExampleRobotArgs {
+    /// Write to this file instead of stdout.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+pub fn example_robot(a: ExampleRobotArgs) -> Result<(), CliError> {
+    let text = format!(
+        "# The built-in example robot of hexcal (see README.md).\n{}",
+        robot_to_toml(&hexcal::robot::example_robot())
+    );
+    emit(&a.out, &[], &text)
+}
+
+/// `hexcal ik`
+#[derive(Args)]
+pub struct IkArgs {
+    /// Robot file.
+    #[arg(long)]
+    robot: PathBuf,
+    /// Pose file (x,y,z,rz,ry,rx).
+    #[arg(long)]
+    poses: PathBuf,
+    /// Output file (default: stdout).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+pub fn ik(a: IkArgs) -> Result<(), CliError> {
+    let inputs = [("--robot", a.robot.as_path()), ("--poses", a.poses.as_path())];
+    check_outputs(&[&a.out], &inputs)?;
+    let robot = load_robot(&a.robot)?;
+    let pf = table::read_poses(&a.poses)?;
+    pf.warnings.iter().for_each(|w| warn(w));
+    let kin = Kinematics::new(&robot);
+    let mut header = leg_columns();
+    header.extend(encoder_columns());
+    header.extend(joint_columns());
+    let mut rows = Vec::with_capacity(pf.poses.len());
+    for (pose, line) in pf.poses.iter().zip(&pf.lines) {
+        let j = kin
+            .inverse_checked(pose)
+            .map_err(|e| CliError(format!("{}:{line}: pose not reachable: {e}", a.poses.display())))?;
+        let mut row = table::readings_row(&kin.readings(&j));
+        for q in &j.q {
+            row.extend([q[0].to_degrees(), q[1].to_degrees(), q[2]]);
+        }
+        row.extend(j.sphere.iter().map(|s| s.to_degrees()));
+        rows.push(row);
+    }
+    emit(&a.out, &inputs, &table::write_csv(&header, rows))
+}
+
+/// `hexcal fk`
+#[derive(Args)]
+pub struct FkArgs {
+    /// Robot file.
+    #[arg(long)]
+    robot: PathBuf,
+    /// Measurement file with L1..L6 (and phi1.1..phi6.2 with --encoders).
+    #[arg(long)]
+    data: PathBuf,
+    /// Closed form from leg readings plus U-joint encoders instead of Newton.
+    #[arg(long)]
+    encoders: bool,
+    /// Output pose file (default: stdout).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+pub fn fk(a: FkArgs) -> Result<(), CliError> {
+    let inputs = [("--robot", a.robot.as_path()), ("--data", a.data.as_path())];
+    check_outputs(&[&a.out], &inputs)?;
+    let robot = load_robot(&a.robot)?;
+    let data = table::read_dataset(&a.data)?;
+    data.warnings.iter().for_each(|w| warn(w));
+    let kin = Kinematics::new(&robot);
+    let opts = fk::NewtonOptions::default();
+    let mut poses: Vec<Pose> = Vec::with_capacity(data.len());
+    if a.encoders {
+        data.require(&[Group::Legs, Group::Encoders], "fk --encoders")?;
+    } else {
+        data.require(&[Group::Legs], "fk")?;
+    }
+    let legs = data.legs.as_ref().expect("checked");
+    for k in 0..data.len() {
+        let line = data.lines[k];
+        let fail = |e: fk::FkError| CliError(format!("{}:{line}: forward kinematics failed: {e}", a.data.display()));
+        let pose = if a.encoders {
+            fk::closed_form(&kin, &legs[k], &data.encoders.as_ref().expect("checked")[k]).map_err(fail)?
+        } else {
+            // Warm start from the previous pose; from home if that fails.
+            let start = poses.last().copied().unwrap_or(kin.home);
+            match fk::newton(&kin, &legs[k], &start, &opts) {
+                Ok(s) => s.pose,
+                Err(_) => fk::newton(&kin, &legs[k], &kin.home, &opts).map_err(fail)?.pose,
+            }
+        };
+        poses.push(pose);
+    }
+    emit(&a.out, &inputs, &table::poses_to_csv(&poses))
+}
+
+/// `hexcal perturb`
+#[derive(Args)]
+pub struct PerturbArgs {
+    /// Nominal robot file.
+    #[arg(long)]
+    robot: PathBuf,
+    /// Seed of the random errors.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Multiply the paper's error amplitudes by this factor.
+    #[arg(long, default_value_t = 1.0)]
+    scale: f64,
+    /// Keep these parameters exact (names or globs, e.g. "d*" "beta*").
+    #[arg(long, num_args = 1.., value_name = "NAME")]
+    keep: Vec<String>,
+    /// Output robot file (default: stdout).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+pub fn perturb(a: PerturbArgs) -> Result<(), CliError> {
+    let inputs = [("--robot", a.robot.as_path())];
+    check_outputs(&[&a.out], &inputs)?;
+    if !(a.scale.is_finite() && a.scale >= 0.0) {
+        return Err(CliError(format!("--scale: expected a finite number >= 0, found {}", a.scale)));
+    }
+    let mut robot = load_robot(&a.robot)?;
+    let mut keep = [false; N_PARAMS];
+    for pat in &a.keep {
+        for k in match_params(pat).map_err(|e| CliError(format!("--keep: {e}")))? {
+            keep[k] = true;
+        }
+    }
+    let amp = sim::paper_amplitudes().map(|x| x * a.scale);
+    robot.geometry = sim::perturb(&robot.geometry, &amp, &keep, &mut sim::rng(a.seed));
+    robot.name = format!("{} (perturbed: seed {}, scale {})", robot.name, a.seed, a.scale);
+    let text = format!(
+        "# hexcal perturb --seed {} --scale {}: paper amplitudes, uniform\n{}",
+        a.seed,
+        a.scale,
+        robot_to_toml(&robot)
+    );
+    emit(&a.out, &inputs, &text)
+}
+
+/// `hexcal poses`
+#[derive(Args)]
+pub struct PosesArgs {
+    /// Robot file (limits and workspace box).
+    #[arg(long)]
+    robot: PathBuf,
+    /// Number of poses.
+    #[arg(long)]
+    count: usize,
+    /// Seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Output pose file (default: stdout).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+pub fn poses(a: PosesArgs) -> Result<(), CliError> {
+    let inputs = [("--robot", a.robot.as_path())];
+    check_outputs(&[&a.out], &inputs)?;
+    let robot = load_robot(&a.robot)?;
+    let kin = Kinematics::new(&robot);
+    let poses = sim::random_poses(&kin, &robot.workspace, a.count, &mut sim::rng(a.seed))?;
+    let text = format!(
+        "# hexcal poses --count {} --seed {}: uniform in the workspace box, unreachable ones rejected\n{}",
+        a.count,
+        a.seed,
+        table::poses_to_csv(&poses)
+    );
+    emit(&a.out, &inputs, &text)
+}
+
+/// Sensor-noise choice of `hexcal simulate`.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum NoiseChoice {
+    /// Leg sensors 4 um, encoders 0.001 deg, device 5 um per target point.
+    Paper,
+    /// Exact readings.
+    None,
+}
+
+/// `hexcal simulate`
+#[derive(Args)]
+pub struct SimulateArgs {
+    /// Robot file of the actual (true) robot.
+    #[arg(long)]
+    robot: PathBuf,
+    /// Pose file of the configurations to measure.
+    #[arg(long)]
+    poses: PathBuf,
+    /// Seed of the sensor noise.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Noise model.
+    #[arg(long, value_enum, default_value = "paper")]
+    noise: NoiseChoice,
+    /// Leg-sensor standard deviation (mm), overriding the model's.
+    #[arg(long)]
+    sigma_leg: Option<f64>,
+    /// Encoder standard deviation (deg), overriding the model's.
+    #[arg(long)]
+    sigma_encoder: Option<f64>,
+    /// Device standard deviation per target-point coordinate (mm), overriding the model's.
+    #[arg(long)]
+    sigma_device: Option<f64>,
+    /// Output measurement file (default: stdout).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+pub fn simulate(a: SimulateArgs) -> Result<(), CliError> {
+    let inputs = [("--robot", a.robot.as_path()), ("--poses", a.poses.as_path())];
+    check_outputs(&[&a.out], &inputs)?;
+    let robot = load_robot(&a.robot)?;
+    let pf = table::read_poses(&a.poses)?;
+    pf.warnings.iter().for_each(|w| warn(w));
+    let mut noise = match a.noise {
+        NoiseChoice::Paper => NoiseModel::paper(),
+        NoiseChoice::None => NoiseModel::none(),
+    };
+    for (name, v, slot, to_internal) in [
+        ("--sigma-leg", a.sigma_leg, &mut noise.leg, 1.0),
+        ("--sigma-encoder", a.sigma_encoder, &mut noise.encoder, 1f64.to_radians()),
+        ("--sigma-device", a.sigma_device, &mut noise.device_point, 1.0),
+    ] {
+        if let Some(v) = v {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(CliError(format!("{name}: expected a finite standard deviation >= 0, found {v}")));
+            }
+            *slot = v * to_internal;
+        }
+    }
+    let kin = Kinematics::new(&robot);
+    let mut rng = sim::rng(a.seed);
+    let mut header = leg_columns();
+    header.extend(encoder_columns());
+    header.extend(POSE_COLUMNS.iter().map(|s| s.to_string()));
+    let mut rows = Vec::with_capacity(pf.poses.len());
+    for (pose, line) in pf.poses.iter().zip(&pf.lines) {
+        let s = sim::simulate_pose(&kin, pose, &noise, &mut rng)
+            .map_err(|e| CliError(format!("{}:{line}: pose not reachable: {e}", a.poses.display())))?;
+        let mut row = table::readings_row(&s.readings);
+        row.extend(s.device.to_file_row());
+        rows.push(row);
+    }
+    let text = format!(
+        "# hexcal simulate --seed {} noise: leg {} mm, encoder {} deg, device {} mm per point (Gaussian standard deviations)\n{}",
+        a.seed,
+        noise.leg,
+        noise.encoder.to_degrees(),
+        noise.device_point,
+        table::write_csv(&header, rows)
+    );
+    emit(&a.out, &inputs, &text)
+}
+
+/// `hexcal demo`
+#[derive(Args)]
+pub struct DemoArgs {
+    /// Seed of every random step.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Folder for the demo's files.
+    #[arg(long, default_value = "hexcal-demo")]
+    out: PathBuf,
+}
+
+pub fn demo(a: DemoArgs) -> Result<(), CliError> {
+    crate::cli::demo_cmd::run(a.seed, &a.out)
+}

@@ -1,0 +1,111 @@
+//! Command definitions (clap) and their handlers.
+
+mod demo_cmd;
+mod kin_cmds;
+
+use clap::{Parser, Subcommand};
+use hexcal::io::{atomic, robot_file, FileError};
+use hexcal::robot::Robot;
+use std::path::{Path, PathBuf};
+
+/// Kinematic calibration of Gough-Stewart platforms (hexapods).
+#[derive(Parser)]
+#[command(name = "hexcal", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Print the built-in example robot file.
+    ExampleRobot(kin_cmds::ExampleRobotArgs),
+    /// Inverse kinematics: measurement columns (L, phi, joint values) for each pose.
+    Ik(kin_cmds::IkArgs),
+    /// Forward kinematics: platform poses from leg readings (Newton), or
+    /// from leg readings plus U-joint encoders (closed form, --encoders).
+    Fk(kin_cmds::FkArgs),
+    /// Perturb a robot by the paper's error amplitudes (uniform).
+    Perturb(kin_cmds::PerturbArgs),
+    /// Draw random reachable poses in the workspace box.
+    Poses(kin_cmds::PosesArgs),
+    /// Simulate the measurement file the real cell would give.
+    Simulate(kin_cmds::SimulateArgs),
+    /// Run the demonstration study on the built-in robot.
+    Demo(kin_cmds::DemoArgs),
+}
+
+/// A failed command: the message printed after `hexcal: error: `.
+pub struct CliError(pub String);
+
+impl<E: std::error::Error> From<E> for CliError {
+    fn from(e: E) -> Self {
+        CliError(e.to_string())
+    }
+}
+
+/// Parse the arguments, run the command, return the exit status.
+pub fn run() -> i32 {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::ExampleRobot(a) => kin_cmds::example_robot(a),
+        Command::Ik(a) => kin_cmds::ik(a),
+        Command::Fk(a) => kin_cmds::fk(a),
+        Command::Perturb(a) => kin_cmds::perturb(a),
+        Command::Poses(a) => kin_cmds::poses(a),
+        Command::Simulate(a) => kin_cmds::simulate(a),
+        Command::Demo(a) => kin_cmds::demo(a),
+    };
+    match result {
+        Ok(()) => 0,
+        Err(CliError(msg)) => {
+            eprintln!("hexcal: error: {msg}");
+            2
+        }
+    }
+}
+
+/// Print a warning on stderr.
+pub fn warn(msg: &str) {
+    eprintln!("hexcal: warning: {msg}");
+}
+
+/// Read a robot file.
+pub fn load_robot(path: &Path) -> Result<Robot, CliError> {
+    Ok(robot_file::read_robot(path)?)
+}
+
+/// Write a command's output to `--out` (atomically, never over an input)
+/// or to stdout.
+pub fn emit(out: &Option<PathBuf>, inputs: &[(&str, &Path)], text: &str) -> Result<(), CliError> {
+    match out {
+        Some(path) => {
+            atomic::check_not_input(path, inputs)?;
+            atomic::write_atomic(path, text.as_bytes())?;
+            Ok(())
+        }
+        None => {
+            use std::io::Write;
+            let mut so = std::io::stdout().lock();
+            so.write_all(text.as_bytes())
+                .and_then(|_| so.flush())
+                .map_err(|source| {
+                    CliError(
+                        FileError::Write {
+                            path: "<stdout>".into(),
+                            source,
+                        }
+                        .to_string(),
+                    )
+                })
+        }
+    }
+}
+
+/// Check up front that no output path names an input file, before any work.
+pub fn check_outputs(outs: &[&Option<PathBuf>], inputs: &[(&str, &Path)]) -> Result<(), CliError> {
+    for out in outs.iter().copied().flatten() {
+        atomic::check_not_input(out, inputs)?;
+    }
+    Ok(())
+}
