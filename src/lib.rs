@@ -31,6 +31,7 @@
 
 pub mod io;
 pub mod kinematics;
+pub mod calib;
 pub mod params;
 pub mod robot;
 pub mod rotation;

@@ -1,0 +1,190 @@
+//! Identifiability and uncertainty: numerical rank of the column-scaled
+//! identification Jacobian (from `J^T J`), the dependent unknowns and the
+//! groups they are tied to (pivoted Cholesky of the scaled `J^T J`, which
+//! makes the same choices as QR with column pivoting on `J`), observability
+//! indices, and the covariance `s^2 (J^T J)^-1`.
+
+use nalgebra::{DMatrix, DVector};
+
+/// Remaining relative column norm below which an unknown is dependent on
+/// the ones chosen before it (singular values of the scaled Jacobian
+/// below about this fraction of its column norms).
+pub const RANK_TOLERANCE: f64 = 1e-6;
+
+/// An unknown that the data cannot separate from others.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Dependency {
+    /// The dependent unknown (index into the analysed set).
+    pub coordinate: usize,
+    /// Unknowns it is tied to, with the coefficient of the scaled column
+    /// combination (largest first).
+    pub tied_to: Vec<(usize, f64)>,
+}
+
+/// What the identification Jacobian says about the unknowns.
+#[derive(Clone, Debug)]
+pub struct Observability {
+    /// Number of unknowns analysed.
+    pub parameters: usize,
+    /// Number of residuals.
+    pub residuals: usize,
+    /// Numerical rank.
+    pub rank: usize,
+    /// Singular values of the column-scaled Jacobian, largest first,
+    /// divided by the largest.
+    pub singular_values: Vec<f64>,
+    /// Unknowns kept (identifiable), in pivot order.
+    pub kept: Vec<usize>,
+    /// Unknowns left at their file values, with their groups.
+    pub dependent: Vec<Dependency>,
+    /// Condition number of the scaled Jacobian restricted to the kept unknowns.
+    pub condition_number: f64,
+    /// Borm-Menq index O1 (geometric mean of the kept scaled singular
+    /// values over the square root of the residual count).
+    pub borm_menq_o1: f64,
+    /// Nahvi-Hollerbach noise amplification index O4 (`s_min^2 / s_max`).
+    pub noise_amplification_o4: f64,
+}
+
+fn scales(jtj: &DMatrix<f64>) -> Vec<f64> {
+    (0..jtj.nrows())
+        .map(|j| {
+            let d = jtj[(j, j)];
+            if d > 0.0 {
+                1.0 / d.sqrt()
+            } else {
+                0.0
+            }
+        })
+        .collect()
+}
+
+fn scaled(jtj: &DMatrix<f64>, s: &[f64]) -> DMatrix<f64> {
+    DMatrix::from_fn(jtj.nrows(), jtj.ncols(), |i, j| jtj[(i, j)] * s[i] * s[j])
+}
+
+fn singular_values(c: &DMatrix<f64>) -> Vec<f64> {
+    if c.nrows() == 0 {
+        return vec![];
+    }
+    let eig = c.clone().symmetric_eigen();
+    let mut sv: Vec<f64> = eig.eigenvalues.iter().map(|l| l.max(0.0).sqrt()).collect();
+    sv.sort_by(|a, b| b.total_cmp(a));
+    let top = sv[0].max(1e-300);
+    sv.iter().map(|s| s / top).collect()
+}
+
+/// Analyse `J^T J` of `residuals` residuals. `keep_priority[j]` breaks ties
+/// between equally informative unknowns: the one with the lower value is
+/// kept (so that, e.g., an encoder offset rather than a frame angle is the
+/// one held fixed).
+pub fn observability(jtj: &DMatrix<f64>, residuals: usize, keep_priority: &[u32]) -> Observability {
+    let n = jtj.nrows();
+    let s = scales(jtj);
+    let c = scaled(jtj, &s);
+    // Pivoted Cholesky on the scaled matrix (unit diagonal where non-zero).
+    let mut l = DMatrix::<f64>::zeros(n, n);
+    let mut d: Vec<f64> = (0..n).map(|j| c[(j, j)]).collect();
+    let mut chosen: Vec<usize> = Vec::new();
+    let mut remaining: Vec<usize> = (0..n).collect();
+    while !remaining.is_empty() {
+        let best = remaining.iter().map(|&j| d[j]).fold(f64::MIN, f64::max);
+        if !(best > RANK_TOLERANCE * RANK_TOLERANCE) {
+            break;
+        }
+        let pick = *remaining
+            .iter()
+            .filter(|&&j| d[j] >= best * (1.0 - 1e-9))
+            .min_by_key(|&&j| (keep_priority.get(j).copied().unwrap_or(0), j))
+            .expect("non-empty");
+        let k = chosen.len();
+        let piv = d[pick].sqrt();
+        l[(pick, k)] = piv;
+        remaining.retain(|&j| j != pick);
+        for &j in &remaining {
+            let mut v = c[(j, pick)];
+            for t in 0..k {
+                v -= l[(j, t)] * l[(pick, t)];
+            }
+            let v = v / piv;
+            l[(j, k)] = v;
+            d[j] -= v * v;
+        }
+        chosen.push(pick);
+    }
+    let rank = chosen.len();
+    // Groups: express each dependent scaled column in the kept ones.
+    let mut dependent = Vec::new();
+    let ckk = DMatrix::from_fn(rank, rank, |a, b| c[(chosen[a], chosen[b])]);
+    let ckk_chol = ckk.clone().cholesky();
+    for &j in &remaining {
+        let rhs = DVector::from_fn(rank, |a, _| c[(chosen[a], j)]);
+        let mut tied: Vec<(usize, f64)> = match &ckk_chol {
+            Some(ch) => {
+                let coef = ch.solve(&rhs);
+                (0..rank).map(|a| (chosen[a], coef[a])).filter(|(_, w)| w.abs() > 0.01).collect()
+            }
+            None => vec![],
+        };
+        tied.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
+        tied.truncate(8);
+        dependent.push(Dependency { coordinate: j, tied_to: tied });
+    }
+    let sv_kept = singular_values(&ckk);
+    let (smax, smin) = (
+        sv_kept.first().copied().unwrap_or(0.0),
+        sv_kept.last().copied().unwrap_or(0.0),
+    );
+    // Absolute singular values of the kept block for the indices.
+    let abs_top = if rank > 0 {
+        ckk.clone().symmetric_eigen().eigenvalues.iter().fold(0.0f64, |m, &x| m.max(x)).sqrt()
+    } else {
+        0.0
+    };
+    let geo = if rank > 0 {
+        (sv_kept.iter().map(|x| (x * abs_top).max(1e-300).ln()).sum::<f64>() / rank as f64).exp()
+    } else {
+        0.0
+    };
+    Observability {
+        parameters: n,
+        residuals,
+        rank,
+        singular_values: singular_values(&c),
+        kept: chosen,
+        dependent,
+        condition_number: if smin > 0.0 { smax / smin } else { f64::INFINITY },
+        borm_menq_o1: geo / (residuals.max(1) as f64).sqrt(),
+        noise_amplification_o4: (smin * abs_top).powi(2) / (smax * abs_top).max(1e-300),
+    }
+}
+
+/// `(J^T J)^-1` computed in scaled form, or `None` if singular.
+pub fn inverse_normal(jtj: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+    let s = scales(jtj);
+    if s.contains(&0.0) {
+        return None;
+    }
+    let inv = scaled(jtj, &s).cholesky()?.inverse();
+    Some(DMatrix::from_fn(jtj.nrows(), jtj.ncols(), |i, j| inv[(i, j)] * s[i] * s[j]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn duplicate_column_is_dependent_and_priority_decides() {
+        // J columns: c0, c1 = c0, c2 independent.
+        let j = DMatrix::from_row_slice(4, 3, &[1.0, 1.0, 0.0, 2.0, 2.0, 1.0, 0.0, 0.0, 3.0, 1.0, 1.0, -1.0]);
+        let jtj = j.transpose() * &j;
+        let o = observability(&jtj, 4, &[1, 0, 0]);
+        assert_eq!(o.rank, 2);
+        assert_eq!(o.dependent.len(), 1);
+        assert_eq!(o.dependent[0].coordinate, 0, "column 0 has the lower keep priority");
+        assert_eq!(o.dependent[0].tied_to.len(), 1);
+        assert_eq!(o.dependent[0].tied_to[0].0, 1);
+        assert!((o.dependent[0].tied_to[0].1 - 1.0).abs() < 1e-9);
+        assert!(o.singular_values[2] < 1e-7);
+    }
+}

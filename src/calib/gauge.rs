@@ -1,0 +1,196 @@
+//! The gauge (frame convention) and the calibration unknowns.
+//!
+//! The base frame `o` and platform frame `c` are arbitrary, so 6 + 6
+//! coordinates must be fixed. hexcal fixes them as MODEL.md section 1
+//! prescribes, for any design frame: `A1` keeps its nominal position, `A2`
+//! moves only along the nominal line `A1 A2`, `A3` only within the nominal
+//! plane `A1 A2 A3` (0 + 1 + 2 free coordinates instead of 9); likewise
+//! `B1, B2, B3`. The unknowns are therefore coordinates `z` along fixed
+//! directions of the parameter vector: `P(z) = P_file + sum_k z_k dir_k`.
+
+use crate::params::{leg_offset, param_name, param_unit, Geometry, ParamVector, LEG_PARAMS, N_PARAMS};
+use crate::rotation::{euler, euler_angles};
+use nalgebra::{Matrix3, Vector3};
+
+/// One calibration unknown: a direction in parameter space.
+#[derive(Clone, Debug)]
+pub struct Coordinate {
+    /// Human-readable name (a parameter name, or a gauge direction such as
+    /// `a3 in plane A1A2A3 (along A1A2)`).
+    pub label: String,
+    /// `(parameter index, weight)` pairs of the direction.
+    pub components: Vec<(usize, f64)>,
+    /// Internal-to-file unit factor for reporting (1 for mm, 180/pi for deg).
+    pub to_file: f64,
+}
+
+/// How a parameter takes part in a calibration.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ParamRole {
+    /// Held at its file value.
+    Fixed,
+    /// A calibration unknown of its own.
+    Identified,
+    /// Moves only along the gauge line or plane (`a2`, `a3`, `b2`, `b3`).
+    Gauge,
+    /// Held by the gauge at its file value (`a1`, `b1`, and the gauge
+    /// components of `a2`, `a3`, `b2`, `b3`).
+    GaugeFixed,
+}
+
+/// The calibration unknowns of one problem.
+#[derive(Clone, Debug)]
+pub struct Parametrisation {
+    /// Parameter values at `z = 0` (the start robot).
+    pub base: ParamVector,
+    /// The unknowns.
+    pub coords: Vec<Coordinate>,
+    /// Role of every named parameter.
+    pub roles: [ParamRole; N_PARAMS],
+}
+
+fn point(v: &ParamVector, leg: usize, off: usize) -> Vector3<f64> {
+    let o = leg * LEG_PARAMS + off;
+    Vector3::new(v[o], v[o + 1], v[o + 2])
+}
+
+/// Orthonormal gauge axes `(e1, e2)` of three points: `e1` along `P1 P2`,
+/// `e2` in the plane `P1 P2 P3`, normal to `e1`.
+fn gauge_axes(p1: &Vector3<f64>, p2: &Vector3<f64>, p3: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    let e1 = (p2 - p1).normalize();
+    let t = p3 - p1;
+    let e2 = (t - e1 * e1.dot(&t)).normalize();
+    (e1, e2)
+}
+
+impl Parametrisation {
+    /// Unknowns for the parameters marked `free`, in the gauge of `start`
+    /// (whose `A1..A3`, `B1..B3` define the gauge line and plane). A gauge
+    /// point moves only if all three of its coordinates are free.
+    pub fn new(start: &Geometry, free: &[bool; N_PARAMS]) -> Parametrisation {
+        let base = start.to_vector();
+        let mut roles = [ParamRole::Fixed; N_PARAMS];
+        let mut coords = Vec::new();
+        let mut gauge_dirs: Vec<(usize, usize, Vec<(String, Vector3<f64>)>)> = Vec::new();
+        for (off, letter) in [(leg_offset::A, "a"), (leg_offset::B, "b")] {
+            let (e1, e2) = gauge_axes(&point(&base, 0, off), &point(&base, 1, off), &point(&base, 2, off));
+            let (p1, p2) = (letter.to_uppercase() + "1", letter.to_uppercase() + "2");
+            gauge_dirs.push((0, off, vec![]));
+            gauge_dirs.push((1, off, vec![(format!("{letter}2 along {p1}{p2}"), e1)]));
+            gauge_dirs.push((
+                2,
+                off,
+                vec![
+                    (format!("{letter}3 along {p1}{p2}"), e1),
+                    (format!("{letter}3 in plane {p1}{p2}{letter_up}3, normal to {p1}{p2}", letter_up = letter.to_uppercase()), e2),
+                ],
+            ));
+        }
+        let mut gauge_param = [false; N_PARAMS];
+        for (leg, off, _) in &gauge_dirs {
+            for k in 0..3 {
+                gauge_param[leg * LEG_PARAMS + off + k] = true;
+            }
+        }
+        for idx in 0..N_PARAMS {
+            if gauge_param[idx] {
+                continue;
+            }
+            if free[idx] {
+                roles[idx] = ParamRole::Identified;
+                coords.push(Coordinate {
+                    label: param_name(idx).to_string(),
+                    components: vec![(idx, 1.0)],
+                    to_file: param_unit(idx).to_file(),
+                });
+            }
+        }
+        // Gauge coordinates after the others, in leg order.
+        for (leg, off, dirs) in gauge_dirs {
+            let o = leg * LEG_PARAMS + off;
+            let all_free = (0..3).all(|k| free[o + k]);
+            for k in 0..3 {
+                roles[o + k] = if free[o + k] { ParamRole::GaugeFixed } else { ParamRole::Fixed };
+            }
+            if !all_free || dirs.is_empty() {
+                continue;
+            }
+            for k in 0..3 {
+                roles[o + k] = ParamRole::Gauge;
+            }
+            for (label, e) in dirs {
+                coords.push(Coordinate {
+                    label,
+                    components: (0..3).map(|k| (o + k, e[k])).filter(|(_, w)| *w != 0.0).collect(),
+                    to_file: 1.0,
+                });
+            }
+        }
+        Parametrisation { base, coords, roles }
+    }
+
+    /// Parameters at unknowns `z` (one value per coordinate).
+    pub fn params(&self, z: &[f64]) -> ParamVector {
+        let mut v = self.base;
+        for (c, &zk) in self.coords.iter().zip(z) {
+            for &(i, w) in &c.components {
+                v[i] += w * zk;
+            }
+        }
+        v
+    }
+
+    /// Unknowns reproducing `target` as closely as possible (exact when
+    /// `target` differs from the base only along the coordinates).
+    pub fn coordinates_of(&self, target: &ParamVector) -> Vec<f64> {
+        self.coords
+            .iter()
+            .map(|c| {
+                let (mut num, mut den) = (0.0, 0.0);
+                for &(i, w) in &c.components {
+                    num += w * (target[i] - self.base[i]);
+                    den += w * w;
+                }
+                num / den
+            })
+            .collect()
+    }
+}
+
+/// The same robot described in the gauge of `nominal`: base and platform
+/// frames moved (rigidly) so that `A1` is at the nominal `A1`, `A2` on the
+/// nominal line `A1 A2`, `A3` in the nominal plane, and likewise for `B`.
+/// Every reading (leg, encoder, device) is unchanged by this move.
+pub fn to_gauge(g: &Geometry, nominal: &Geometry) -> Geometry {
+    let frame = |p: [Vector3<f64>; 3]| {
+        let (e1, e2) = gauge_axes(&p[0], &p[1], &p[2]);
+        (Matrix3::from_columns(&[e1, e2, e1.cross(&e2)]), p[0])
+    };
+    let pts = |geo: &Geometry, b: bool| -> [Vector3<f64>; 3] {
+        std::array::from_fn(|i| if b { geo.legs[i].b } else { geo.legs[i].a })
+    };
+    let mut out = g.clone();
+    // Base: x_new = F_nom F_act^-1 x.
+    let (ra, oa) = frame(pts(g, false));
+    let (rn, on) = frame(pts(nominal, false));
+    let rot = rn * ra.transpose();
+    let map = |x: &Vector3<f64>| on + rot * (x - oa);
+    for leg in &mut out.legs {
+        leg.a = map(&leg.a);
+        leg.ra = euler_angles(&(rot * euler(&leg.ra)));
+    }
+    out.target.a0 = map(&g.target.a0);
+    out.target.ra0 = euler_angles(&(rot * euler(&g.target.ra0)));
+    // Platform.
+    let (rb, ob) = frame(pts(g, true));
+    let (rbn, obn) = frame(pts(nominal, true));
+    let rotb = rbn * rb.transpose();
+    let mapb = |x: &Vector3<f64>| obn + rotb * (x - ob);
+    for leg in &mut out.legs {
+        leg.b = mapb(&leg.b);
+    }
+    out.target.b0 = mapb(&g.target.b0);
+    out.target.rb0 = euler_angles(&(rotb * euler(&g.target.rb0)));
+    out
+}

@@ -1,0 +1,141 @@
+//! The parameter-dependent quantities every constraint equation needs,
+//! computed once per parameter vector (not once per pose): leg models,
+//! the rotations `Ra_i`, `Ra0`, `Rb0` and their derivatives, and the two
+//! points each leg closes its loop on, with their parameter Jacobians.
+
+use crate::kinematics::leg::LegModel;
+use crate::params::{leg_offset, Geometry, ParamVector, LEG_PARAMS};
+use crate::robot::Pose;
+use crate::rotation::{euler_with_derivatives, rx, skew};
+use nalgebra::{Matrix3, Vector3};
+
+/// A parameter vector prepared for the equations.
+pub struct CalibModel {
+    /// Leg models (rotations precomputed).
+    pub legs: [LegModel; 6],
+    /// `dRa_i / d(az, ay, ax)`.
+    pub dra: [[Matrix3<f64>; 3]; 6],
+    /// `Ra0` and its derivatives.
+    pub ra0: Matrix3<f64>,
+    /// `dRa0 / d(az, ay, ax)`.
+    pub dra0: [Matrix3<f64>; 3],
+    /// `Rb0`.
+    pub rb0: Matrix3<f64>,
+    /// `dRb0 / d(az, ay, ax)`.
+    pub drb0: [Matrix3<f64>; 3],
+    /// `a0`, `b0`.
+    pub a0: Vector3<f64>,
+    /// Origin of `b0` in `c`.
+    pub b0: Vector3<f64>,
+}
+
+/// The leg's closing point `P_i = a_i + Ra_i T_i(q)` from sensor readings,
+/// with its derivatives with respect to the leg's 15 parameters and to
+/// the readings `L_i`, `phi_i1`, `phi_i2`.
+pub struct LegPoint {
+    /// `P_i` in `o`.
+    pub p: Vector3<f64>,
+    /// `dP_i / d(leg parameter)` in the leg-block order of the flat vector.
+    pub dparam: [Vector3<f64>; LEG_PARAMS],
+    /// `dP_i / d(L_i, phi_i1, phi_i2)`.
+    pub dmeas: [Vector3<f64>; 3],
+}
+
+/// The device-side point `D_i = a0 + Ra0 T0 + Ra0 R0 Rb0^T (b_i - b0)` (the
+/// position of `B_i` in `o` seen through the measurement chain) with its
+/// derivatives.
+pub struct DevicePoint {
+    /// `D_i`.
+    pub p: Vector3<f64>,
+    /// `dD / d(a0, ra0, b0, rb0)` (12 columns, target order).
+    pub dtarget: [Vector3<f64>; 12],
+    /// `dD / db_i` (columns x, y, z).
+    pub db: Matrix3<f64>,
+    /// `dD / d(T0, dtheta0)`: device position and small rotation
+    /// `R0 <- exp(dtheta0) R0`.
+    pub dmeas: [Vector3<f64>; 6],
+}
+
+impl CalibModel {
+    /// Prepare a parameter vector.
+    pub fn new(v: &ParamVector) -> CalibModel {
+        let g = Geometry::from_vector(v);
+        let legs = std::array::from_fn(|i| LegModel::new(&g.legs[i]));
+        let dra = std::array::from_fn(|i| euler_with_derivatives(&g.legs[i].ra).1);
+        let (ra0, dra0) = euler_with_derivatives(&g.target.ra0);
+        let (rb0, drb0) = euler_with_derivatives(&g.target.rb0);
+        CalibModel {
+            legs,
+            dra,
+            ra0,
+            dra0,
+            rb0,
+            drb0,
+            a0: g.target.a0,
+            b0: g.target.b0,
+        }
+    }
+
+    /// `P_i` and its derivatives for readings `length`, `phi`.
+    pub fn leg_point(&self, i: usize, length: f64, phi: [f64; 2]) -> LegPoint {
+        use leg_offset::*;
+        let leg = &self.legs[i];
+        let q1 = phi[0] + leg.theta[0];
+        let q2 = phi[1] + leg.theta[1];
+        let q3 = leg.gain * length + leg.l;
+        let (s2, c2) = q2.sin_cos();
+        let rxq = rx(q1);
+        let rzg = Matrix3::new(leg.cos_g, -leg.sin_g, 0.0, leg.sin_g, leg.cos_g, 0.0, 0.0, 0.0, 1.0);
+        let m = rxq * rzg;
+        let w = Vector3::new(0.0, -q3 * s2, leg.d + q3 * c2);
+        let t = m * w;
+        let dt_q1 = Vector3::x().cross(&t);
+        let dt_g = rxq * Vector3::z().cross(&(rzg * w));
+        let dt_q2 = m * Vector3::new(0.0, -q3 * c2, -q3 * s2);
+        let dt_q3 = m * Vector3::new(0.0, -s2, c2);
+        let dt_d = m * Vector3::z();
+        let ra = &leg.ra;
+        let mut dparam = [Vector3::zeros(); LEG_PARAMS];
+        for k in 0..3 {
+            dparam[A + k][k] = 1.0;
+            dparam[RA + k] = self.dra[i][k] * t;
+        }
+        let dq3 = ra * dt_q3;
+        dparam[L] = dq3;
+        dparam[GAIN] = dq3 * length;
+        dparam[THETA1] = ra * dt_q1;
+        dparam[THETA2] = ra * dt_q2;
+        dparam[BETA] = ra * dt_g;
+        dparam[D] = ra * dt_d;
+        LegPoint {
+            p: leg.a + ra * t,
+            dparam,
+            dmeas: [dq3 * leg.gain, dparam[THETA1], dparam[THETA2]],
+        }
+    }
+
+    /// `D_i` and its derivatives for device reading `m` (`b0` in `a0`).
+    pub fn device_point(&self, i: usize, m: &Pose) -> DevicePoint {
+        let rel = self.legs[i].b - self.b0;
+        let w = self.rb0.transpose() * rel; // b_i in the b0 frame
+        let r0w = m.r * w;
+        let inner = m.p + r0w;
+        let p = self.a0 + self.ra0 * inner;
+        let ra0r0 = self.ra0 * m.r;
+        let db = ra0r0 * self.rb0.transpose();
+        let mut dtarget = [Vector3::zeros(); 12];
+        for k in 0..3 {
+            dtarget[k][k] = 1.0;
+            dtarget[3 + k] = self.dra0[k] * inner;
+            dtarget[6 + k] = -db.column(k).into_owned();
+            dtarget[9 + k] = ra0r0 * (self.drb0[k].transpose() * rel);
+        }
+        let drot = -(self.ra0 * skew(&r0w));
+        let mut dmeas = [Vector3::zeros(); 6];
+        for k in 0..3 {
+            dmeas[k] = self.ra0.column(k).into_owned();
+            dmeas[3 + k] = drot.column(k).into_owned();
+        }
+        DevicePoint { p, dtarget, db, dmeas }
+    }
+}

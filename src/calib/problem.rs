@@ -1,0 +1,180 @@
+//! The identification problem: equations + unknowns (a subset of the
+//! parametrisation's coordinates), with `J^T J` and `J^T r` accumulated
+//! configuration by configuration (never storing `J`), split over threads.
+
+use super::equations::{Block, Equations};
+use super::gauge::Parametrisation;
+use super::lm::LeastSquares;
+use super::model::CalibModel;
+use nalgebra::{DMatrix, DVector};
+
+/// Poses per thread below which accumulation stays on one thread.
+const PARALLEL_MIN_POSES: usize = 256;
+
+/// Equations with a set of active unknowns.
+pub struct Problem<'a> {
+    /// The equations over the data.
+    pub equations: &'a dyn Equations,
+    /// The unknowns.
+    pub param: &'a Parametrisation,
+    /// Indices into `param.coords` of the unknowns being solved for; the
+    /// others stay at zero (their file values).
+    pub active: Vec<usize>,
+    /// `(active column, parameter index, weight)` for every component.
+    map: Vec<(usize, usize, f64)>,
+}
+
+/// Normal equations of one pass.
+pub struct Normal {
+    /// `sum r^2`.
+    pub cost: f64,
+    /// `J^T J`.
+    pub jtj: DMatrix<f64>,
+    /// `J^T r`.
+    pub jtr: DVector<f64>,
+    /// Residual count.
+    pub residuals: usize,
+}
+
+impl<'a> Problem<'a> {
+    /// A problem solving for the coordinates `active`.
+    pub fn new(equations: &'a dyn Equations, param: &'a Parametrisation, active: Vec<usize>) -> Problem<'a> {
+        let mut map = Vec::new();
+        for (col, &c) in active.iter().enumerate() {
+            for &(i, w) in &param.coords[c].components {
+                map.push((col, i, w));
+            }
+        }
+        Problem {
+            equations,
+            param,
+            active,
+            map,
+        }
+    }
+
+    /// Full coordinate vector from active unknowns.
+    pub fn full(&self, x: &[f64]) -> Vec<f64> {
+        let mut z = vec![0.0; self.param.coords.len()];
+        for (j, &c) in self.active.iter().enumerate() {
+            z[c] = x[j];
+        }
+        z
+    }
+
+    /// The prepared model at active unknowns `x`.
+    pub fn model(&self, x: &[f64]) -> CalibModel {
+        CalibModel::new(&self.param.params(&self.full(x)))
+    }
+
+    fn accumulate_range(&self, model: &CalibModel, poses: std::ops::Range<usize>, jac: bool) -> Result<Normal, String> {
+        let n = self.active.len();
+        let mut jtj = DMatrix::zeros(if jac { n } else { 0 }, if jac { n } else { 0 });
+        let mut jtr = DVector::zeros(if jac { n } else { 0 });
+        let mut cost = 0.0;
+        let mut residuals = 0;
+        let mut block = Block::new();
+        let mut row = vec![0.0; n];
+        let mut nz: Vec<usize> = Vec::with_capacity(n);
+        for k in poses {
+            self.equations.eval(model, k, &mut block, jac).map_err(|e| e.to_string())?;
+            for a in 0..block.m {
+                let r = block.r[a];
+                if !r.is_finite() {
+                    return Err(format!("configuration {k}: residual is not finite"));
+                }
+                cost += r * r;
+                residuals += 1;
+                if !jac {
+                    continue;
+                }
+                row.fill(0.0);
+                let jrow = &block.jac[a];
+                for &(col, i, w) in &self.map {
+                    row[col] += w * jrow[i];
+                }
+                nz.clear();
+                nz.extend((0..n).filter(|&j| row[j] != 0.0));
+                for (p, &i) in nz.iter().enumerate() {
+                    let ri = row[i];
+                    jtr[i] += ri * r;
+                    for &j in &nz[p..] {
+                        jtj[(i, j)] += ri * row[j];
+                    }
+                }
+            }
+        }
+        Ok(Normal {
+            cost,
+            jtj,
+            jtr,
+            residuals,
+        })
+    }
+
+    /// Cost and (if `jac`) normal equations at active unknowns `x`.
+    pub fn normal(&self, x: &[f64], jac: bool) -> Result<Normal, String> {
+        let model = self.model(x);
+        let poses = self.equations.poses();
+        let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(8);
+        let mut total = if poses < 2 * PARALLEL_MIN_POSES || threads < 2 {
+            self.accumulate_range(&model, 0..poses, jac)?
+        } else {
+            let chunk = poses.div_ceil(threads);
+            let parts: Vec<Result<Normal, String>> = std::thread::scope(|s| {
+                let handles: Vec<_> = (0..threads)
+                    .map(|t| {
+                        let range = (t * chunk).min(poses)..((t + 1) * chunk).min(poses);
+                        let model = &model;
+                        s.spawn(move || self.accumulate_range(model, range, jac))
+                    })
+                    .collect();
+                handles.into_iter().map(|h| h.join().expect("accumulation thread panicked")).collect()
+            });
+            let mut it = parts.into_iter();
+            let mut acc = it.next().expect("at least one thread")?;
+            for p in it {
+                let p = p?;
+                acc.cost += p.cost;
+                acc.residuals += p.residuals;
+                if jac {
+                    acc.jtj += p.jtj;
+                    acc.jtr += p.jtr;
+                }
+            }
+            acc
+        };
+        if jac {
+            let n = self.active.len();
+            for i in 0..n {
+                for j in 0..i {
+                    total.jtj[(i, j)] = total.jtj[(j, i)];
+                }
+            }
+        }
+        Ok(total)
+    }
+
+    /// Residuals of every configuration at active unknowns `x` (for reports).
+    pub fn residuals(&self, x: &[f64]) -> Result<Vec<Vec<f64>>, String> {
+        let model = self.model(x);
+        let mut block = Block::new();
+        (0..self.equations.poses())
+            .map(|k| {
+                self.equations.eval(&model, k, &mut block, false).map_err(|e| e.to_string())?;
+                Ok(block.r[..block.m].to_vec())
+            })
+            .collect()
+    }
+}
+
+impl LeastSquares for Problem<'_> {
+    fn dim(&self) -> usize {
+        self.active.len()
+    }
+
+    fn normal_equations(&self, x: &DVector<f64>) -> Result<(f64, DMatrix<f64>, DVector<f64>), String> {
+        let n = self.normal(x.as_slice(), true)?;
+        Ok((n.cost, n.jtj, n.jtr))
+    }
+}
