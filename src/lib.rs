@@ -29,10 +29,15 @@
 //! assert!((sol.pose.p - pose.p).norm() < 1e-9);
 //! ```
 
+// Numeric kernels index several arrays with one loop variable, and
+// `!(x > y)` is used on purpose so that NaN fails the test.
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
+
+pub mod calib;
 pub mod io;
 pub mod kinematics;
-pub mod calib;
 pub mod params;
+pub mod report;
 pub mod robot;
 pub mod rotation;
 pub mod sim;

@@ -1,6 +1,8 @@
 //! The `hexcal` command line: the only place that prints. Library errors are
 //! turned into one-line messages and a non-zero exit status.
 
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
+
 mod cli;
 
 fn main() {

@@ -3,7 +3,9 @@
 //! sensor readings the real cell would give (MODEL.md section 7).
 
 use crate::kinematics::{Kinematics, KinematicsError, Readings};
-use crate::params::{leg_offset, target_offset, Geometry, ParamVector, LEG_PARAMS, N_PARAMS, TARGET_OFFSET};
+use crate::params::{
+    leg_offset, target_offset, Geometry, ParamVector, LEG_PARAMS, N_PARAMS, TARGET_OFFSET,
+};
 use crate::robot::{Pose, Workspace};
 use crate::rotation::kabsch;
 use nalgebra::Vector3;
@@ -51,7 +53,12 @@ pub fn paper_amplitudes() -> ParamVector {
 
 /// Add independent uniform errors in `[-amp_k, amp_k]` to every parameter
 /// `k` whose `keep[k]` is false.
-pub fn perturb(g: &Geometry, amplitudes: &ParamVector, keep: &[bool; N_PARAMS], rng: &mut SimRng) -> Geometry {
+pub fn perturb(
+    g: &Geometry,
+    amplitudes: &ParamVector,
+    keep: &[bool; N_PARAMS],
+    rng: &mut SimRng,
+) -> Geometry {
     let mut v = g.to_vector();
     for k in 0..N_PARAMS {
         // Draw for every parameter so that keeping one leaves the others'
@@ -92,7 +99,12 @@ pub fn random_box_pose(ws: &Workspace, rng: &mut SimRng) -> Pose {
 }
 
 /// `count` random poses of the workspace box that every joint limit allows.
-pub fn random_poses(kin: &Kinematics, ws: &Workspace, count: usize, rng: &mut SimRng) -> Result<Vec<Pose>, NotEnoughPoses> {
+pub fn random_poses(
+    kin: &Kinematics,
+    ws: &Workspace,
+    count: usize,
+    rng: &mut SimRng,
+) -> Result<Vec<Pose>, NotEnoughPoses> {
     let max_attempts = 1000 * count.max(1) + 10_000;
     let mut out = Vec::with_capacity(count);
     let mut attempts = 0;
@@ -193,7 +205,12 @@ pub fn noisy_device(reading: &Pose, noise: &NoiseModel, rng: &mut SimRng) -> Pos
 
 /// Simulate the cell at one pose: exact readings from the inverse
 /// kinematics, plus noise.
-pub fn simulate_pose(kin: &Kinematics, pose: &Pose, noise: &NoiseModel, rng: &mut SimRng) -> Result<Sample, KinematicsError> {
+pub fn simulate_pose(
+    kin: &Kinematics,
+    pose: &Pose,
+    noise: &NoiseModel,
+    rng: &mut SimRng,
+) -> Result<Sample, KinematicsError> {
     let joints = kin.inverse_checked(pose)?;
     let mut readings = kin.readings(&joints);
     let nl = normal(noise.leg);

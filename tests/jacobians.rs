@@ -15,7 +15,12 @@ fn check(method: Method, weighted: bool) {
     let nominal = example_robot();
     // Generic parameters: everything perturbed, defects included.
     let truth = common::actual(&nominal, 21, &[]);
-    let data = common::dataset(&truth, &common::poses(&truth, 4, 5), &NoiseModel::paper(), 9);
+    let data = common::dataset(
+        &truth,
+        &common::poses(&truth, 4, 5),
+        &NoiseModel::paper(),
+        9,
+    );
     // Evaluate away from the truth so residuals are not zero.
     let at = common::actual(&truth, 22, &[]).geometry.to_vector();
     let weights = weighted.then(|| Weighting {
@@ -44,7 +49,12 @@ fn check(method: Method, weighted: bool) {
             let fd: Vec<f64> = (0..m).map(|a| (bp.r[a] - bm.r[a]) / (2.0 * h)).collect();
             let an: Vec<f64> = (0..m).map(|a| block.jac[a][p]).collect();
             let norm = fd.iter().map(|x| x * x).sum::<f64>().sqrt();
-            let err = fd.iter().zip(&an).map(|(f, a)| (f - a).powi(2)).sum::<f64>().sqrt();
+            let err = fd
+                .iter()
+                .zip(&an)
+                .map(|(f, a)| (f - a).powi(2))
+                .sum::<f64>()
+                .sqrt();
             assert!(
                 err <= 1e-6 * norm.max(1e-6),
                 "{} weighted={weighted} pose {k} column {}: |analytic - fd| = {err:e}, |fd| = {norm:e}",

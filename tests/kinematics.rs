@@ -64,7 +64,11 @@ fn newton_warm_start_converges_in_few_iterations() {
             p: w[1].p + nalgebra::Vector3::new(0.01, 0.02, -0.01),
         };
         let sol = fk::newton(&kin, &r.legs, &near, &Default::default()).unwrap();
-        assert!(sol.iterations <= 3, "{} iterations from a nearby start", sol.iterations);
+        assert!(
+            sol.iterations <= 3,
+            "{} iterations from a nearby start",
+            sol.iterations
+        );
     }
 }
 
@@ -108,7 +112,10 @@ fn unreachable_pose_names_the_limit() {
     let kin = Kinematics::new(&robot);
     let high = robot.workspace.pose_at(&[0.0, 0.0, 300.0, 0.0, 0.0, 0.0]);
     let err = kin.inverse_checked(&high).unwrap_err().to_string();
-    assert!(err.contains("stroke q3") && err.contains("[505, 805] mm"), "{err}");
+    assert!(
+        err.contains("stroke q3") && err.contains("[505, 805] mm"),
+        "{err}"
+    );
     let tilted = robot.workspace.pose_at(&[0.0, 0.0, 0.0, 0.0, 0.9, 0.0]);
     let err = kin.inverse_checked(&tilted).unwrap_err().to_string();
     assert!(err.contains("limit"), "{err}");
@@ -135,15 +142,25 @@ fn simulated_noise_has_the_documented_spread() {
     let nf = n as f64;
     let rel = |got: f64, want: f64| (got / want - 1.0).abs();
     assert!(rel((sl / nf).sqrt(), 0.004) < 0.03, "leg sigma");
-    assert!(rel((se / nf).sqrt(), 0.001f64.to_radians()) < 0.03, "encoder sigma");
+    assert!(
+        rel((se / nf).sqrt(), 0.001f64.to_radians()) < 0.03,
+        "encoder sigma"
+    );
     // Three points: the centroid's coordinate sigma is 5 um / sqrt(3).
-    assert!(rel((sp / nf).sqrt(), 0.005 / 3f64.sqrt()) < 0.03, "device position sigma");
+    assert!(
+        rel((sp / nf).sqrt(), 0.005 / 3f64.sqrt()) < 0.03,
+        "device position sigma"
+    );
     // Rotation angle: sigma per axis about x, y is s/(r sqrt(3/2)), about z
     // s/(r sqrt 3); the RMS angle is the root of their sum of squares.
     let s_xy = 0.005 / (100.0 * 1.5f64.sqrt());
     let s_z = 0.005 / (100.0 * 3f64.sqrt());
     let want = (2.0 * s_xy * s_xy + s_z * s_z).sqrt();
-    assert!(rel((sr / nf).sqrt(), want) < 0.03, "device rotation sigma {} vs {want}", (sr / nf).sqrt());
+    assert!(
+        rel((sr / nf).sqrt(), want) < 0.03,
+        "device rotation sigma {} vs {want}",
+        (sr / nf).sqrt()
+    );
 }
 
 #[test]

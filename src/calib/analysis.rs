@@ -63,26 +63,15 @@ fn scaled(jtj: &DMatrix<f64>, s: &[f64]) -> DMatrix<f64> {
     DMatrix::from_fn(jtj.nrows(), jtj.ncols(), |i, j| jtj[(i, j)] * s[i] * s[j])
 }
 
-fn singular_values(c: &DMatrix<f64>) -> Vec<f64> {
-    if c.nrows() == 0 {
-        return vec![];
-    }
-    let eig = c.clone().symmetric_eigen();
-    let mut sv: Vec<f64> = eig.eigenvalues.iter().map(|l| l.max(0.0).sqrt()).collect();
-    sv.sort_by(|a, b| b.total_cmp(a));
-    let top = sv[0].max(1e-300);
-    sv.iter().map(|s| s / top).collect()
-}
-
-/// Analyse `J^T J` of `residuals` residuals. `keep_priority[j]` breaks ties
-/// between equally informative unknowns: the one with the lower value is
-/// kept (so that, e.g., an encoder offset rather than a frame angle is the
-/// one held fixed).
-pub fn observability(jtj: &DMatrix<f64>, residuals: usize, keep_priority: &[u32]) -> Observability {
+/// The identifiable unknowns (in pivot order) and the dependent ones with
+/// their groups, by pivoted Cholesky of the column-scaled `J^T J`.
+/// `keep_priority[j]` breaks ties between equally informative unknowns:
+/// the one with the lower value is kept (so that, e.g., an encoder offset
+/// rather than a frame angle is the one held fixed).
+pub fn rank_revealing(jtj: &DMatrix<f64>, keep_priority: &[u32]) -> (Vec<usize>, Vec<Dependency>) {
     let n = jtj.nrows();
     let s = scales(jtj);
     let c = scaled(jtj, &s);
-    // Pivoted Cholesky on the scaled matrix (unit diagonal where non-zero).
     let mut l = DMatrix::<f64>::zeros(n, n);
     let mut d: Vec<f64> = (0..n).map(|j| c[(j, j)]).collect();
     let mut chosen: Vec<usize> = Vec::new();
@@ -115,34 +104,65 @@ pub fn observability(jtj: &DMatrix<f64>, residuals: usize, keep_priority: &[u32]
     let rank = chosen.len();
     // Groups: express each dependent scaled column in the kept ones.
     let mut dependent = Vec::new();
-    let ckk = DMatrix::from_fn(rank, rank, |a, b| c[(chosen[a], chosen[b])]);
-    let ckk_chol = ckk.clone().cholesky();
-    for &j in &remaining {
-        let rhs = DVector::from_fn(rank, |a, _| c[(chosen[a], j)]);
-        let mut tied: Vec<(usize, f64)> = match &ckk_chol {
-            Some(ch) => {
-                let coef = ch.solve(&rhs);
-                (0..rank).map(|a| (chosen[a], coef[a])).filter(|(_, w)| w.abs() > 0.01).collect()
-            }
-            None => vec![],
-        };
-        tied.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
-        tied.truncate(8);
-        dependent.push(Dependency { coordinate: j, tied_to: tied });
+    if !remaining.is_empty() {
+        let ckk = DMatrix::from_fn(rank, rank, |a, b| c[(chosen[a], chosen[b])]);
+        let ckk_chol = ckk.cholesky();
+        for &j in &remaining {
+            let rhs = DVector::from_fn(rank, |a, _| c[(chosen[a], j)]);
+            let mut tied: Vec<(usize, f64)> = match &ckk_chol {
+                Some(ch) => {
+                    let coef = ch.solve(&rhs);
+                    (0..rank)
+                        .map(|a| (chosen[a], coef[a]))
+                        .filter(|(_, w)| w.abs() > 0.01)
+                        .collect()
+                }
+                None => vec![],
+            };
+            tied.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
+            tied.truncate(8);
+            dependent.push(Dependency {
+                coordinate: j,
+                tied_to: tied,
+            });
+        }
     }
-    let sv_kept = singular_values(&ckk);
+    (chosen, dependent)
+}
+
+fn eigenvalues(c: &DMatrix<f64>) -> Vec<f64> {
+    let mut ev: Vec<f64> = c
+        .clone()
+        .symmetric_eigen()
+        .eigenvalues
+        .iter()
+        .map(|l| l.max(0.0))
+        .collect();
+    ev.sort_by(|a, b| b.total_cmp(a));
+    ev
+}
+
+/// Analyse `J^T J` of `residuals` residuals: rank, dependent groups (see
+/// [`rank_revealing`]), singular values and observability indices.
+pub fn observability(jtj: &DMatrix<f64>, residuals: usize, keep_priority: &[u32]) -> Observability {
+    let n = jtj.nrows();
+    let (kept, dependent) = rank_revealing(jtj, keep_priority);
+    let rank = kept.len();
+    let c = scaled(jtj, &scales(jtj));
+    let ev_all = if n > 0 { eigenvalues(&c) } else { vec![] };
+    let ev_kept = if rank == n {
+        ev_all.clone()
+    } else {
+        eigenvalues(&DMatrix::from_fn(rank, rank, |a, b| c[(kept[a], kept[b])]))
+    };
+    let top = ev_all.first().copied().unwrap_or(0.0).sqrt().max(1e-300);
+    let sv_kept: Vec<f64> = ev_kept.iter().map(|l| l.sqrt()).collect();
     let (smax, smin) = (
         sv_kept.first().copied().unwrap_or(0.0),
         sv_kept.last().copied().unwrap_or(0.0),
     );
-    // Absolute singular values of the kept block for the indices.
-    let abs_top = if rank > 0 {
-        ckk.clone().symmetric_eigen().eigenvalues.iter().fold(0.0f64, |m, &x| m.max(x)).sqrt()
-    } else {
-        0.0
-    };
     let geo = if rank > 0 {
-        (sv_kept.iter().map(|x| (x * abs_top).max(1e-300).ln()).sum::<f64>() / rank as f64).exp()
+        (sv_kept.iter().map(|x| x.max(1e-300).ln()).sum::<f64>() / rank as f64).exp()
     } else {
         0.0
     };
@@ -150,12 +170,16 @@ pub fn observability(jtj: &DMatrix<f64>, residuals: usize, keep_priority: &[u32]
         parameters: n,
         residuals,
         rank,
-        singular_values: singular_values(&c),
-        kept: chosen,
+        singular_values: ev_all.iter().map(|l| l.sqrt() / top).collect(),
+        kept,
         dependent,
-        condition_number: if smin > 0.0 { smax / smin } else { f64::INFINITY },
+        condition_number: if smin > 0.0 {
+            smax / smin
+        } else {
+            f64::INFINITY
+        },
         borm_menq_o1: geo / (residuals.max(1) as f64).sqrt(),
-        noise_amplification_o4: (smin * abs_top).powi(2) / (smax * abs_top).max(1e-300),
+        noise_amplification_o4: smin * smin / smax.max(1e-300),
     }
 }
 
@@ -166,7 +190,9 @@ pub fn inverse_normal(jtj: &DMatrix<f64>) -> Option<DMatrix<f64>> {
         return None;
     }
     let inv = scaled(jtj, &s).cholesky()?.inverse();
-    Some(DMatrix::from_fn(jtj.nrows(), jtj.ncols(), |i, j| inv[(i, j)] * s[i] * s[j]))
+    Some(DMatrix::from_fn(jtj.nrows(), jtj.ncols(), |i, j| {
+        inv[(i, j)] * s[i] * s[j]
+    }))
 }
 
 #[cfg(test)]
@@ -176,12 +202,19 @@ mod tests {
     #[test]
     fn duplicate_column_is_dependent_and_priority_decides() {
         // J columns: c0, c1 = c0, c2 independent.
-        let j = DMatrix::from_row_slice(4, 3, &[1.0, 1.0, 0.0, 2.0, 2.0, 1.0, 0.0, 0.0, 3.0, 1.0, 1.0, -1.0]);
+        let j = DMatrix::from_row_slice(
+            4,
+            3,
+            &[1.0, 1.0, 0.0, 2.0, 2.0, 1.0, 0.0, 0.0, 3.0, 1.0, 1.0, -1.0],
+        );
         let jtj = j.transpose() * &j;
         let o = observability(&jtj, 4, &[1, 0, 0]);
         assert_eq!(o.rank, 2);
         assert_eq!(o.dependent.len(), 1);
-        assert_eq!(o.dependent[0].coordinate, 0, "column 0 has the lower keep priority");
+        assert_eq!(
+            o.dependent[0].coordinate, 0,
+            "column 0 has the lower keep priority"
+        );
         assert_eq!(o.dependent[0].tied_to.len(), 1);
         assert_eq!(o.dependent[0].tied_to[0].0, 1);
         assert!((o.dependent[0].tied_to[0].1 - 1.0).abs() < 1e-9);

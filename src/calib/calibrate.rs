@@ -3,14 +3,18 @@
 //! identify, solve, and describe the result (rank, uncertainties, flags).
 
 use super::analysis::{self, Observability};
-use super::equations::{m1::M1, m2::M2, m2_distance::M2Distance, m3::M3, Data, Equations, MeasurementNoise, Weighting};
+use super::equations::{
+    m1::M1, m2::M2, m2_distance::M2Distance, m3::M3, Data, Equations, MeasurementNoise, Weighting,
+};
 use super::gauge::{ParamRole, Parametrisation};
 use super::lm::{self, LmOptions, LmReport};
 use super::model::CalibModel;
 use super::problem::Problem;
 use super::spec::Method;
 use crate::io::table::{Dataset, MissingColumns};
-use crate::params::{leg_offset, match_params, param_name, param_unit, Geometry, PatternError, LEG_PARAMS, N_PARAMS};
+use crate::params::{
+    leg_offset, match_params, param_name, param_unit, Geometry, PatternError, LEG_PARAMS, N_PARAMS,
+};
 use crate::robot::Robot;
 use crate::sim::{self, NoiseModel};
 use nalgebra::DVector;
@@ -142,8 +146,10 @@ pub struct Calibration {
     pub robot: Robot,
     /// Solver report.
     pub lm: LmReport,
-    /// Observability at the start (chooses the identified unknowns).
-    pub start_observability: Observability,
+    /// Rank at the start, which chooses the identified unknowns.
+    pub start_rank: usize,
+    /// Unknowns held at the start because the data cannot identify them.
+    pub start_dependent: Vec<analysis::Dependency>,
     /// Observability at the solution.
     pub observability: Observability,
     /// Labels of the unknowns (indices of the observability results).
@@ -169,7 +175,11 @@ pub struct Calibration {
 }
 
 /// Build the equations of a method over a data set.
-pub fn equations<'a>(method: Method, data: &'a Dataset, weights: Option<Weighting>) -> Box<dyn Equations + 'a> {
+pub fn equations<'a>(
+    method: Method,
+    data: &'a Dataset,
+    weights: Option<Weighting>,
+) -> Box<dyn Equations + 'a> {
     let d = Data {
         legs: data.legs.as_deref().unwrap_or(&[]),
         phi: data.encoders.as_deref(),
@@ -186,12 +196,18 @@ pub fn equations<'a>(method: Method, data: &'a Dataset, weights: Option<Weightin
 fn free_mask(opts: &CalibrationOptions) -> Result<[bool; N_PARAMS], CalibError> {
     let mut free = opts.method.default_free(opts.ujoint_defects);
     for p in &opts.free {
-        for i in match_params(p).map_err(|source| CalibError::Pattern { option: "--free", source })? {
+        for i in match_params(p).map_err(|source| CalibError::Pattern {
+            option: "--free",
+            source,
+        })? {
             free[i] = true;
         }
     }
     for p in &opts.fix {
-        for i in match_params(p).map_err(|source| CalibError::Pattern { option: "--fix", source })? {
+        for i in match_params(p).map_err(|source| CalibError::Pattern {
+            option: "--fix",
+            source,
+        })? {
             free[i] = false;
         }
     }
@@ -236,7 +252,11 @@ struct Setup<'a> {
     priority: Vec<u32>,
 }
 
-fn setup<'a>(robot: &Robot, data: &'a Dataset, opts: &CalibrationOptions) -> Result<Setup<'a>, CalibError> {
+fn setup<'a>(
+    robot: &Robot,
+    data: &'a Dataset,
+    opts: &CalibrationOptions,
+) -> Result<Setup<'a>, CalibError> {
     check_data(data, opts.method)?;
     let free = free_mask(opts)?;
     let param = Parametrisation::new(&robot.geometry, &free);
@@ -249,46 +269,85 @@ fn setup<'a>(robot: &Robot, data: &'a Dataset, opts: &CalibrationOptions) -> Res
     });
     let eqs = equations(opts.method, data, weights);
     let priority = keep_priority(&param);
-    Ok(Setup { param, eqs, priority })
+    Ok(Setup {
+        param,
+        eqs,
+        priority,
+    })
 }
 
 /// Observability of the method's unknowns at the robot file's parameters
 /// over the data's poses (no solving).
-pub fn observe(robot: &Robot, data: &Dataset, opts: &CalibrationOptions) -> Result<(Observability, Vec<String>), CalibError> {
+pub fn observe(
+    robot: &Robot,
+    data: &Dataset,
+    opts: &CalibrationOptions,
+) -> Result<(Observability, Vec<String>), CalibError> {
     let s = setup(robot, data, opts)?;
     let all: Vec<usize> = (0..s.param.coords.len()).collect();
     let problem = Problem::new(s.eqs.as_ref(), &s.param, all);
-    let n = problem.normal(&vec![0.0; problem.active.len()], true).map_err(CalibError::StartNotComputable)?;
+    let n = problem
+        .normal(&vec![0.0; problem.active.len()], true)
+        .map_err(CalibError::StartNotComputable)?;
     let obs = analysis::observability(&n.jtj, n.residuals, &s.priority);
-    Ok((obs, s.param.coords.iter().map(|c| c.label.clone()).collect()))
+    Ok((
+        obs,
+        s.param.coords.iter().map(|c| c.label.clone()).collect(),
+    ))
 }
 
 /// Identify the parameters of `robot` (the nominal or current robot file)
 /// from `data`.
-pub fn calibrate(robot: &Robot, data: &Dataset, opts: &CalibrationOptions) -> Result<Calibration, CalibError> {
+pub fn calibrate(
+    robot: &Robot,
+    data: &Dataset,
+    opts: &CalibrationOptions,
+) -> Result<Calibration, CalibError> {
     let s = setup(robot, data, opts)?;
     let param = &s.param;
     let ncoord = param.coords.len();
     let all: Vec<usize> = (0..ncoord).collect();
     let full_problem = Problem::new(s.eqs.as_ref(), param, all.clone());
-    let n0 = full_problem.normal(&vec![0.0; ncoord], true).map_err(CalibError::StartNotComputable)?;
-    let start_obs = analysis::observability(&n0.jtj, n0.residuals, &s.priority);
-    let mut active = start_obs.kept.clone();
+    let n0 = full_problem
+        .normal(&vec![0.0; ncoord], true)
+        .map_err(CalibError::StartNotComputable)?;
+    let (kept, start_dependent) = analysis::rank_revealing(&n0.jtj, &s.priority);
+    let mut active = kept;
     active.sort_unstable();
     let problem = Problem::new(s.eqs.as_ref(), param, active.clone());
-    let report = lm::minimize(&problem, DVector::zeros(active.len()), &opts.lm);
+    let nact = active.len();
+    // The start's normal equations restricted to the active unknowns.
+    let sub = |m: &nalgebra::DMatrix<f64>| {
+        nalgebra::DMatrix::from_fn(nact, nact, |a, b| m[(active[a], active[b])])
+    };
+    let start = (
+        n0.cost,
+        sub(&n0.jtj),
+        DVector::from_fn(nact, |a, _| n0.jtr[active[a]]),
+    );
+    let report = lm::minimize_from(&problem, DVector::zeros(nact), Some(start), &opts.lm);
     let x = report.x.as_slice().to_vec();
     let z = problem.full(&x);
     let pv = param.params(&z);
 
-    // Observability and covariance at the solution.
-    let nf = full_problem.normal(&z, true).map_err(CalibError::StartNotComputable)?;
-    let obs = analysis::observability(&nf.jtj, nf.residuals, &s.priority);
-    let na = problem.normal(&x, true).map_err(CalibError::StartNotComputable)?;
-    let m = na.residuals;
-    let nact = active.len();
-    let s2 = if m > nact { report.cost / (m - nact) as f64 } else { f64::NAN };
-    let inv = analysis::inverse_normal(&na.jtj);
+    // Observability and covariance at the solution (the solver's last
+    // normal equations when every unknown is active).
+    let full_jtj = if nact == ncoord {
+        report.jtj.clone()
+    } else {
+        full_problem
+            .normal(&z, true)
+            .map_err(CalibError::StartNotComputable)?
+            .jtj
+    };
+    let m = n0.residuals;
+    let obs = analysis::observability(&full_jtj, m, &s.priority);
+    let s2 = if m > nact {
+        report.cost / (m - nact) as f64
+    } else {
+        f64::NAN
+    };
+    let inv = analysis::inverse_normal(&report.jtj);
 
     // Per-parameter variances: P = base + S z, Var(P_i) = S_i Cov S_i^T.
     let mut comps: Vec<Vec<(usize, f64)>> = vec![vec![]; N_PARAMS];
@@ -345,7 +404,11 @@ pub fn calibrate(robot: &Robot, data: &Dataset, opts: &CalibrationOptions) -> Re
         for a in 0..nact {
             for b in a + 1..nact {
                 let c = inv[(a, b)] / (inv[(a, a)] * inv[(b, b)]).sqrt();
-                correlations.push((param.coords[active[a]].label.clone(), param.coords[active[b]].label.clone(), c));
+                correlations.push((
+                    param.coords[active[a]].label.clone(),
+                    param.coords[active[b]].label.clone(),
+                    c,
+                ));
             }
         }
         correlations.sort_by(|x, y| y.2.abs().total_cmp(&x.2.abs()));
@@ -355,9 +418,12 @@ pub fn calibrate(robot: &Robot, data: &Dataset, opts: &CalibrationOptions) -> Re
     // Unweighted residuals in mm.
     let raw = equations(opts.method, data, None);
     let raw_problem = Problem::new(raw.as_ref(), param, active.clone());
-    let residuals = raw_problem.residuals(&x).map_err(CalibError::StartNotComputable)?;
+    let residuals = raw_problem
+        .residuals(&x)
+        .map_err(CalibError::StartNotComputable)?;
     let count: usize = residuals.iter().map(|r| r.len()).sum();
-    let rms_mm = (residuals.iter().flatten().map(|r| r * r).sum::<f64>() / count.max(1) as f64).sqrt();
+    let rms_mm =
+        (residuals.iter().flatten().map(|r| r * r).sum::<f64>() / count.max(1) as f64).sqrt();
 
     // Restarts from perturbed starts.
     let amp = sim::paper_amplitudes();
@@ -366,7 +432,11 @@ pub fn calibrate(robot: &Robot, data: &Dataset, opts: &CalibrationOptions) -> Re
     for _ in 0..opts.restarts {
         let x0 = DVector::from_fn(nact, |a, _| {
             let i = param.coords[active[a]].components[0].0;
-            let scale = if param.coords[active[a]].components.len() > 1 { 1.0 } else { amp[i].max(1e-3) };
+            let scale = if param.coords[active[a]].components.len() > 1 {
+                1.0
+            } else {
+                amp[i].max(1e-3)
+            };
             rng.random_range(-1.0..=1.0) * scale
         });
         let rr = lm::minimize(&problem, x0, &opts.lm);
@@ -396,7 +466,8 @@ pub fn calibrate(robot: &Robot, data: &Dataset, opts: &CalibrationOptions) -> Re
         method: opts.method,
         robot: calibrated,
         lm: report,
-        start_observability: start_obs,
+        start_rank: nact,
+        start_dependent,
         observability: obs,
         coordinates: param.coords.iter().map(|c| c.label.clone()).collect(),
         parameters,

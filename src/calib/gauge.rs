@@ -8,7 +8,9 @@
 //! `B1, B2, B3`. The unknowns are therefore coordinates `z` along fixed
 //! directions of the parameter vector: `P(z) = P_file + sum_k z_k dir_k`.
 
-use crate::params::{leg_offset, param_name, param_unit, Geometry, ParamVector, LEG_PARAMS, N_PARAMS};
+use crate::params::{
+    leg_offset, param_name, param_unit, Geometry, ParamVector, LEG_PARAMS, N_PARAMS,
+};
 use crate::rotation::{euler, euler_angles};
 use nalgebra::{Matrix3, Vector3};
 
@@ -39,6 +41,10 @@ pub enum ParamRole {
     GaugeFixed,
 }
 
+/// A gauge point: leg index, offset of the point in the leg block, and its
+/// free directions with their labels.
+type GaugePoint = (usize, usize, Vec<(String, Vector3<f64>)>);
+
 /// The calibration unknowns of one problem.
 #[derive(Clone, Debug)]
 pub struct Parametrisation {
@@ -57,7 +63,11 @@ fn point(v: &ParamVector, leg: usize, off: usize) -> Vector3<f64> {
 
 /// Orthonormal gauge axes `(e1, e2)` of three points: `e1` along `P1 P2`,
 /// `e2` in the plane `P1 P2 P3`, normal to `e1`.
-fn gauge_axes(p1: &Vector3<f64>, p2: &Vector3<f64>, p3: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+fn gauge_axes(
+    p1: &Vector3<f64>,
+    p2: &Vector3<f64>,
+    p3: &Vector3<f64>,
+) -> (Vector3<f64>, Vector3<f64>) {
     let e1 = (p2 - p1).normalize();
     let t = p3 - p1;
     let e2 = (t - e1 * e1.dot(&t)).normalize();
@@ -72,9 +82,13 @@ impl Parametrisation {
         let base = start.to_vector();
         let mut roles = [ParamRole::Fixed; N_PARAMS];
         let mut coords = Vec::new();
-        let mut gauge_dirs: Vec<(usize, usize, Vec<(String, Vector3<f64>)>)> = Vec::new();
+        let mut gauge_dirs: Vec<GaugePoint> = Vec::new();
         for (off, letter) in [(leg_offset::A, "a"), (leg_offset::B, "b")] {
-            let (e1, e2) = gauge_axes(&point(&base, 0, off), &point(&base, 1, off), &point(&base, 2, off));
+            let (e1, e2) = gauge_axes(
+                &point(&base, 0, off),
+                &point(&base, 1, off),
+                &point(&base, 2, off),
+            );
             let (p1, p2) = (letter.to_uppercase() + "1", letter.to_uppercase() + "2");
             gauge_dirs.push((0, off, vec![]));
             gauge_dirs.push((1, off, vec![(format!("{letter}2 along {p1}{p2}"), e1)]));
@@ -83,7 +97,13 @@ impl Parametrisation {
                 off,
                 vec![
                     (format!("{letter}3 along {p1}{p2}"), e1),
-                    (format!("{letter}3 in plane {p1}{p2}{letter_up}3, normal to {p1}{p2}", letter_up = letter.to_uppercase()), e2),
+                    (
+                        format!(
+                            "{letter}3 in plane {p1}{p2}{letter_up}3, normal to {p1}{p2}",
+                            letter_up = letter.to_uppercase()
+                        ),
+                        e2,
+                    ),
                 ],
             ));
         }
@@ -111,7 +131,11 @@ impl Parametrisation {
             let o = leg * LEG_PARAMS + off;
             let all_free = (0..3).all(|k| free[o + k]);
             for k in 0..3 {
-                roles[o + k] = if free[o + k] { ParamRole::GaugeFixed } else { ParamRole::Fixed };
+                roles[o + k] = if free[o + k] {
+                    ParamRole::GaugeFixed
+                } else {
+                    ParamRole::Fixed
+                };
             }
             if !all_free || dirs.is_empty() {
                 continue;
@@ -122,12 +146,19 @@ impl Parametrisation {
             for (label, e) in dirs {
                 coords.push(Coordinate {
                     label,
-                    components: (0..3).map(|k| (o + k, e[k])).filter(|(_, w)| *w != 0.0).collect(),
+                    components: (0..3)
+                        .map(|k| (o + k, e[k]))
+                        .filter(|(_, w)| *w != 0.0)
+                        .collect(),
                     to_file: 1.0,
                 });
             }
         }
-        Parametrisation { base, coords, roles }
+        Parametrisation {
+            base,
+            coords,
+            roles,
+        }
     }
 
     /// Parameters at unknowns `z` (one value per coordinate).

@@ -11,7 +11,10 @@ pub trait LeastSquares {
     /// Number of unknowns.
     fn dim(&self) -> usize;
     /// The cost, `J^T J` and `J^T r` at `x`.
-    fn normal_equations(&self, x: &DVector<f64>) -> Result<(f64, DMatrix<f64>, DVector<f64>), String>;
+    fn normal_equations(
+        &self,
+        x: &DVector<f64>,
+    ) -> Result<(f64, DMatrix<f64>, DVector<f64>), String>;
 }
 
 /// Solver settings.
@@ -34,10 +37,10 @@ impl Default for LmOptions {
     fn default() -> Self {
         LmOptions {
             max_iterations: 200,
-            ftol: 1e-15,
+            ftol: 1e-12,
             xtol: 1e-13,
             gtol: 1e-13,
-            initial_damping: 1e-4,
+            initial_damping: 1e-9,
         }
     }
 }
@@ -67,7 +70,10 @@ impl Termination {
     pub fn converged(&self) -> bool {
         matches!(
             self,
-            Termination::ZeroResidual | Termination::CostConverged | Termination::StepConverged | Termination::GradientConverged
+            Termination::ZeroResidual
+                | Termination::CostConverged
+                | Termination::StepConverged
+                | Termination::GradientConverged
         )
     }
 }
@@ -87,27 +93,62 @@ pub struct LmReport {
     pub cost_history: Vec<f64>,
     /// Steps rejected because the model could not be evaluated there.
     pub rejected_not_computable: usize,
+    /// `J^T J` at the final unknowns (empty if the start was not computable).
+    pub jtj: DMatrix<f64>,
 }
+
+/// Normal equations at a point: cost, `J^T J`, `J^T r`.
+pub type NormalEquations = (f64, DMatrix<f64>, DVector<f64>);
 
 /// Minimise from `x0`.
 pub fn minimize(problem: &dyn LeastSquares, x0: DVector<f64>, opts: &LmOptions) -> LmReport {
+    minimize_from(problem, x0, None, opts)
+}
+
+/// Minimise from `x0`, reusing its normal equations when the caller has
+/// them already.
+pub fn minimize_from(
+    problem: &dyn LeastSquares,
+    x0: DVector<f64>,
+    start: Option<NormalEquations>,
+    opts: &LmOptions,
+) -> LmReport {
     let n = problem.dim();
     let mut x = x0;
-    let report = |x: DVector<f64>, cost: f64, termination, iterations, cost_history, rejected| LmReport {
-        x,
-        cost,
-        termination,
-        iterations,
-        cost_history,
-        rejected_not_computable: rejected,
+    let start = match start {
+        Some(s) => Ok(s),
+        None => problem.normal_equations(&x),
     };
-    let (mut cost, mut a, mut g) = match problem.normal_equations(&x) {
+    let (mut cost, mut a, mut g) = match start {
         Ok(v) => v,
-        Err(e) => return report(x, f64::NAN, Termination::NotComputableAtStart(e), 0, vec![], 0),
+        Err(e) => {
+            return LmReport {
+                x,
+                cost: f64::NAN,
+                termination: Termination::NotComputableAtStart(e),
+                iterations: 0,
+                cost_history: vec![],
+                rejected_not_computable: 0,
+                jtj: DMatrix::zeros(0, 0),
+            }
+        }
     };
+    macro_rules! report {
+        ($x:expr, $cost:expr, $t:expr, $it:expr, $h:expr, $rej:expr) => {
+            LmReport {
+                x: $x,
+                cost: $cost,
+                termination: $t,
+                iterations: $it,
+                cost_history: $h,
+                rejected_not_computable: $rej,
+                jtj: a,
+            }
+        };
+    }
     let mut history = vec![cost];
     if n == 0 || cost == 0.0 {
-        return report(x, cost, Termination::ZeroResidual, 0, history, 0);
+        return report!(x, cost, Termination::ZeroResidual, 0, history, 0);
     }
     // Moré scaling: running maximum of the column norms.
     let mut diag: Vec<f64> = (0..n).map(|j| a[(j, j)].max(1e-300)).collect();
@@ -118,7 +159,14 @@ pub fn minimize(problem: &dyn LeastSquares, x0: DVector<f64>, opts: &LmOptions) 
     let mut tries = 0;
     loop {
         if tries >= opts.max_iterations {
-            return report(x, cost, Termination::MaxIterations, iterations, history, rejected);
+            return report!(
+                x,
+                cost,
+                Termination::MaxIterations,
+                iterations,
+                history,
+                rejected
+            );
         }
         tries += 1;
         // Gradient test: cosine between r and each column of J.
@@ -126,7 +174,14 @@ pub fn minimize(problem: &dyn LeastSquares, x0: DVector<f64>, opts: &LmOptions) 
             .map(|j| g[j].abs() / (a[(j, j)].max(1e-300) * cost).sqrt())
             .fold(0.0, f64::max);
         if gmax <= opts.gtol {
-            return report(x, cost, Termination::GradientConverged, iterations, history, rejected);
+            return report!(
+                x,
+                cost,
+                Termination::GradientConverged,
+                iterations,
+                history,
+                rejected
+            );
         }
         // Solve (A + mu * D) dx = -g in scaled variables.
         let s: Vec<f64> = diag.iter().map(|d| 1.0 / d.sqrt()).collect();
@@ -147,7 +202,14 @@ pub fn minimize(problem: &dyn LeastSquares, x0: DVector<f64>, opts: &LmOptions) 
         let dx = DVector::from_fn(n, |i, _| dy[i] * s[i]);
         let xnorm: f64 = (0..n).map(|i| (x[i] / s[i]).powi(2)).sum::<f64>().sqrt();
         if dy.norm() <= opts.xtol * (xnorm + opts.xtol) {
-            return report(x, cost, Termination::StepConverged, iterations, history, rejected);
+            return report!(
+                x,
+                cost,
+                Termination::StepConverged,
+                iterations,
+                history,
+                rejected
+            );
         }
         let xt = &x + &dx;
         // Predicted reduction of the quadratic model.
@@ -170,10 +232,24 @@ pub fn minimize(problem: &dyn LeastSquares, x0: DVector<f64>, opts: &LmOptions) 
                 mu *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
                 nu = 2.0;
                 if cost == 0.0 {
-                    return report(x, cost, Termination::ZeroResidual, iterations, history, rejected);
+                    return report!(
+                        x,
+                        cost,
+                        Termination::ZeroResidual,
+                        iterations,
+                        history,
+                        rejected
+                    );
                 }
                 if rel <= opts.ftol {
-                    return report(x, cost, Termination::CostConverged, iterations, history, rejected);
+                    return report!(
+                        x,
+                        cost,
+                        Termination::CostConverged,
+                        iterations,
+                        history,
+                        rejected
+                    );
                 }
             }
             Ok(_) => {
@@ -187,7 +263,14 @@ pub fn minimize(problem: &dyn LeastSquares, x0: DVector<f64>, opts: &LmOptions) 
             }
         }
         if mu > 1e20 {
-            return report(x, cost, Termination::NoProgress, iterations, history, rejected);
+            return report!(
+                x,
+                cost,
+                Termination::NoProgress,
+                iterations,
+                history,
+                rejected
+            );
         }
     }
 }
@@ -203,7 +286,10 @@ mod tests {
         fn dim(&self) -> usize {
             2
         }
-        fn normal_equations(&self, x: &DVector<f64>) -> Result<(f64, DMatrix<f64>, DVector<f64>), String> {
+        fn normal_equations(
+            &self,
+            x: &DVector<f64>,
+        ) -> Result<(f64, DMatrix<f64>, DVector<f64>), String> {
             if x[0] > 1.5 {
                 return Err("outside".into());
             }
@@ -216,15 +302,30 @@ mod tests {
 
     #[test]
     fn solves_rosenbrock_and_reports_why() {
-        let rep = minimize(&Rosen, DVector::from_vec(vec![-1.2, 1.0]), &LmOptions::default());
+        let rep = minimize(
+            &Rosen,
+            DVector::from_vec(vec![-1.2, 1.0]),
+            &LmOptions::default(),
+        );
         assert!(rep.termination.converged(), "{:?}", rep.termination);
-        assert!((rep.x[0] - 1.0).abs() < 1e-10 && (rep.x[1] - 1.0).abs() < 1e-10, "{}", rep.x);
+        assert!(
+            (rep.x[0] - 1.0).abs() < 1e-10 && (rep.x[1] - 1.0).abs() < 1e-10,
+            "{}",
+            rep.x
+        );
         assert!(rep.cost_history.windows(2).all(|w| w[1] <= w[0]));
     }
 
     #[test]
     fn start_not_computable_is_reported() {
-        let rep = minimize(&Rosen, DVector::from_vec(vec![2.0, 1.0]), &LmOptions::default());
-        assert!(matches!(rep.termination, Termination::NotComputableAtStart(_)));
+        let rep = minimize(
+            &Rosen,
+            DVector::from_vec(vec![2.0, 1.0]),
+            &LmOptions::default(),
+        );
+        assert!(matches!(
+            rep.termination,
+            Termination::NotComputableAtStart(_)
+        ));
     }
 }

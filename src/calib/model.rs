@@ -85,7 +85,9 @@ impl CalibModel {
         let q3 = leg.gain * length + leg.l;
         let (s2, c2) = q2.sin_cos();
         let rxq = rx(q1);
-        let rzg = Matrix3::new(leg.cos_g, -leg.sin_g, 0.0, leg.sin_g, leg.cos_g, 0.0, 0.0, 0.0, 1.0);
+        let rzg = Matrix3::new(
+            leg.cos_g, -leg.sin_g, 0.0, leg.sin_g, leg.cos_g, 0.0, 0.0, 0.0, 1.0,
+        );
         let m = rxq * rzg;
         let w = Vector3::new(0.0, -q3 * s2, leg.d + q3 * c2);
         let t = m * w;
@@ -136,6 +138,11 @@ impl CalibModel {
             dmeas[k] = self.ra0.column(k).into_owned();
             dmeas[3 + k] = drot.column(k).into_owned();
         }
-        DevicePoint { p, dtarget, db, dmeas }
+        DevicePoint {
+            p,
+            dtarget,
+            db,
+            dmeas,
+        }
     }
 }

@@ -10,6 +10,8 @@ use nalgebra::{DMatrix, DVector};
 
 /// Poses per thread below which accumulation stays on one thread.
 const PARALLEL_MIN_POSES: usize = 256;
+/// Jacobian rows gathered before one `J_b^T J_b` product.
+const BATCH_ROWS: usize = 192;
 
 /// Equations with a set of active unknowns.
 pub struct Problem<'a> {
@@ -38,7 +40,11 @@ pub struct Normal {
 
 impl<'a> Problem<'a> {
     /// A problem solving for the coordinates `active`.
-    pub fn new(equations: &'a dyn Equations, param: &'a Parametrisation, active: Vec<usize>) -> Problem<'a> {
+    pub fn new(
+        equations: &'a dyn Equations,
+        param: &'a Parametrisation,
+        active: Vec<usize>,
+    ) -> Problem<'a> {
         let mut map = Vec::new();
         for (col, &c) in active.iter().enumerate() {
             for &(i, w) in &param.coords[c].components {
@@ -67,17 +73,48 @@ impl<'a> Problem<'a> {
         CalibModel::new(&self.param.params(&self.full(x)))
     }
 
-    fn accumulate_range(&self, model: &CalibModel, poses: std::ops::Range<usize>, jac: bool) -> Result<Normal, String> {
+    fn accumulate_range(
+        &self,
+        model: &CalibModel,
+        poses: std::ops::Range<usize>,
+        jac: bool,
+    ) -> Result<Normal, String> {
         let n = self.active.len();
-        let mut jtj = DMatrix::zeros(if jac { n } else { 0 }, if jac { n } else { 0 });
-        let mut jtr = DVector::zeros(if jac { n } else { 0 });
+        let nj = if jac { n } else { 0 };
+        let mut jtj = DMatrix::zeros(nj, nj);
+        let mut jtr = DVector::zeros(nj);
         let mut cost = 0.0;
         let mut residuals = 0;
         let mut block = Block::new();
-        let mut row = vec![0.0; n];
-        let mut nz: Vec<usize> = Vec::with_capacity(n);
+        // Rows are gathered into a batch and added with one matrix product
+        // (J_b^T J_b), which is much faster than row-by-row updates.
+        let mut jb = DMatrix::<f64>::zeros(BATCH_ROWS, nj);
+        let mut jbt = DMatrix::<f64>::zeros(nj, BATCH_ROWS);
+        let mut rb = DVector::<f64>::zeros(BATCH_ROWS);
+        let mut used = 0;
+        let flush = |jb: &DMatrix<f64>,
+                     jbt: &mut DMatrix<f64>,
+                     rb: &DVector<f64>,
+                     used: usize,
+                     jtj: &mut DMatrix<f64>,
+                     jtr: &mut DVector<f64>| {
+            if used == 0 {
+                return;
+            }
+            jb.transpose_to(jbt);
+            let jv = jb.rows(0, used);
+            let jtv = jbt.columns(0, used);
+            jtj.gemm(1.0, &jtv, &jv, 1.0);
+            jtr.gemv(1.0, &jtv, &rb.rows(0, used), 1.0);
+        };
         for k in poses {
-            self.equations.eval(model, k, &mut block, jac).map_err(|e| e.to_string())?;
+            self.equations
+                .eval(model, k, &mut block, jac)
+                .map_err(|e| e.to_string())?;
+            if jac && used + block.m > BATCH_ROWS {
+                flush(&jb, &mut jbt, &rb, used, &mut jtj, &mut jtr);
+                used = 0;
+            }
             for a in 0..block.m {
                 let r = block.r[a];
                 if !r.is_finite() {
@@ -88,21 +125,19 @@ impl<'a> Problem<'a> {
                 if !jac {
                     continue;
                 }
-                row.fill(0.0);
                 let jrow = &block.jac[a];
+                for col in 0..n {
+                    jb[(used, col)] = 0.0;
+                }
                 for &(col, i, w) in &self.map {
-                    row[col] += w * jrow[i];
+                    jb[(used, col)] += w * jrow[i];
                 }
-                nz.clear();
-                nz.extend((0..n).filter(|&j| row[j] != 0.0));
-                for (p, &i) in nz.iter().enumerate() {
-                    let ri = row[i];
-                    jtr[i] += ri * r;
-                    for &j in &nz[p..] {
-                        jtj[(i, j)] += ri * row[j];
-                    }
-                }
+                rb[used] = r;
+                used += 1;
             }
+        }
+        if jac {
+            flush(&jb, &mut jbt, &rb, used, &mut jtj, &mut jtr);
         }
         Ok(Normal {
             cost,
@@ -116,8 +151,10 @@ impl<'a> Problem<'a> {
     pub fn normal(&self, x: &[f64], jac: bool) -> Result<Normal, String> {
         let model = self.model(x);
         let poses = self.equations.poses();
-        let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(8);
-        let mut total = if poses < 2 * PARALLEL_MIN_POSES || threads < 2 {
+        let threads = std::thread::available_parallelism()
+            .map_or(1, |n| n.get())
+            .min(8);
+        let total = if poses < 2 * PARALLEL_MIN_POSES || threads < 2 {
             self.accumulate_range(&model, 0..poses, jac)?
         } else {
             let chunk = poses.div_ceil(threads);
@@ -129,7 +166,10 @@ impl<'a> Problem<'a> {
                         s.spawn(move || self.accumulate_range(model, range, jac))
                     })
                     .collect();
-                handles.into_iter().map(|h| h.join().expect("accumulation thread panicked")).collect()
+                handles
+                    .into_iter()
+                    .map(|h| h.join().expect("accumulation thread panicked"))
+                    .collect()
             });
             let mut it = parts.into_iter();
             let mut acc = it.next().expect("at least one thread")?;
@@ -144,14 +184,6 @@ impl<'a> Problem<'a> {
             }
             acc
         };
-        if jac {
-            let n = self.active.len();
-            for i in 0..n {
-                for j in 0..i {
-                    total.jtj[(i, j)] = total.jtj[(j, i)];
-                }
-            }
-        }
         Ok(total)
     }
 
@@ -161,7 +193,9 @@ impl<'a> Problem<'a> {
         let mut block = Block::new();
         (0..self.equations.poses())
             .map(|k| {
-                self.equations.eval(&model, k, &mut block, false).map_err(|e| e.to_string())?;
+                self.equations
+                    .eval(&model, k, &mut block, false)
+                    .map_err(|e| e.to_string())?;
                 Ok(block.r[..block.m].to_vec())
             })
             .collect()
@@ -173,7 +207,10 @@ impl LeastSquares for Problem<'_> {
         self.active.len()
     }
 
-    fn normal_equations(&self, x: &DVector<f64>) -> Result<(f64, DMatrix<f64>, DVector<f64>), String> {
+    fn normal_equations(
+        &self,
+        x: &DVector<f64>,
+    ) -> Result<(f64, DMatrix<f64>, DVector<f64>), String> {
         let n = self.normal(x.as_slice(), true)?;
         Ok((n.cost, n.jtj, n.jtr))
     }

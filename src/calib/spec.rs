@@ -25,7 +25,11 @@ pub struct Specification {
 impl Specification {
     /// Number of free variables per configuration.
     pub fn free_per_pose(&self) -> usize {
-        self.joints.iter().flatten().filter(|s| **s == JointStatus::Free).count()
+        self.joints
+            .iter()
+            .flatten()
+            .filter(|s| **s == JointStatus::Free)
+            .count()
     }
 }
 

@@ -34,14 +34,23 @@ fn measurement_csv(samples: &[sim::Sample]) -> String {
 
 pub fn run(seed: u64, out: &Path) -> Result<(), CliError> {
     let t0 = Instant::now();
-    std::fs::create_dir_all(out).map_err(|e| CliError(format!("{}: cannot create folder: {e}", out.display())))?;
+    std::fs::create_dir_all(out)
+        .map_err(|e| CliError(format!("{}: cannot create folder: {e}", out.display())))?;
     let nominal = example_robot();
     let mut actual = nominal.clone();
-    actual.geometry = sim::perturb(&nominal.geometry, &sim::paper_amplitudes(), &[false; N_PARAMS], &mut sim::rng(seed));
+    actual.geometry = sim::perturb(
+        &nominal.geometry,
+        &sim::paper_amplitudes(),
+        &[false; N_PARAMS],
+        &mut sim::rng(seed),
+    );
     actual.name = format!("{} (actual: perturbed, seed {seed})", nominal.name);
     write(out, "nominal.toml", &robot_to_toml(&nominal))?;
     write(out, "actual.toml", &robot_to_toml(&actual))?;
-    progress(&t0, "perturbed the built-in robot with the paper's error amplitudes");
+    progress(
+        &t0,
+        "perturbed the built-in robot with the paper's error amplitudes",
+    );
 
     let kin_nom = Kinematics::new(&nominal);
     let kin_act = Kinematics::new(&actual);
@@ -49,7 +58,11 @@ pub fn run(seed: u64, out: &Path) -> Result<(), CliError> {
     let poses = sim::random_poses(&kin_act, &actual.workspace, 16, &mut rng)?;
     let val_poses = sim::random_poses(&kin_act, &actual.workspace, 4, &mut rng)?;
     write(out, "poses.csv", &table::poses_to_csv(&poses))?;
-    write(out, "validation-poses.csv", &table::poses_to_csv(&val_poses))?;
+    write(
+        out,
+        "validation-poses.csv",
+        &table::poses_to_csv(&val_poses),
+    )?;
     let noise = NoiseModel::paper();
     let mut nrng = sim::rng(seed.wrapping_add(2));
     let simulate = |ps: &[Pose], rng: &mut sim::SimRng| -> Result<Vec<sim::Sample>, CliError> {
@@ -61,18 +74,32 @@ pub fn run(seed: u64, out: &Path) -> Result<(), CliError> {
     let val = simulate(&val_poses, &mut nrng)?;
     write(out, "data.csv", &measurement_csv(&data))?;
     write(out, "validation.csv", &measurement_csv(&val))?;
-    progress(&t0, "simulated 16 calibration and 4 validation poses with the paper's sensor noise");
+    progress(
+        &t0,
+        "simulated 16 calibration and 4 validation poses with the paper's sensor noise",
+    );
 
-    println!("hexcal demo (seed {seed}) on the built-in robot: {}", nominal.name);
+    println!(
+        "hexcal demo (seed {seed}) on the built-in robot: {}",
+        nominal.name
+    );
     println!("files in {}: nominal.toml actual.toml poses.csv data.csv validation-poses.csv validation.csv", out.display());
     println!();
     println!("Pose error of the nominal model (Newton FK from the measured leg readings vs the actual pose):");
-    println!("{:>10} {:>14} {:>16}", "pose", "position (mm)", "orientation (deg)");
+    println!(
+        "{:>10} {:>14} {:>16}",
+        "pose", "position (mm)", "orientation (deg)"
+    );
     let opts = fk::NewtonOptions::default();
     for (k, (s, p)) in val.iter().zip(&val_poses).enumerate() {
         let sol = fk::newton(&kin_nom, &s.readings.legs, &kin_nom.home, &opts)?;
         let (dp, dr) = sol.pose.distance(p);
-        println!("{:>10} {:>14.4} {:>16.5}", format!("val {}", k + 1), dp, dr.to_degrees());
+        println!(
+            "{:>10} {:>14.4} {:>16.5}",
+            format!("val {}", k + 1),
+            dp,
+            dr.to_degrees()
+        );
     }
     Ok(())
 }

@@ -42,7 +42,10 @@ pub struct IkArgs {
 }
 
 pub fn ik(a: IkArgs) -> Result<(), CliError> {
-    let inputs = [("--robot", a.robot.as_path()), ("--poses", a.poses.as_path())];
+    let inputs = [
+        ("--robot", a.robot.as_path()),
+        ("--poses", a.poses.as_path()),
+    ];
     check_outputs(&[&a.out], &inputs)?;
     let robot = load_robot(&a.robot)?;
     let pf = table::read_poses(&a.poses)?;
@@ -53,9 +56,12 @@ pub fn ik(a: IkArgs) -> Result<(), CliError> {
     header.extend(joint_columns());
     let mut rows = Vec::with_capacity(pf.poses.len());
     for (pose, line) in pf.poses.iter().zip(&pf.lines) {
-        let j = kin
-            .inverse_checked(pose)
-            .map_err(|e| CliError(format!("{}:{line}: pose not reachable: {e}", a.poses.display())))?;
+        let j = kin.inverse_checked(pose).map_err(|e| {
+            CliError(format!(
+                "{}:{line}: pose not reachable: {e}",
+                a.poses.display()
+            ))
+        })?;
         let mut row = table::readings_row(&kin.readings(&j));
         for q in &j.q {
             row.extend([q[0].to_degrees(), q[1].to_degrees(), q[2]]);
@@ -100,15 +106,25 @@ pub fn fk(a: FkArgs) -> Result<(), CliError> {
     let legs = data.legs.as_ref().expect("checked");
     for k in 0..data.len() {
         let line = data.lines[k];
-        let fail = |e: fk::FkError| CliError(format!("{}:{line}: forward kinematics failed: {e}", a.data.display()));
+        let fail = |e: fk::FkError| {
+            CliError(format!(
+                "{}:{line}: forward kinematics failed: {e}",
+                a.data.display()
+            ))
+        };
         let pose = if a.encoders {
-            fk::closed_form(&kin, &legs[k], &data.encoders.as_ref().expect("checked")[k]).map_err(fail)?
+            fk::closed_form(&kin, &legs[k], &data.encoders.as_ref().expect("checked")[k])
+                .map_err(fail)?
         } else {
             // Warm start from the previous pose; from home if that fails.
             let start = poses.last().copied().unwrap_or(kin.home);
             match fk::newton(&kin, &legs[k], &start, &opts) {
                 Ok(s) => s.pose,
-                Err(_) => fk::newton(&kin, &legs[k], &kin.home, &opts).map_err(fail)?.pose,
+                Err(_) => {
+                    fk::newton(&kin, &legs[k], &kin.home, &opts)
+                        .map_err(fail)?
+                        .pose
+                }
             }
         };
         poses.push(pose);
@@ -140,7 +156,10 @@ pub fn perturb(a: PerturbArgs) -> Result<(), CliError> {
     let inputs = [("--robot", a.robot.as_path())];
     check_outputs(&[&a.out], &inputs)?;
     if !(a.scale.is_finite() && a.scale >= 0.0) {
-        return Err(CliError(format!("--scale: expected a finite number >= 0, found {}", a.scale)));
+        return Err(CliError(format!(
+            "--scale: expected a finite number >= 0, found {}",
+            a.scale
+        )));
     }
     let mut robot = load_robot(&a.robot)?;
     let mut keep = [false; N_PARAMS];
@@ -151,7 +170,10 @@ pub fn perturb(a: PerturbArgs) -> Result<(), CliError> {
     }
     let amp = sim::paper_amplitudes().map(|x| x * a.scale);
     robot.geometry = sim::perturb(&robot.geometry, &amp, &keep, &mut sim::rng(a.seed));
-    robot.name = format!("{} (perturbed: seed {}, scale {})", robot.name, a.seed, a.scale);
+    robot.name = format!(
+        "{} (perturbed: seed {}, scale {})",
+        robot.name, a.seed, a.scale
+    );
     let text = format!(
         "# hexcal perturb --seed {} --scale {}: paper amplitudes, uniform\n{}",
         a.seed,
@@ -232,7 +254,10 @@ pub struct SimulateArgs {
 }
 
 pub fn simulate(a: SimulateArgs) -> Result<(), CliError> {
-    let inputs = [("--robot", a.robot.as_path()), ("--poses", a.poses.as_path())];
+    let inputs = [
+        ("--robot", a.robot.as_path()),
+        ("--poses", a.poses.as_path()),
+    ];
     check_outputs(&[&a.out], &inputs)?;
     let robot = load_robot(&a.robot)?;
     let pf = table::read_poses(&a.poses)?;
@@ -243,12 +268,24 @@ pub fn simulate(a: SimulateArgs) -> Result<(), CliError> {
     };
     for (name, v, slot, to_internal) in [
         ("--sigma-leg", a.sigma_leg, &mut noise.leg, 1.0),
-        ("--sigma-encoder", a.sigma_encoder, &mut noise.encoder, 1f64.to_radians()),
-        ("--sigma-device", a.sigma_device, &mut noise.device_point, 1.0),
+        (
+            "--sigma-encoder",
+            a.sigma_encoder,
+            &mut noise.encoder,
+            1f64.to_radians(),
+        ),
+        (
+            "--sigma-device",
+            a.sigma_device,
+            &mut noise.device_point,
+            1.0,
+        ),
     ] {
         if let Some(v) = v {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(CliError(format!("{name}: expected a finite standard deviation >= 0, found {v}")));
+                return Err(CliError(format!(
+                    "{name}: expected a finite standard deviation >= 0, found {v}"
+                )));
             }
             *slot = v * to_internal;
         }
@@ -260,8 +297,12 @@ pub fn simulate(a: SimulateArgs) -> Result<(), CliError> {
     header.extend(POSE_COLUMNS.iter().map(|s| s.to_string()));
     let mut rows = Vec::with_capacity(pf.poses.len());
     for (pose, line) in pf.poses.iter().zip(&pf.lines) {
-        let s = sim::simulate_pose(&kin, pose, &noise, &mut rng)
-            .map_err(|e| CliError(format!("{}:{line}: pose not reachable: {e}", a.poses.display())))?;
+        let s = sim::simulate_pose(&kin, pose, &noise, &mut rng).map_err(|e| {
+            CliError(format!(
+                "{}:{line}: pose not reachable: {e}",
+                a.poses.display()
+            ))
+        })?;
         let mut row = table::readings_row(&s.readings);
         row.extend(s.device.to_file_row());
         rows.push(row);

@@ -1,5 +1,6 @@
 //! Command definitions (clap) and their handlers.
 
+mod calib_cmds;
 mod demo_cmd;
 mod kin_cmds;
 
@@ -31,6 +32,10 @@ enum Command {
     Poses(kin_cmds::PosesArgs),
     /// Simulate the measurement file the real cell would give.
     Simulate(kin_cmds::SimulateArgs),
+    /// Identify a robot's parameters from a measurement file.
+    Calibrate(calib_cmds::CalibrateArgs),
+    /// Observability: rank, dependent parameters and indices for a data set.
+    Observe(calib_cmds::ObserveArgs),
     /// Run the demonstration study on the built-in robot.
     Demo(kin_cmds::DemoArgs),
 }
@@ -54,6 +59,8 @@ pub fn run() -> i32 {
         Command::Perturb(a) => kin_cmds::perturb(a),
         Command::Poses(a) => kin_cmds::poses(a),
         Command::Simulate(a) => kin_cmds::simulate(a),
+        Command::Calibrate(a) => calib_cmds::calibrate_cmd(a),
+        Command::Observe(a) => calib_cmds::observe_cmd(a),
         Command::Demo(a) => kin_cmds::demo(a),
     };
     match result {

@@ -83,7 +83,11 @@ impl Checker<'_> {
         }
     }
 
-    fn finite<const N: usize>(&self, key: &str, v: &Spanned<[f64; N]>) -> Result<[f64; N], FileError> {
+    fn finite<const N: usize>(
+        &self,
+        key: &str,
+        v: &Spanned<[f64; N]>,
+    ) -> Result<[f64; N], FileError> {
         if let Some(x) = v.get_ref().iter().find(|x| !x.is_finite()) {
             return Err(self.at(
                 v.span().start,
@@ -96,7 +100,10 @@ impl Checker<'_> {
     fn scalar(&self, key: &str, v: &Spanned<f64>) -> Result<f64, FileError> {
         let x = *v.get_ref();
         if !x.is_finite() {
-            return Err(self.at(v.span().start, format!("key '{key}': expected a finite number, found {x}")));
+            return Err(self.at(
+                v.span().start,
+                format!("key '{key}': expected a finite number, found {x}"),
+            ));
         }
         Ok(x)
     }
@@ -104,7 +111,13 @@ impl Checker<'_> {
     fn range(&self, key: &str, v: &Spanned<[f64; 2]>) -> Result<[f64; 2], FileError> {
         let r = self.finite(key, v)?;
         if r[0] > r[1] {
-            return Err(self.at(v.span().start, format!("key '{key}': expected [min, max] with min <= max, found [{}, {}]", r[0], r[1])));
+            return Err(self.at(
+                v.span().start,
+                format!(
+                    "key '{key}': expected [min, max] with min <= max, found [{}, {}]",
+                    r[0], r[1]
+                ),
+            ));
         }
         Ok(r)
     }
@@ -144,14 +157,20 @@ pub fn parse_robot(text: &str, path: &str) -> Result<Robot, FileError> {
     if raw.format.get_ref() != FORMAT {
         return Err(ck.at(
             raw.format.span().start,
-            format!("key 'format': expected \"{FORMAT}\", found \"{}\"", raw.format.get_ref()),
+            format!(
+                "key 'format': expected \"{FORMAT}\", found \"{}\"",
+                raw.format.get_ref()
+            ),
         ));
     }
     let legs_raw = raw.leg.get_ref();
     if legs_raw.len() != 6 {
         return Err(ck.at(
             raw.leg.span().start,
-            format!("expected exactly six [[leg]] tables (legs 1..6 in order), found {}", legs_raw.len()),
+            format!(
+                "expected exactly six [[leg]] tables (legs 1..6 in order), found {}",
+                legs_raw.len()
+            ),
         ));
     }
     let mut legs = Vec::with_capacity(6);
@@ -164,7 +183,10 @@ pub fn parse_robot(text: &str, path: &str) -> Result<Robot, FileError> {
             None => 1.0,
         };
         if gain == 0.0 {
-            return Err(ck.at(rl.gain.as_ref().map_or(sl.span().start, |g| g.span().start), format!("key 'leg {n}: gain': expected a non-zero gain")));
+            return Err(ck.at(
+                rl.gain.as_ref().map_or(sl.span().start, |g| g.span().start),
+                format!("key 'leg {n}: gain': expected a non-zero gain"),
+            ));
         }
         legs.push(Leg {
             a: vec3(ck.finite(&key("a"), &rl.a)?),
@@ -198,7 +220,10 @@ pub fn parse_robot(text: &str, path: &str) -> Result<Robot, FileError> {
     let angle_limit = |key: &str, v: &Spanned<f64>| -> Result<f64, FileError> {
         let x = ck.scalar(key, v)?;
         if !(x > 0.0 && x <= 90.0) {
-            return Err(ck.at(v.span().start, format!("key '{key}': expected an angle in (0, 90] deg, found {x}")));
+            return Err(ck.at(
+                v.span().start,
+                format!("key '{key}': expected an angle in (0, 90] deg, found {x}"),
+            ));
         }
         Ok(x.to_radians())
     };
@@ -281,13 +306,21 @@ pub fn robot_to_toml(robot: &Robot) -> String {
     let w = &robot.workspace;
     let _ = writeln!(s, "\n[workspace]");
     let h = deg3(&w.home_angles);
-    let _ = writeln!(s, "home = {}", arr(&[w.home_p[0], w.home_p[1], w.home_p[2], h[0], h[1], h[2]]));
+    let _ = writeln!(
+        s,
+        "home = {}",
+        arr(&[w.home_p[0], w.home_p[1], w.home_p[2], h[0], h[1], h[2]])
+    );
     for (k, name) in ["x", "y", "z"].iter().enumerate() {
         let _ = writeln!(s, "{name} = {}", arr(&w.xyz[k]));
     }
     for (k, name) in ["rz", "ry", "rx"].iter().enumerate() {
         let r = w.angles[k];
-        let _ = writeln!(s, "{name} = {}", arr(&[r[0].to_degrees(), r[1].to_degrees()]));
+        let _ = writeln!(
+            s,
+            "{name} = {}",
+            arr(&[r[0].to_degrees(), r[1].to_degrees()])
+        );
     }
     s
 }

@@ -75,7 +75,11 @@ fn read_table(path: &Path, known: &[String]) -> Result<Table, FileError> {
     read_table_from(std::io::BufReader::new(file), &label, known)
 }
 
-fn read_table_from<R: std::io::Read>(reader: R, label: &str, known: &[String]) -> Result<Table, FileError> {
+fn read_table_from<R: std::io::Read>(
+    reader: R,
+    label: &str,
+    known: &[String],
+) -> Result<Table, FileError> {
     let mut rdr = csv::ReaderBuilder::new()
         .comment(Some(b'#'))
         .trim(csv::Trim::All)
@@ -101,7 +105,10 @@ fn read_table_from<R: std::io::Read>(reader: R, label: &str, known: &[String]) -
     if header.is_empty() || (header.len() == 1 && header[0].is_empty()) {
         return Err(FileError::Content {
             path: label.to_string(),
-            message: format!("empty file: expected a header line naming columns such as {}", known.iter().take(6).cloned().collect::<Vec<_>>().join(",")),
+            message: format!(
+                "empty file: expected a header line naming columns such as {}",
+                known.iter().take(6).cloned().collect::<Vec<_>>().join(",")
+            ),
         });
     }
     let mut index: Vec<Option<String>> = Vec::with_capacity(header.len());
@@ -114,14 +121,21 @@ fn read_table_from<R: std::io::Read>(reader: R, label: &str, known: &[String]) -
                 path: label.to_string(),
                 line: header_line,
                 column: Some(k + 1),
-                message: format!("column '{name}' appears twice (fields {} and {})", first + 1, k + 1),
+                message: format!(
+                    "column '{name}' appears twice (fields {} and {})",
+                    first + 1,
+                    k + 1
+                ),
             });
         }
         if known.iter().any(|c| c == name) {
             index.push(Some(name.to_string()));
         } else {
             if !extra.iter().any(|c| c == name) {
-                warnings.push(format!("{label}: unknown column '{name}' (field {}) is ignored", k + 1));
+                warnings.push(format!(
+                    "{label}: unknown column '{name}' (field {}) is ignored",
+                    k + 1
+                ));
             }
             index.push(None);
         }
@@ -148,7 +162,11 @@ fn read_table_from<R: std::io::Read>(reader: R, label: &str, known: &[String]) -
                 path: label.to_string(),
                 line,
                 column: None,
-                message: format!("expected {} fields as in the header, found {}", header.len(), record.len()),
+                message: format!(
+                    "expected {} fields as in the header, found {}",
+                    header.len(),
+                    record.len()
+                ),
             });
         }
         for (k, cell) in record.iter().enumerate() {
@@ -167,7 +185,10 @@ fn read_table_from<R: std::io::Read>(reader: R, label: &str, known: &[String]) -
                     message: format!("column '{name}': expected a finite number, found '{cell}'"),
                 });
             }
-            columns.get_mut(name).expect("column registered").push(value);
+            columns
+                .get_mut(name)
+                .expect("column registered")
+                .push(value);
         }
         lines.push(line);
     }
@@ -218,7 +239,10 @@ pub fn read_poses(path: &Path) -> Result<PoseFile, FileError> {
     if !missing.is_empty() {
         return Err(FileError::Content {
             path: t.path.clone(),
-            message: format!("a pose file needs the columns x,y,z,rz,ry,rx; it lacks {}", missing.join(",")),
+            message: format!(
+                "a pose file needs the columns x,y,z,rz,ry,rx; it lacks {}",
+                missing.join(",")
+            ),
         });
     }
     let poses = (0..t.lines.len())
@@ -322,16 +346,26 @@ pub fn read_dataset(path: &Path) -> Result<Dataset, FileError> {
     let t = read_table(path, &known)?;
     let n = t.lines.len();
     let group_present = |names: &[String]| t.missing(names).is_empty();
-    let mut columns: Vec<String> = known.iter().filter(|c| t.columns.contains_key(c.as_str())).cloned().collect();
+    let mut columns: Vec<String> = known
+        .iter()
+        .filter(|c| t.columns.contains_key(c.as_str()))
+        .cloned()
+        .collect();
     columns.shrink_to_fit();
     let legs = group_present(&leg_columns()).then(|| {
         let cols: Vec<&[f64]> = leg_columns().iter().map(|c| t.column(c)).collect();
-        (0..n).map(|k| std::array::from_fn(|i| cols[i][k])).collect()
+        (0..n)
+            .map(|k| std::array::from_fn(|i| cols[i][k]))
+            .collect()
     });
     let encoders = group_present(&encoder_columns()).then(|| {
         let cols: Vec<&[f64]> = encoder_columns().iter().map(|c| t.column(c)).collect();
         (0..n)
-            .map(|k| std::array::from_fn(|i| [cols[2 * i][k].to_radians(), cols[2 * i + 1][k].to_radians()]))
+            .map(|k| {
+                std::array::from_fn(|i| {
+                    [cols[2 * i][k].to_radians(), cols[2 * i + 1][k].to_radians()]
+                })
+            })
             .collect()
     });
     let pose_names: Vec<String> = POSE_COLUMNS.iter().map(|s| s.to_string()).collect();
@@ -359,7 +393,10 @@ pub fn write_csv(header: &[String], rows: impl IntoIterator<Item = Vec<f64>>) ->
     let mut s = header.join(",");
     s.push('\n');
     for row in rows {
-        let cells: Vec<String> = row.iter().map(|x| format!("{}", if *x == 0.0 { 0.0 } else { *x })).collect();
+        let cells: Vec<String> = row
+            .iter()
+            .map(|x| format!("{}", if *x == 0.0 { 0.0 } else { *x }))
+            .collect();
         s.push_str(&cells.join(","));
         s.push('\n');
     }

@@ -128,7 +128,10 @@ pub fn newton(
         if it == opts.max_iterations {
             break;
         }
-        let step = jac.lu().solve(&r).ok_or(FkError::Singular { iteration: it })?;
+        let step = jac
+            .lu()
+            .solve(&r)
+            .ok_or(FkError::Singular { iteration: it })?;
         if !step.iter().all(|x| x.is_finite()) {
             return Err(FkError::Singular { iteration: it });
         }
@@ -171,8 +174,16 @@ pub fn newton(
 /// Pose in closed form from leg readings (mm) and U-joint encoders (rad):
 /// each `B_i = a_i + Ra_i T_i(q)` is known in `o`, and the pose is the
 /// proper-rotation least-squares fit of the platform points onto them.
-pub fn closed_form(kin: &Kinematics, legs: &[f64; 6], phi: &[[f64; 2]; 6]) -> Result<Pose, FkError> {
-    if legs.iter().chain(phi.iter().flatten()).any(|x| !x.is_finite()) {
+pub fn closed_form(
+    kin: &Kinematics,
+    legs: &[f64; 6],
+    phi: &[[f64; 2]; 6],
+) -> Result<Pose, FkError> {
+    if legs
+        .iter()
+        .chain(phi.iter().flatten())
+        .any(|x| !x.is_finite())
+    {
         return Err(FkError::NonFinite);
     }
     let world: [Vector3<f64>; 6] = std::array::from_fn(|i| {

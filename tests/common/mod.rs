@@ -22,7 +22,12 @@ pub fn keep(patterns: &[&str]) -> [bool; N_PARAMS] {
 /// `nominal` perturbed with the paper's amplitudes, keeping `keep_exact`.
 pub fn actual(nominal: &Robot, seed: u64, keep_exact: &[&str]) -> Robot {
     let mut r = nominal.clone();
-    r.geometry = sim::perturb(&nominal.geometry, &sim::paper_amplitudes(), &keep(keep_exact), &mut sim::rng(seed));
+    r.geometry = sim::perturb(
+        &nominal.geometry,
+        &sim::paper_amplitudes(),
+        &keep(keep_exact),
+        &mut sim::rng(seed),
+    );
     r
 }
 
@@ -33,9 +38,17 @@ pub fn other_robot() -> Robot {
     r.name = "test geometry 2".into();
     for (i, leg) in r.geometry.legs.iter_mut().enumerate() {
         let k = (i / 2) as f64;
-        let (ta, tb) = if i % 2 == 0 { (120.0 * k - 25.0, 120.0 * k - 40.0) } else { (120.0 * k + 25.0, 120.0 * k + 40.0) };
+        let (ta, tb) = if i % 2 == 0 {
+            (120.0 * k - 25.0, 120.0 * k - 40.0)
+        } else {
+            (120.0 * k + 25.0, 120.0 * k + 40.0)
+        };
         let (ta, tb) = (f64::to_radians(ta), f64::to_radians(tb));
-        leg.a = Vector3::new(500.0 * ta.cos(), 500.0 * ta.sin(), if i % 2 == 0 { 15.0 } else { -10.0 });
+        leg.a = Vector3::new(
+            500.0 * ta.cos(),
+            500.0 * ta.sin(),
+            if i % 2 == 0 { 15.0 } else { -10.0 },
+        );
         leg.b = Vector3::new(200.0 * tb.cos(), 200.0 * tb.sin(), 0.0);
     }
     r.workspace.home_p = Vector3::new(0.0, 0.0, 620.0);
@@ -57,7 +70,10 @@ pub fn other_robot() -> Robot {
 pub fn dataset(robot: &Robot, poses: &[Pose], noise: &NoiseModel, seed: u64) -> Dataset {
     let kin = Kinematics::new(robot);
     let mut rng = sim::rng(seed);
-    let samples: Vec<_> = poses.iter().map(|p| sim::simulate_pose(&kin, p, noise, &mut rng).unwrap()).collect();
+    let samples: Vec<_> = poses
+        .iter()
+        .map(|p| sim::simulate_pose(&kin, p, noise, &mut rng).unwrap())
+        .collect();
     let mut columns: Vec<String> = vec![];
     for g in [Group::Legs, Group::Encoders, Group::Device] {
         columns.extend(g.columns());
@@ -75,5 +91,11 @@ pub fn dataset(robot: &Robot, poses: &[Pose], noise: &NoiseModel, seed: u64) -> 
 
 /// Random reachable poses of `robot`.
 pub fn poses(robot: &Robot, n: usize, seed: u64) -> Vec<Pose> {
-    sim::random_poses(&Kinematics::new(robot), &robot.workspace, n, &mut sim::rng(seed)).unwrap()
+    sim::random_poses(
+        &Kinematics::new(robot),
+        &robot.workspace,
+        n,
+        &mut sim::rng(seed),
+    )
+    .unwrap()
 }

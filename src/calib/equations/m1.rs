@@ -3,7 +3,7 @@
 //! centre seen through the measurement chain. Assumes perfect U-joints
 //! (`d_i = 0`, where the leg length is the distance `A_i B_i`).
 
-use super::{whiten, Block, Data, EvalError, Equations, Weighting};
+use super::{whiten, Block, Data, Equations, EvalError, Weighting};
 use crate::calib::model::CalibModel;
 use crate::params::{leg_offset, LEG_PARAMS, TARGET_OFFSET};
 
@@ -30,7 +30,13 @@ impl Equations for M1<'_> {
         self.data.len()
     }
 
-    fn eval(&self, model: &CalibModel, k: usize, block: &mut Block, jac: bool) -> Result<(), EvalError> {
+    fn eval(
+        &self,
+        model: &CalibModel,
+        k: usize,
+        block: &mut Block,
+        jac: bool,
+    ) -> Result<(), EvalError> {
         let legs = &self.data.legs[k];
         let dev = &self.data.device.expect("checked at construction")[k];
         block.reset(6, jac);

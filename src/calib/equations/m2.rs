@@ -6,11 +6,15 @@
 //! theorem on the six optimality conditions of the pose fit gives the
 //! pose's response to every parameter (one 6x6 inverse per configuration).
 
-use super::{Block, Data, EvalError, Equations, Weighting};
+use super::{Block, Data, Equations, EvalError, Weighting};
 use crate::calib::model::{CalibModel, LegPoint};
 use crate::params::{leg_offset, LEG_PARAMS};
 use crate::rotation::{exp_so3, kabsch, skew};
 use nalgebra::{Matrix3, Matrix6, SMatrix, Vector3, Vector6};
+
+/// A leg point's weight `W_i` and the transposed factor `L_i^T` of
+/// `W_i = L_i L_i^T`.
+type LegWeight = (Matrix3<f64>, Matrix3<f64>);
 
 /// The Procrustes-form M-II equations (needs legs and encoders).
 pub struct M2<'a> {
@@ -27,7 +31,7 @@ impl<'a> M2<'a> {
 
     /// Per-leg weight `W_i` (inverse covariance of `P_i`) and `L_i^T` with
     /// `W_i = L_i L_i^T`.
-    fn leg_weights(&self, k: usize) -> Result<[(Matrix3<f64>, Matrix3<f64>); 6], EvalError> {
+    fn leg_weights(&self, k: usize) -> Result<[LegWeight; 6], EvalError> {
         let legs = &self.data.legs[k];
         let phi = &self.data.phi.expect("checked")[k];
         let mut out = [(Matrix3::identity(), Matrix3::identity()); 6];
@@ -37,9 +41,11 @@ impl<'a> M2<'a> {
                 let d = &lp.dmeas;
                 let s = d[0] * d[0].transpose() * w.noise.leg
                     + (d[1] * d[1].transpose() + d[2] * d[2].transpose()) * w.noise.encoder;
-                let singular = || EvalError::NotComputable {
+                let singular = || {
+                    EvalError::NotComputable {
                     pose: k,
                     reason: format!("leg {}: the covariance of its point from the noise model is singular (give the leg sensor and the encoders non-zero standard deviations)", i + 1),
+                }
                 };
                 let wi = s.try_inverse().ok_or_else(singular)?;
                 let l = wi.cholesky().ok_or_else(singular)?.l();
@@ -52,7 +58,8 @@ impl<'a> M2<'a> {
 
 fn pose_jacobian(c: &Vector3<f64>) -> SMatrix<f64, 3, 6> {
     let mut j = SMatrix::<f64, 3, 6>::zeros();
-    j.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-Matrix3::identity()));
+    j.fixed_view_mut::<3, 3>(0, 0)
+        .copy_from(&(-Matrix3::identity()));
     j.fixed_view_mut::<3, 3>(0, 3).copy_from(&skew(c));
     j
 }
@@ -66,7 +73,13 @@ impl Equations for M2<'_> {
         self.data.len()
     }
 
-    fn eval(&self, model: &CalibModel, k: usize, block: &mut Block, jac: bool) -> Result<(), EvalError> {
+    fn eval(
+        &self,
+        model: &CalibModel,
+        k: usize,
+        block: &mut Block,
+        jac: bool,
+    ) -> Result<(), EvalError> {
         let legs = &self.data.legs[k];
         let phi = &self.data.phi.expect("checked")[k];
         block.reset(18, jac);
@@ -76,7 +89,8 @@ impl Equations for M2<'_> {
         let weights = self.leg_weights(k)?;
         let (mut r, mut p) = kabsch(&bs, &pts).ok_or(EvalError::NotComputable {
             pose: k,
-            reason: "platform or leg points are degenerate (collinear): no pose can be fitted".into(),
+            reason: "platform or leg points are degenerate (collinear): no pose can be fitted"
+                .into(),
         })?;
         if self.weights.is_some() {
             for _ in 0..20 {
@@ -123,7 +137,8 @@ impl Equations for M2<'_> {
             a.fixed_view_mut::<3, 3>(0, 0).add_assign(w);
             a.fixed_view_mut::<3, 3>(0, 3).add_assign(&(-(w * cx)));
             a.fixed_view_mut::<3, 3>(3, 0).add_assign(&(cx * w));
-            a.fixed_view_mut::<3, 3>(3, 3).add_assign(&(-(cx * w * cx + fx * cx)));
+            a.fixed_view_mut::<3, 3>(3, 3)
+                .add_assign(&(-(cx * w * cx + fx * cx)));
         }
         let ainv = a.try_inverse().ok_or(EvalError::NotComputable {
             pose: k,
@@ -144,7 +159,8 @@ impl Equations for M2<'_> {
                 let wde = w * de;
                 let dg_p = -wde;
                 let dg_w = wde.cross(&c[i]) + f[i].cross(&dc);
-                let x = -(ainv * Vector6::new(dg_p[0], dg_p[1], dg_p[2], dg_w[0], dg_w[1], dg_w[2]));
+                let x =
+                    -(ainv * Vector6::new(dg_p[0], dg_p[1], dg_p[2], dg_w[0], dg_w[1], dg_w[2]));
                 let xp = Vector3::new(x[0], x[1], x[2]);
                 let xw = Vector3::new(x[3], x[4], x[5]);
                 let pc = i * LEG_PARAMS + col;

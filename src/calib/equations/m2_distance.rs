@@ -8,16 +8,26 @@
 //! distance is divided by its own standard deviation and the correlations
 //! are ignored (uncertainties from this form are approximate).
 
-use super::{whiten, Block, Data, EvalError, Equations, Weighting};
+use super::{whiten, Block, Data, Equations, EvalError, Weighting};
 use crate::calib::model::CalibModel;
 use crate::params::{leg_offset, LEG_PARAMS};
 
 /// The leg pairs in residual order.
 pub const PAIRS: [(usize, usize); 15] = [
-    (0, 1), (0, 2), (0, 3), (0, 4), (0, 5),
-    (1, 2), (1, 3), (1, 4), (1, 5),
-    (2, 3), (2, 4), (2, 5),
-    (3, 4), (3, 5),
+    (0, 1),
+    (0, 2),
+    (0, 3),
+    (0, 4),
+    (0, 5),
+    (1, 2),
+    (1, 3),
+    (1, 4),
+    (1, 5),
+    (2, 3),
+    (2, 4),
+    (2, 5),
+    (3, 4),
+    (3, 5),
     (4, 5),
 ];
 
@@ -44,15 +54,20 @@ impl Equations for M2Distance<'_> {
         self.data.len()
     }
 
-    fn eval(&self, model: &CalibModel, k: usize, block: &mut Block, jac: bool) -> Result<(), EvalError> {
+    fn eval(
+        &self,
+        model: &CalibModel,
+        k: usize,
+        block: &mut Block,
+        jac: bool,
+    ) -> Result<(), EvalError> {
         let legs = &self.data.legs[k];
         let phi = &self.data.phi.expect("checked")[k];
         block.reset(15, jac);
         let lp: [_; 6] = std::array::from_fn(|i| model.leg_point(i, legs[i], phi[i]));
-        let refp = self
-            .weights
-            .as_ref()
-            .map(|w| -> [_; 6] { std::array::from_fn(|i| w.reference.leg_point(i, legs[i], phi[i])) });
+        let refp = self.weights.as_ref().map(|w| -> [_; 6] {
+            std::array::from_fn(|i| w.reference.leg_point(i, legs[i], phi[i]))
+        });
         for (row, &(i, j)) in PAIRS.iter().enumerate() {
             let db = model.legs[j].b - model.legs[i].b;
             let dp = lp[j].p - lp[i].p;

@@ -3,7 +3,7 @@
 //! `G_i = D_i - P_i` (3 components), `D_i = a0 + Ra0 T0 + Ra0 R0 Rb0^T
 //! (b_i - b0)`, `P_i = a_i + Ra_i T_i(q)`.
 
-use super::{put_col, whiten, Block, Data, EvalError, Equations, Weighting};
+use super::{put_col, whiten, Block, Data, Equations, EvalError, Weighting};
 use crate::calib::model::CalibModel;
 use crate::params::{leg_offset, LEG_PARAMS, TARGET_OFFSET};
 
@@ -16,7 +16,10 @@ pub struct M3<'a> {
 impl<'a> M3<'a> {
     /// Equations over `data`, optionally weighted.
     pub fn new(data: Data<'a>, weights: Option<Weighting>) -> M3<'a> {
-        assert!(data.device.is_some() && data.phi.is_some(), "M-III needs device and encoder readings");
+        assert!(
+            data.device.is_some() && data.phi.is_some(),
+            "M-III needs device and encoder readings"
+        );
         M3 { data, weights }
     }
 }
@@ -30,7 +33,13 @@ impl Equations for M3<'_> {
         self.data.len()
     }
 
-    fn eval(&self, model: &CalibModel, k: usize, block: &mut Block, jac: bool) -> Result<(), EvalError> {
+    fn eval(
+        &self,
+        model: &CalibModel,
+        k: usize,
+        block: &mut Block,
+        jac: bool,
+    ) -> Result<(), EvalError> {
         let legs = &self.data.legs[k];
         let phi = &self.data.phi.expect("checked")[k];
         let dev = &self.data.device.expect("checked")[k];
@@ -49,7 +58,13 @@ impl Equations for M3<'_> {
                     put_col(&mut block.jac, row, o + c, d, -1.0);
                 }
                 for c in 0..3 {
-                    put_col(&mut block.jac, row, o + leg_offset::B + c, &dp.db.column(c).into_owned(), 1.0);
+                    put_col(
+                        &mut block.jac,
+                        row,
+                        o + leg_offset::B + c,
+                        &dp.db.column(c).into_owned(),
+                        1.0,
+                    );
                 }
                 for (c, d) in dp.dtarget.iter().enumerate() {
                     put_col(&mut block.jac, row, TARGET_OFFSET + c, d, 1.0);

@@ -112,7 +112,13 @@ pub trait Equations: Sync {
     fn poses(&self) -> usize;
     /// Residuals of configuration `k` (whitened when weighted) and, if
     /// `jac`, their Jacobian with respect to the full parameter vector.
-    fn eval(&self, model: &CalibModel, k: usize, block: &mut Block, jac: bool) -> Result<(), EvalError>;
+    fn eval(
+        &self,
+        model: &CalibModel,
+        k: usize,
+        block: &mut Block,
+        jac: bool,
+    ) -> Result<(), EvalError>;
 }
 
 /// Covariance of one configuration's measurements, from a noise model.
@@ -239,7 +245,10 @@ pub fn whiten(
 
 /// In-place lower Cholesky factor of the leading `m x m` block; `None` if
 /// not positive definite.
-fn cholesky(a: &mut [[f64; MAX_RESIDUALS]; MAX_RESIDUALS], m: usize) -> Option<[[f64; MAX_RESIDUALS]; MAX_RESIDUALS]> {
+fn cholesky(
+    a: &mut [[f64; MAX_RESIDUALS]; MAX_RESIDUALS],
+    m: usize,
+) -> Option<[[f64; MAX_RESIDUALS]; MAX_RESIDUALS]> {
     let scale = (0..m).map(|i| a[i][i]).fold(0.0, f64::max);
     if !(scale > 0.0) {
         return None;
@@ -270,7 +279,13 @@ fn cholesky(a: &mut [[f64; MAX_RESIDUALS]; MAX_RESIDUALS], m: usize) -> Option<[
 
 /// Write a 3-vector into column `col` of rows `row..row+3` of the Jacobian.
 #[inline]
-pub(crate) fn put_col(jac: &mut [[f64; N_PARAMS]; MAX_RESIDUALS], row: usize, col: usize, v: &nalgebra::Vector3<f64>, sign: f64) {
+pub(crate) fn put_col(
+    jac: &mut [[f64; N_PARAMS]; MAX_RESIDUALS],
+    row: usize,
+    col: usize,
+    v: &nalgebra::Vector3<f64>,
+    sign: f64,
+) {
     for k in 0..3 {
         jac[row + k][col] += sign * v[k];
     }

@@ -1,0 +1,78 @@
+//! One calibration on a large simulated campaign, with time and peak memory:
+//! `cargo run --release --example scale -- m1 100000`.
+
+use hexcal::calib::{calibrate, CalibrationOptions, Method};
+use hexcal::io::table::{Dataset, Group};
+use hexcal::kinematics::Kinematics;
+use hexcal::params::N_PARAMS;
+use hexcal::robot::example_robot;
+use hexcal::sim::{self, NoiseModel};
+
+fn peak_rss_mib() -> f64 {
+    let s = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    s.lines()
+        .find(|l| l.starts_with("VmHWM:"))
+        .and_then(|l| l.split_whitespace().nth(1))
+        .and_then(|kb| kb.parse::<f64>().ok())
+        .map_or(f64::NAN, |kb| kb / 1024.0)
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let method = match args.get(1).map(String::as_str) {
+        Some("m1") => Method::M1,
+        Some("m2") => Method::M2,
+        Some("m2-distance") => Method::M2Distance,
+        Some("m3") => Method::M3,
+        _ => {
+            eprintln!("usage: scale m1|m2|m2-distance|m3 POSES");
+            std::process::exit(2);
+        }
+    };
+    let n: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(100_000);
+    let nominal = example_robot();
+    let mut actual = nominal.clone();
+    actual.geometry = sim::perturb(
+        &nominal.geometry,
+        &sim::paper_amplitudes(),
+        &[false; N_PARAMS],
+        &mut sim::rng(1),
+    );
+    let kin = Kinematics::new(&actual);
+    let poses = sim::random_poses(&kin, &actual.workspace, n, &mut sim::rng(2)).unwrap();
+    let mut rng = sim::rng(3);
+    let s: Vec<_> = poses
+        .iter()
+        .map(|p| sim::simulate_pose(&kin, p, &NoiseModel::paper(), &mut rng).unwrap())
+        .collect();
+    drop(poses);
+    let mut columns = vec![];
+    for g in [Group::Legs, Group::Encoders, Group::Device] {
+        columns.extend(g.columns());
+    }
+    let data = Dataset {
+        path: "scale".into(),
+        lines: (0..n).collect(),
+        legs: Some(s.iter().map(|x| x.readings.legs).collect()),
+        encoders: Some(s.iter().map(|x| x.readings.phi).collect()),
+        device: Some(s.iter().map(|x| x.device).collect()),
+        columns,
+        warnings: vec![],
+    };
+    drop(s);
+    let before = peak_rss_mib();
+    let t0 = std::time::Instant::now();
+    let cal = calibrate(&nominal, &data, &CalibrationOptions::new(method)).unwrap();
+    let dt = t0.elapsed().as_secs_f64();
+    println!(
+        "{} {} poses: {:.3} s, {} iterations, {:?}, rank {}; peak RSS {:.1} MiB after data, {:.1} MiB after calibration",
+        method.name(),
+        n,
+        dt,
+        cal.lm.iterations,
+        cal.lm.termination,
+        cal.observability.rank,
+        before,
+        peak_rss_mib()
+    );
+}

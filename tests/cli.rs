@@ -1,0 +1,375 @@
+//! The command line on good and bad input: one-line errors naming the file,
+//! line and column or key, a non-zero exit status, and nothing written.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn hexcal(args: &[&str], dir: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_hexcal"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("run hexcal")
+}
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("hexcal-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn fails_with(o: &Output, parts: &[&str]) {
+    assert!(
+        !o.status.success(),
+        "expected failure, got success: {}",
+        stderr(o)
+    );
+    let e = stderr(o);
+    for p in parts {
+        assert!(e.contains(p), "stderr lacks '{p}':\n{e}");
+    }
+    assert!(!e.contains("panicked"), "panic: {e}");
+}
+
+fn example(dir: &Path) {
+    let o = hexcal(&["example-robot", "--out", "nom.toml"], dir);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+#[test]
+fn simulation_pipeline_round_trips_through_files() {
+    let d = tmpdir("pipeline");
+    example(&d);
+    for args in [
+        vec![
+            "perturb", "--robot", "nom.toml", "--seed", "3", "--out", "act.toml",
+        ],
+        vec![
+            "poses", "--robot", "act.toml", "--count", "12", "--seed", "2", "--out", "p.csv",
+        ],
+        vec![
+            "simulate", "--robot", "act.toml", "--poses", "p.csv", "--noise", "none", "--out",
+            "d.csv",
+        ],
+        vec![
+            "fk", "--robot", "act.toml", "--data", "d.csv", "--out", "fk.csv",
+        ],
+        vec![
+            "fk",
+            "--robot",
+            "act.toml",
+            "--data",
+            "d.csv",
+            "--encoders",
+            "--out",
+            "fk-enc.csv",
+        ],
+        vec![
+            "ik", "--robot", "act.toml", "--poses", "p.csv", "--out", "ik.csv",
+        ],
+    ] {
+        let o = hexcal(&args, &d);
+        assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+    }
+    let read = |f: &str| -> Vec<Vec<f64>> {
+        std::fs::read_to_string(d.join(f))
+            .unwrap()
+            .lines()
+            .filter(|l| !l.starts_with('#'))
+            .skip(1)
+            .map(|l| l.split(',').map(|c| c.parse().unwrap()).collect())
+            .collect()
+    };
+    let (p, fk, fke) = (read("p.csv"), read("fk.csv"), read("fk-enc.csv"));
+    assert_eq!(p.len(), 12);
+    for ((a, b), c) in p.iter().zip(&fk).zip(&fke) {
+        for k in 0..6 {
+            assert!(
+                (a[k] - b[k]).abs() < 1e-8 && (a[k] - c[k]).abs() < 1e-8,
+                "{a:?} {b:?} {c:?}"
+            );
+        }
+    }
+    // ik's leg columns equal the simulated readings.
+    let (ik, data) = (read("ik.csv"), read("d.csv"));
+    for (a, b) in ik.iter().zip(&data) {
+        for k in 0..18 {
+            assert!((a[k] - b[k]).abs() < 1e-9);
+        }
+    }
+}
+
+#[test]
+fn malformed_robot_files_name_file_line_and_key() {
+    let d = tmpdir("robot");
+    example(&d);
+    let good = std::fs::read_to_string(d.join("nom.toml")).unwrap();
+    std::fs::write(d.join("p.csv"), "x,y,z,rz,ry,rx\n0,0,600,0,0,0\n").unwrap();
+    let case = |name: &str, text: &str, parts: &[&str]| {
+        std::fs::write(d.join(name), text).unwrap();
+        let o = hexcal(
+            &[
+                "ik", "--robot", name, "--poses", "p.csv", "--out", "out.csv",
+            ],
+            &d,
+        );
+        fails_with(&o, parts);
+        assert!(!d.join("out.csv").exists(), "{name}: output written");
+    };
+    case(
+        "syntax.toml",
+        &good.replacen("l = 0.0", "l = = 0.0", 1),
+        &["syntax.toml:", "hexcal: error:"],
+    );
+    case(
+        "missing.toml",
+        &good.replacen("d = 0.0\n", "\n", 1),
+        &["missing.toml:", "missing field `d`"],
+    );
+    let nan = good.replacen("l = 0.0", "l = nan", 1);
+    let line = nan.lines().position(|l| l == "l = nan").unwrap() + 1;
+    case(
+        "nan.toml",
+        &nan,
+        &[&format!("nan.toml:{line}:"), "leg 1: l", "finite"],
+    );
+    let five = good.replacen("[[leg]]", "[[legx]]", 1);
+    case("five.toml", &five, &["five.toml:", "unknown field `legx`"]);
+    let idx = good.find("[[leg]]").unwrap();
+    let idx2 = good[idx + 1..].find("[[leg]]").unwrap() + idx + 1;
+    let five = format!("{}{}", &good[..idx], &good[idx2..]);
+    case(
+        "five2.toml",
+        &five,
+        &["five2.toml:", "exactly six [[leg]] tables", "found 5"],
+    );
+    case(
+        "fmt.toml",
+        &good.replacen("hexcal-robot/1", "hexcal-robot/9", 1),
+        &["fmt.toml:2:10:", "expected \"hexcal-robot/1\""],
+    );
+}
+
+#[test]
+fn bad_csv_cells_and_columns_are_named() {
+    let d = tmpdir("csv");
+    example(&d);
+    std::fs::write(
+        d.join("nan.csv"),
+        "x,y,z,rz,ry,rx\n0,0,600,0,0,0\n1,2,NaN,0,0,0\n",
+    )
+    .unwrap();
+    fails_with(
+        &hexcal(&["ik", "--robot", "nom.toml", "--poses", "nan.csv"], &d),
+        &["nan.csv:3:3:", "column 'z'", "finite"],
+    );
+    std::fs::write(d.join("txt.csv"), "x,y,z,rz,ry,rx\n0,0,abc,0,0,0\n").unwrap();
+    fails_with(
+        &hexcal(&["ik", "--robot", "nom.toml", "--poses", "txt.csv"], &d),
+        &["txt.csv:2:3:", "expected a number, found 'abc'"],
+    );
+    std::fs::write(d.join("dup.csv"), "x,y,z,rz,ry,rx,x\n0,0,600,0,0,0,1\n").unwrap();
+    fails_with(
+        &hexcal(&["ik", "--robot", "nom.toml", "--poses", "dup.csv"], &d),
+        &["dup.csv:1:7:", "appears twice"],
+    );
+    std::fs::write(d.join("empty.csv"), "").unwrap();
+    fails_with(
+        &hexcal(&["ik", "--robot", "nom.toml", "--poses", "empty.csv"], &d),
+        &["empty.csv", "empty file"],
+    );
+    std::fs::write(d.join("header.csv"), "x,y,z,rz,ry,rx\n").unwrap();
+    fails_with(
+        &hexcal(&["ik", "--robot", "nom.toml", "--poses", "header.csv"], &d),
+        &["header.csv", "no data rows"],
+    );
+    std::fs::write(
+        d.join("far.csv"),
+        "x,y,z,rz,ry,rx\n0,0,600,0,0,0\n0,0,1200,0,0,0\n",
+    )
+    .unwrap();
+    fails_with(
+        &hexcal(&["ik", "--robot", "nom.toml", "--poses", "far.csv"], &d),
+        &["far.csv:3:", "not reachable", "stroke"],
+    );
+    // A typo'd column is named in a warning; missing columns are listed.
+    std::fs::write(
+        d.join("legs.csv"),
+        "L1,L2,L3,L4,L5,L7\n650,650,650,650,650,650\n",
+    )
+    .unwrap();
+    let o = hexcal(&["fk", "--robot", "nom.toml", "--data", "legs.csv"], &d);
+    fails_with(&o, &["unknown column 'L7'", "lacks L6"]);
+}
+
+#[test]
+fn outputs_never_overwrite_inputs_and_names_are_checked() {
+    let d = tmpdir("overwrite");
+    example(&d);
+    let before = std::fs::read(d.join("nom.toml")).unwrap();
+    fails_with(
+        &hexcal(
+            &["perturb", "--robot", "nom.toml", "--out", "./nom.toml"],
+            &d,
+        ),
+        &["refusing to write ./nom.toml", "--robot"],
+    );
+    assert_eq!(std::fs::read(d.join("nom.toml")).unwrap(), before);
+    fails_with(
+        &hexcal(
+            &[
+                "perturb", "--robot", "nom.toml", "--keep", "a9.x", "--out", "x.toml",
+            ],
+            &d,
+        ),
+        &["--keep", "'a9.x' matches no parameter name"],
+    );
+    assert!(!d.join("x.toml").exists());
+}
+
+#[test]
+fn calibrate_writes_robot_and_report_and_refuses_bad_data() {
+    let d = tmpdir("calibrate");
+    example(&d);
+    for args in [
+        vec![
+            "perturb", "--robot", "nom.toml", "--seed", "5", "--keep", "d*", "beta*", "--out",
+            "act.toml",
+        ],
+        vec![
+            "poses", "--robot", "act.toml", "--count", "16", "--seed", "6", "--out", "p.csv",
+        ],
+        vec![
+            "simulate", "--robot", "act.toml", "--poses", "p.csv", "--seed", "7", "--out", "d.csv",
+        ],
+        vec![
+            "poses", "--robot", "act.toml", "--count", "6", "--seed", "8", "--out", "p6.csv",
+        ],
+        vec![
+            "simulate", "--robot", "act.toml", "--poses", "p6.csv", "--out", "d6.csv",
+        ],
+    ] {
+        let o = hexcal(&args, &d);
+        assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+    }
+    let o = hexcal(
+        &[
+            "calibrate",
+            "--robot",
+            "nom.toml",
+            "--data",
+            "d.csv",
+            "--method",
+            "m1",
+            "--out",
+            "cal.toml",
+            "--report",
+            "r.json",
+        ],
+        &d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("rank: 42 of 42"), "{out}");
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("r.json")).unwrap()).unwrap();
+    assert_eq!(r["rank"], 42);
+    assert_eq!(r["method"], "m1");
+    assert!(r["converged"].as_bool().unwrap());
+    let params = r["parameters"].as_array().unwrap();
+    let a2 = params.iter().find(|p| p["name"] == "l2").unwrap();
+    for k in ["nominal", "value", "std", "unit", "status"] {
+        assert!(!a2[k].is_null(), "{k}");
+    }
+    assert_eq!(a2["status"], "identified");
+    assert!(d.join("cal.toml").exists());
+    // The calibrated robot reads back.
+    let o = hexcal(&["fk", "--robot", "cal.toml", "--data", "d.csv"], &d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // Too few poses for M-I (7), with the numbers.
+    let o = hexcal(
+        &[
+            "calibrate",
+            "--robot",
+            "nom.toml",
+            "--data",
+            "d6.csv",
+            "--method",
+            "m1",
+            "--out",
+            "c6.toml",
+        ],
+        &d,
+    );
+    fails_with(&o, &["d6.csv", "needs at least 7 poses", "has 6"]);
+    assert!(!d.join("c6.toml").exists());
+    // Missing columns.
+    std::fs::write(
+        d.join("legs.csv"),
+        "L1,L2,L3,L4,L5,L6\n650,650,650,650,650,650\n".repeat(1),
+    )
+    .unwrap();
+    let o = hexcal(
+        &[
+            "calibrate",
+            "--robot",
+            "nom.toml",
+            "--data",
+            "legs.csv",
+            "--method",
+            "m2",
+            "--out",
+            "c.toml",
+        ],
+        &d,
+    );
+    fails_with(&o, &["method m2 needs", "lacks phi1.1"]);
+    // M-II with theta*.1 freed: rank 66 of 72, still runs.
+    let o = hexcal(
+        &[
+            "calibrate",
+            "--robot",
+            "nom.toml",
+            "--data",
+            "d.csv",
+            "--method",
+            "m2",
+            "--free",
+            "theta*.1",
+            "--out",
+            "c2.toml",
+            "--report",
+            "r2.json",
+        ],
+        &d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("r2.json")).unwrap()).unwrap();
+    assert_eq!(r["rank"], 66);
+    assert_eq!(r["unknowns"], 72);
+    assert_eq!(
+        r["observability"]["not_identifiable"]
+            .as_array()
+            .unwrap()
+            .len(),
+        6
+    );
+}
+
+#[test]
+fn demo_runs_and_is_reproducible() {
+    let d = tmpdir("demo");
+    let a = hexcal(&["demo", "--out", "demo1"], &d);
+    assert!(a.status.success(), "{}", stderr(&a));
+    let b = hexcal(&["demo", "--out", "demo1"], &d);
+    assert_eq!(a.stdout, b.stdout, "same seed, same stdout");
+    for f in ["nominal.toml", "actual.toml", "data.csv", "validation.csv"] {
+        assert!(d.join("demo1").join(f).exists(), "{f}");
+    }
+}
