@@ -41,3 +41,4 @@ pub mod report;
 pub mod robot;
 pub mod rotation;
 pub mod sim;
+pub mod validate;

@@ -162,7 +162,7 @@ pub struct Calibration {
     pub residuals: Vec<Vec<f64>>,
     /// RMS of the unweighted residuals (mm).
     pub rms_mm: f64,
-    /// Residual variance factor `s^2 = cost / (m - n)`.
+    /// Residual variance factor `s^2 = cost / (m - n - eliminated)`.
     pub s2: f64,
     /// Residual count.
     pub residual_count: usize,
@@ -342,8 +342,9 @@ pub fn calibrate(
     };
     let m = n0.residuals;
     let obs = analysis::observability(&full_jtj, m, &s.priority);
-    let s2 = if m > nact {
-        report.cost / (m - nact) as f64
+    let dof = m as i64 - nact as i64 - (s.eqs.lost_per_pose() * s.eqs.poses()) as i64;
+    let s2 = if dof > 0 {
+        report.cost / dof as f64
     } else {
         f64::NAN
     };

@@ -11,6 +11,7 @@
 use crate::params::{
     leg_offset, param_name, param_unit, Geometry, ParamVector, LEG_PARAMS, N_PARAMS,
 };
+use crate::robot::Pose;
 use crate::rotation::{euler, euler_angles};
 use nalgebra::{Matrix3, Vector3};
 
@@ -189,39 +190,41 @@ impl Parametrisation {
     }
 }
 
+/// The rigid moves `(base, platform)` that put a robot into the gauge of
+/// `nominal`: base points map as `x -> base * x`, platform points as
+/// `b -> platform * b`, and platform poses as `base * pose * platform^-1`.
+pub fn gauge_transforms(g: &Geometry, nominal: &Geometry) -> (Pose, Pose) {
+    let frame = |p: [Vector3<f64>; 3]| {
+        let (e1, e2) = gauge_axes(&p[0], &p[1], &p[2]);
+        Pose {
+            r: Matrix3::from_columns(&[e1, e2, e1.cross(&e2)]),
+            p: p[0],
+        }
+    };
+    let pts = |geo: &Geometry, b: bool| -> [Vector3<f64>; 3] {
+        std::array::from_fn(|i| if b { geo.legs[i].b } else { geo.legs[i].a })
+    };
+    let base = frame(pts(nominal, false)).compose(&frame(pts(g, false)).inverse());
+    let platform = frame(pts(nominal, true)).compose(&frame(pts(g, true)).inverse());
+    (base, platform)
+}
+
 /// The same robot described in the gauge of `nominal`: base and platform
 /// frames moved (rigidly) so that `A1` is at the nominal `A1`, `A2` on the
 /// nominal line `A1 A2`, `A3` in the nominal plane, and likewise for `B`.
 /// Every reading (leg, encoder, device) is unchanged by this move.
 pub fn to_gauge(g: &Geometry, nominal: &Geometry) -> Geometry {
-    let frame = |p: [Vector3<f64>; 3]| {
-        let (e1, e2) = gauge_axes(&p[0], &p[1], &p[2]);
-        (Matrix3::from_columns(&[e1, e2, e1.cross(&e2)]), p[0])
-    };
-    let pts = |geo: &Geometry, b: bool| -> [Vector3<f64>; 3] {
-        std::array::from_fn(|i| if b { geo.legs[i].b } else { geo.legs[i].a })
-    };
+    let (tb, tp) = gauge_transforms(g, nominal);
+    let map = |t: &Pose, x: &Vector3<f64>| t.p + t.r * x;
     let mut out = g.clone();
-    // Base: x_new = F_nom F_act^-1 x.
-    let (ra, oa) = frame(pts(g, false));
-    let (rn, on) = frame(pts(nominal, false));
-    let rot = rn * ra.transpose();
-    let map = |x: &Vector3<f64>| on + rot * (x - oa);
     for leg in &mut out.legs {
-        leg.a = map(&leg.a);
-        leg.ra = euler_angles(&(rot * euler(&leg.ra)));
+        leg.a = map(&tb, &leg.a);
+        leg.ra = euler_angles(&(tb.r * euler(&leg.ra)));
+        leg.b = map(&tp, &leg.b);
     }
-    out.target.a0 = map(&g.target.a0);
-    out.target.ra0 = euler_angles(&(rot * euler(&g.target.ra0)));
-    // Platform.
-    let (rb, ob) = frame(pts(g, true));
-    let (rbn, obn) = frame(pts(nominal, true));
-    let rotb = rbn * rb.transpose();
-    let mapb = |x: &Vector3<f64>| obn + rotb * (x - ob);
-    for leg in &mut out.legs {
-        leg.b = mapb(&leg.b);
-    }
-    out.target.b0 = mapb(&g.target.b0);
-    out.target.rb0 = euler_angles(&(rotb * euler(&g.target.rb0)));
+    out.target.a0 = map(&tb, &g.target.a0);
+    out.target.ra0 = euler_angles(&(tb.r * euler(&g.target.ra0)));
+    out.target.b0 = map(&tp, &g.target.b0);
+    out.target.rb0 = euler_angles(&(tp.r * euler(&g.target.rb0)));
     out
 }

@@ -73,6 +73,10 @@ impl Equations for M2<'_> {
         self.data.len()
     }
 
+    fn lost_per_pose(&self) -> usize {
+        6 // the fitted platform pose
+    }
+
     fn eval(
         &self,
         model: &CalibModel,

@@ -54,6 +54,10 @@ impl Equations for M2Distance<'_> {
         self.data.len()
     }
 
+    fn lost_per_pose(&self) -> usize {
+        3 // 15 distances, 12 independent
+    }
+
     fn eval(
         &self,
         model: &CalibModel,

@@ -110,6 +110,12 @@ pub trait Equations: Sync {
     fn residuals_per_pose(&self) -> usize;
     /// Number of configurations.
     fn poses(&self) -> usize;
+    /// Degrees of freedom each configuration's residuals lose to the
+    /// elimination of free variables (6 for a fitted platform pose), so
+    /// that the residual variance `s^2 = cost / dof` uses the right count.
+    fn lost_per_pose(&self) -> usize {
+        0
+    }
     /// Residuals of configuration `k` (whitened when weighted) and, if
     /// `jac`, their Jacobian with respect to the full parameter vector.
     fn eval(

@@ -1,0 +1,75 @@
+//! Reported standard deviations agree with the spread of the estimates over
+//! 200 Monte-Carlo repetitions of the paper's sensor noise (16 poses).
+//! Measured when written: median ratio reported/observed 0.968 (M-I),
+//! 0.962 (M-II), 0.981 (M-III); all ratios within 0.86 to 1.09. M-II's
+//! residual variance counts the 6 pose degrees of freedom eliminated per
+//! configuration (without that the median was 0.72).
+
+mod common;
+
+use hexcal::calib::{calibrate, CalibrationOptions, Method};
+use hexcal::robot::example_robot;
+use hexcal::sim::NoiseModel;
+
+fn monte_carlo(method: Method, keep_exact: &[&str]) -> (f64, f64, f64) {
+    let nominal = example_robot();
+    let truth = common::actual(&nominal, 61, keep_exact);
+    let poses = common::poses(&truth, 16, 62);
+    let reps = 200;
+    let mut values: Vec<Vec<f64>> = vec![];
+    let mut stds: Vec<Vec<f64>> = vec![];
+    for rep in 0..reps {
+        let data = common::dataset(&truth, &poses, &NoiseModel::paper(), 1000 + rep);
+        let cal = calibrate(&nominal, &data, &CalibrationOptions::new(method)).unwrap();
+        assert!(cal.lm.termination.converged());
+        let moved: Vec<_> = cal
+            .parameters
+            .iter()
+            .filter(|p| p.identified() && p.std > 1e-12)
+            .collect();
+        values.push(moved.iter().map(|p| p.value).collect());
+        stds.push(moved.iter().map(|p| p.std).collect());
+    }
+    let np = values[0].len();
+    let mut ratios: Vec<f64> = (0..np)
+        .map(|j| {
+            let mean = values.iter().map(|v| v[j]).sum::<f64>() / reps as f64;
+            let spread = (values.iter().map(|v| (v[j] - mean).powi(2)).sum::<f64>()
+                / (reps - 1) as f64)
+                .sqrt();
+            let reported = stds.iter().map(|s| s[j]).sum::<f64>() / reps as f64;
+            reported / spread
+        })
+        .collect();
+    ratios.sort_by(|a, b| a.total_cmp(b));
+    (ratios[np / 2], ratios[0], ratios[np - 1])
+}
+
+fn check(method: Method, keep_exact: &[&str]) {
+    let (median, lo, hi) = monte_carlo(method, keep_exact);
+    assert!(
+        (0.8..=1.25).contains(&median),
+        "{}: median ratio {median}",
+        method.name()
+    );
+    assert!(
+        lo >= 0.5 && hi <= 2.0,
+        "{}: ratios from {lo} to {hi}",
+        method.name()
+    );
+}
+
+#[test]
+fn m1_reported_std_matches_monte_carlo_spread() {
+    check(Method::M1, &["d*", "beta*"]);
+}
+
+#[test]
+fn m2_reported_std_matches_monte_carlo_spread() {
+    check(Method::M2, &["theta*.1"]);
+}
+
+#[test]
+fn m3_reported_std_matches_monte_carlo_spread() {
+    check(Method::M3, &["theta*.1"]);
+}
