@@ -311,7 +311,7 @@ fn calibrate_writes_robot_and_report_and_refuses_bad_data() {
     // Missing columns.
     std::fs::write(
         d.join("legs.csv"),
-        "L1,L2,L3,L4,L5,L6\n650,650,650,650,650,650\n".repeat(1),
+        "L1,L2,L3,L4,L5,L6\n650,650,650,650,650,650\n",
     )
     .unwrap();
     let o = hexcal(

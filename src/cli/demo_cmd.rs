@@ -149,8 +149,8 @@ pub fn run(seed: u64, out: &Path) -> Result<(), CliError> {
     println!();
     println!("Calibrations (weighted by the sensor noise model):");
     println!(
-        "{:<20} {:>8} {:>6} {:>11} {:>13} {:>9}  {}",
-        "method", "unknowns", "rank", "iterations", "RMS resid mm", "flagged", "termination"
+        "{:<20} {:>8} {:>6} {:>11} {:>13} {:>9}  termination",
+        "method", "unknowns", "rank", "iterations", "RMS resid mm", "flagged"
     );
     for (name, cal) in &runs {
         let flagged = cal.parameters.iter().filter(|p| p.flagged).count();

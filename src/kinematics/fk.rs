@@ -79,11 +79,11 @@ fn leg_residuals(
         let leg = &kin.legs[i];
         let rb = pose.r * leg.b;
         let v = leg.ra.transpose() * (pose.p + rb - leg.a);
-        let q = leg
-            .inverse(&v)
+        let (q3, grad) = leg
+            .q3_with_gradient(&v)
             .map_err(|reason| KinematicsError::NoInverse { leg: i + 1, reason })?;
-        r[i] = q[2] - targets[i];
-        let n = leg.ra * leg.q3_gradient(&v);
+        r[i] = q3 - targets[i];
+        let n = leg.ra * grad;
         let w = rb.cross(&n);
         for k in 0..3 {
             jm[(i, k)] = n[k];

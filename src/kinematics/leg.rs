@@ -108,6 +108,37 @@ impl LegModel {
         Ok([q1, q2, q3])
     }
 
+    /// `q_i3` and its gradient with respect to `v` (leg frame) in one pass,
+    /// without the angles (the inner loop of Newton forward kinematics).
+    pub fn q3_with_gradient(
+        &self,
+        v: &Vector3<f64>,
+    ) -> Result<(f64, Vector3<f64>), LegInverseError> {
+        if self.sin_g.abs() < 1e-9 {
+            return Err(LegInverseError::DegenerateUJoint);
+        }
+        let s = v[0] / self.sin_g;
+        let sc = s * self.cos_g;
+        let r2 = v[1] * v[1] + v[2] * v[2] - sc * sc;
+        if !(r2 > 0.0) {
+            return Err(if r2.is_nan() {
+                LegInverseError::NonFinite
+            } else {
+                LegInverseError::TooClose
+            });
+        }
+        let r = r2.sqrt();
+        let c = r - self.d;
+        let q3 = (s * s + c * c).sqrt(); // no overflow risk at robot scales
+        let dr_ds = -sc * self.cos_g / r;
+        let g = Vector3::new(
+            (s + c * dr_ds) / (q3 * self.sin_g),
+            c * v[1] / (r * q3),
+            c * v[2] / (r * q3),
+        );
+        Ok((q3, g))
+    }
+
     /// Gradient of `q_i3` with respect to `v` (leg frame), at a point where
     /// [`LegModel::inverse`] succeeds.
     pub fn q3_gradient(&self, v: &Vector3<f64>) -> Vector3<f64> {
