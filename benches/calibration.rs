@@ -4,7 +4,7 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use hexcal::calib::{calibrate, CalibrationOptions, Method};
-use hexcal::io::table::{Dataset, Group};
+use hexcal::io::table::Dataset;
 use hexcal::kinematics::Kinematics;
 use hexcal::params::N_PARAMS;
 use hexcal::robot::example_robot;
@@ -28,19 +28,7 @@ pub fn campaign(n: usize) -> (hexcal::robot::Robot, Dataset) {
         .iter()
         .map(|p| sim::simulate_pose(&kin, p, &NoiseModel::paper(), &mut rng).unwrap())
         .collect();
-    let mut columns = vec![];
-    for g in [Group::Legs, Group::Encoders, Group::Device] {
-        columns.extend(g.columns());
-    }
-    let data = Dataset {
-        path: "bench".into(),
-        lines: (0..n).collect(),
-        legs: Some(s.iter().map(|x| x.readings.legs).collect()),
-        encoders: Some(s.iter().map(|x| x.readings.phi).collect()),
-        device: Some(s.iter().map(|x| x.device).collect()),
-        columns,
-        warnings: vec![],
-    };
+    let data = sim::dataset(&s, "simulated");
     (nominal, data)
 }
 

@@ -2,7 +2,6 @@
 //! `cargo run --release --example scale -- m1 100000`.
 
 use hexcal::calib::{calibrate, CalibrationOptions, Method};
-use hexcal::io::table::{Dataset, Group};
 use hexcal::kinematics::Kinematics;
 use hexcal::params::N_PARAMS;
 use hexcal::robot::example_robot;
@@ -46,19 +45,7 @@ fn main() {
         .map(|p| sim::simulate_pose(&kin, p, &NoiseModel::paper(), &mut rng).unwrap())
         .collect();
     drop(poses);
-    let mut columns = vec![];
-    for g in [Group::Legs, Group::Encoders, Group::Device] {
-        columns.extend(g.columns());
-    }
-    let data = Dataset {
-        path: "scale".into(),
-        lines: (0..n).collect(),
-        legs: Some(s.iter().map(|x| x.readings.legs).collect()),
-        encoders: Some(s.iter().map(|x| x.readings.phi).collect()),
-        device: Some(s.iter().map(|x| x.device).collect()),
-        columns,
-        warnings: vec![],
-    };
+    let data = sim::dataset(&s, "simulated");
     drop(s);
     let before = peak_rss_mib();
     let t0 = std::time::Instant::now();

@@ -223,3 +223,22 @@ pub fn simulate_pose(
     let device = noisy_device(&kin.device_reading(pose), noise, rng);
     Ok(Sample { readings, device })
 }
+
+/// A measurement data set holding simulated samples (every column present),
+/// as if read from a file labelled `label`.
+pub fn dataset(samples: &[Sample], label: &str) -> crate::io::table::Dataset {
+    use crate::io::table::Group;
+    let mut columns = Vec::new();
+    for g in [Group::Legs, Group::Encoders, Group::Device] {
+        columns.extend(g.columns());
+    }
+    crate::io::table::Dataset {
+        path: label.to_string(),
+        lines: (2..2 + samples.len()).collect(),
+        legs: Some(samples.iter().map(|s| s.readings.legs).collect()),
+        encoders: Some(samples.iter().map(|s| s.readings.phi).collect()),
+        device: Some(samples.iter().map(|s| s.device).collect()),
+        columns,
+        warnings: vec![],
+    }
+}

@@ -1,7 +1,7 @@
 //! Shared helpers of the integration tests: simulated campaigns.
 #![allow(dead_code)]
 
-use hexcal::io::table::{Dataset, Group};
+use hexcal::io::table::Dataset;
 use hexcal::kinematics::Kinematics;
 use hexcal::params::{match_params, N_PARAMS};
 use hexcal::robot::{example_robot, Pose, Robot};
@@ -74,19 +74,7 @@ pub fn dataset(robot: &Robot, poses: &[Pose], noise: &NoiseModel, seed: u64) -> 
         .iter()
         .map(|p| sim::simulate_pose(&kin, p, noise, &mut rng).unwrap())
         .collect();
-    let mut columns: Vec<String> = vec![];
-    for g in [Group::Legs, Group::Encoders, Group::Device] {
-        columns.extend(g.columns());
-    }
-    Dataset {
-        path: "<simulated>".into(),
-        lines: (2..2 + poses.len()).collect(),
-        legs: Some(samples.iter().map(|s| s.readings.legs).collect()),
-        encoders: Some(samples.iter().map(|s| s.readings.phi).collect()),
-        device: Some(samples.iter().map(|s| s.device).collect()),
-        columns,
-        warnings: vec![],
-    }
+    sim::dataset(&samples, "<simulated>")
 }
 
 /// Random reachable poses of `robot`.
