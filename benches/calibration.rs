@@ -5,8 +5,6 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use hexcal::calib::{calibrate, CalibrationOptions, Method};
 use hexcal::io::table::Dataset;
-use hexcal::kinematics::Kinematics;
-use hexcal::params::N_PARAMS;
 use hexcal::robot::example_robot;
 use hexcal::sim::{self, NoiseModel};
 use std::hint::black_box;
@@ -14,20 +12,7 @@ use std::hint::black_box;
 /// A simulated campaign of `n` poses (paper noise) on a perturbed example robot.
 pub fn campaign(n: usize) -> (hexcal::robot::Robot, Dataset) {
     let nominal = example_robot();
-    let mut actual = nominal.clone();
-    actual.geometry = sim::perturb(
-        &nominal.geometry,
-        &sim::paper_amplitudes(),
-        &[false; N_PARAMS],
-        &mut sim::rng(1),
-    );
-    let kin = Kinematics::new(&actual);
-    let poses = sim::random_poses(&kin, &actual.workspace, n, &mut sim::rng(2)).unwrap();
-    let mut rng = sim::rng(3);
-    let s: Vec<_> = poses
-        .iter()
-        .map(|p| sim::simulate_pose(&kin, p, &NoiseModel::paper(), &mut rng).unwrap())
-        .collect();
+    let (_, s) = sim::campaign(&nominal, n, 1, &NoiseModel::paper()).unwrap();
     let data = sim::dataset(&s, "simulated");
     (nominal, data)
 }

@@ -2,8 +2,6 @@
 //! `cargo run --release --example scale -- m1 100000`.
 
 use hexcal::calib::{calibrate, CalibrationOptions, Method};
-use hexcal::kinematics::Kinematics;
-use hexcal::params::N_PARAMS;
 use hexcal::robot::example_robot;
 use hexcal::sim::{self, NoiseModel};
 
@@ -30,21 +28,7 @@ fn main() {
     };
     let n: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(100_000);
     let nominal = example_robot();
-    let mut actual = nominal.clone();
-    actual.geometry = sim::perturb(
-        &nominal.geometry,
-        &sim::paper_amplitudes(),
-        &[false; N_PARAMS],
-        &mut sim::rng(1),
-    );
-    let kin = Kinematics::new(&actual);
-    let poses = sim::random_poses(&kin, &actual.workspace, n, &mut sim::rng(2)).unwrap();
-    let mut rng = sim::rng(3);
-    let s: Vec<_> = poses
-        .iter()
-        .map(|p| sim::simulate_pose(&kin, p, &NoiseModel::paper(), &mut rng).unwrap())
-        .collect();
-    drop(poses);
+    let (_, s) = sim::campaign(&nominal, n, 1, &NoiseModel::paper()).unwrap();
     let data = sim::dataset(&s, "simulated");
     drop(s);
     let before = peak_rss_mib();

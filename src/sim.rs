@@ -242,3 +242,32 @@ pub fn dataset(samples: &[Sample], label: &str) -> crate::io::table::Dataset {
         warnings: vec![],
     }
 }
+
+/// A whole simulated campaign: `nominal` perturbed by the paper's
+/// amplitudes (seed `seed`), `n` random reachable poses (seed `seed + 1`),
+/// and their readings with `noise` (seed `seed + 2`). Returns the actual
+/// robot and the samples.
+pub fn campaign(
+    nominal: &crate::robot::Robot,
+    n: usize,
+    seed: u64,
+    noise: &NoiseModel,
+) -> Result<(crate::robot::Robot, Vec<Sample>), NotEnoughPoses> {
+    let mut actual = nominal.clone();
+    actual.geometry = perturb(
+        &nominal.geometry,
+        &paper_amplitudes(),
+        &[false; N_PARAMS],
+        &mut rng(seed),
+    );
+    let kin = Kinematics::new(&actual);
+    let poses = random_poses(&kin, &actual.workspace, n, &mut rng(seed.wrapping_add(1)))?;
+    let mut r = rng(seed.wrapping_add(2));
+    let samples = poses
+        .iter()
+        .map(|p| {
+            simulate_pose(&kin, p, noise, &mut r).expect("random_poses returns reachable poses")
+        })
+        .collect();
+    Ok((actual, samples))
+}
