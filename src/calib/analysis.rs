@@ -131,10 +131,9 @@ pub fn rank_revealing(jtj: &DMatrix<f64>, keep_priority: &[u32]) -> (Vec<usize>,
 }
 
 fn eigenvalues(c: &DMatrix<f64>) -> Vec<f64> {
+    // Eigenvalues only: no eigenvectors are accumulated.
     let mut ev: Vec<f64> = c
-        .clone()
-        .symmetric_eigen()
-        .eigenvalues
+        .symmetric_eigenvalues()
         .iter()
         .map(|l| l.max(0.0))
         .collect();
