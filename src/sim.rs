@@ -98,12 +98,43 @@ pub fn random_box_pose(ws: &Workspace, rng: &mut SimRng) -> Pose {
     ws.pose_at(&off)
 }
 
+/// A random pose of the workspace box pushed to its faces: each offset is
+/// at one of its bounds with probability `p_bound`, uniform otherwise
+/// (optimal calibration poses lie on the boundary of the workspace).
+pub fn random_boundary_pose(ws: &Workspace, p_bound: f64, rng: &mut SimRng) -> Pose {
+    let r = ws.ranges();
+    let off: [f64; 6] = std::array::from_fn(|k| {
+        if rng.random_bool(p_bound) {
+            if rng.random_bool(0.5) {
+                r[k][0]
+            } else {
+                r[k][1]
+            }
+        } else if r[k][0] < r[k][1] {
+            rng.random_range(r[k][0]..=r[k][1])
+        } else {
+            r[k][0]
+        }
+    });
+    ws.pose_at(&off)
+}
+
 /// `count` random poses of the workspace box that every joint limit allows.
 pub fn random_poses(
     kin: &Kinematics,
     ws: &Workspace,
     count: usize,
     rng: &mut SimRng,
+) -> Result<Vec<Pose>, NotEnoughPoses> {
+    reachable_poses(kin, count, rng, |rng| random_box_pose(ws, rng))
+}
+
+/// `count` reachable poses drawn by `draw`, rejecting the unreachable ones.
+pub fn reachable_poses(
+    kin: &Kinematics,
+    count: usize,
+    rng: &mut SimRng,
+    mut draw: impl FnMut(&mut SimRng) -> Pose,
 ) -> Result<Vec<Pose>, NotEnoughPoses> {
     let max_attempts = 1000 * count.max(1) + 10_000;
     let mut out = Vec::with_capacity(count);
@@ -119,7 +150,7 @@ pub fn random_poses(
             });
         }
         attempts += 1;
-        let pose = random_box_pose(ws, rng);
+        let pose = draw(rng);
         match kin.inverse_checked(&pose) {
             Ok(_) => out.push(pose),
             Err(e) => last = e.to_string(),

@@ -246,6 +246,25 @@ fn check_data(data: &Dataset, method: Method) -> Result<(), CalibError> {
     Ok(())
 }
 
+/// The unknowns of a calibration of `robot` with `opts` (method defaults,
+/// `--free`, `--fix`, gauge), without data.
+pub fn unknowns(robot: &Robot, opts: &CalibrationOptions) -> Result<Parametrisation, CalibError> {
+    let free = free_mask(opts)?;
+    let param = Parametrisation::new(&robot.geometry, &free);
+    if param.coords.is_empty() {
+        return Err(CalibError::NothingToIdentify);
+    }
+    Ok(param)
+}
+
+/// Weights of a calibration: the noise model at the parameters `param.base`.
+pub fn weighting(opts: &CalibrationOptions, param: &Parametrisation) -> Option<Weighting> {
+    opts.weights.map(|n| Weighting {
+        noise: MeasurementNoise::from_model(&n),
+        reference: CalibModel::new(&param.base),
+    })
+}
+
 struct Setup<'a> {
     param: Parametrisation,
     eqs: Box<dyn Equations + 'a>,
@@ -258,16 +277,8 @@ fn setup<'a>(
     opts: &CalibrationOptions,
 ) -> Result<Setup<'a>, CalibError> {
     check_data(data, opts.method)?;
-    let free = free_mask(opts)?;
-    let param = Parametrisation::new(&robot.geometry, &free);
-    if param.coords.is_empty() {
-        return Err(CalibError::NothingToIdentify);
-    }
-    let weights = opts.weights.map(|n| Weighting {
-        noise: MeasurementNoise::from_model(&n),
-        reference: CalibModel::new(&param.base),
-    });
-    let eqs = equations(opts.method, data, weights);
+    let param = unknowns(robot, opts)?;
+    let eqs = equations(opts.method, data, weighting(opts, &param));
     let priority = keep_priority(&param);
     Ok(Setup {
         param,

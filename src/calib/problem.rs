@@ -125,13 +125,7 @@ impl<'a> Problem<'a> {
                 if !jac {
                     continue;
                 }
-                let jrow = &block.jac[a];
-                for col in 0..n {
-                    jb[(used, col)] = 0.0;
-                }
-                for &(col, i, w) in &self.map {
-                    jb[(used, col)] += w * jrow[i];
-                }
+                self.map_row(&block.jac[a], &mut jb, used);
                 rb[used] = r;
                 used += 1;
             }
@@ -145,6 +139,35 @@ impl<'a> Problem<'a> {
             jtr,
             residuals,
         })
+    }
+
+    /// Write Jacobian row `jrow` (full parameter vector) in the active
+    /// unknowns into row `row` of `out`.
+    fn map_row(&self, jrow: &[f64; crate::params::N_PARAMS], out: &mut DMatrix<f64>, row: usize) {
+        for col in 0..self.active.len() {
+            out[(row, col)] = 0.0;
+        }
+        for &(col, i, w) in &self.map {
+            out[(row, col)] += w * jrow[i];
+        }
+    }
+
+    /// The Jacobian rows (in the active unknowns) of configuration `k`
+    /// written into the first rows of `out`; returns their number.
+    pub fn pose_rows(
+        &self,
+        model: &CalibModel,
+        k: usize,
+        block: &mut Block,
+        out: &mut DMatrix<f64>,
+    ) -> Result<usize, String> {
+        self.equations
+            .eval(model, k, block, true)
+            .map_err(|e| e.to_string())?;
+        for a in 0..block.m {
+            self.map_row(&block.jac[a], out, a);
+        }
+        Ok(block.m)
     }
 
     /// Cost and (if `jac`) normal equations at active unknowns `x`.

@@ -3,6 +3,7 @@
 mod calib_cmds;
 mod demo_cmd;
 mod kin_cmds;
+mod plan_cmd;
 
 use clap::{Parser, Subcommand};
 use hexcal::io::{atomic, robot_file, FileError};
@@ -36,6 +37,8 @@ enum Command {
     Calibrate(calib_cmds::CalibrateArgs),
     /// Observability: rank, dependent parameters and indices for a data set.
     Observe(calib_cmds::ObserveArgs),
+    /// Choose measurement poses that maximise det(J^T J) (DETMAX).
+    Plan(plan_cmd::PlanArgs),
     /// Run the demonstration study on the built-in robot.
     Demo(kin_cmds::DemoArgs),
 }
@@ -61,6 +64,7 @@ pub fn run() -> i32 {
         Command::Simulate(a) => kin_cmds::simulate(a),
         Command::Calibrate(a) => calib_cmds::calibrate_cmd(a),
         Command::Observe(a) => calib_cmds::observe_cmd(a),
+        Command::Plan(a) => plan_cmd::plan_cmd(a),
         Command::Demo(a) => kin_cmds::demo(a),
     };
     match result {

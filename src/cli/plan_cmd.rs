@@ -1,0 +1,106 @@
+//! `hexcal plan`: optimal measurement poses by DETMAX.
+
+use super::calib_cmds::{MethodArg, WeightsArg};
+use super::{check_outputs, emit, load_robot, CliError};
+use clap::Args;
+use hexcal::calib::CalibrationOptions;
+use hexcal::design::{plan, PlanOptions};
+use hexcal::io::table;
+use hexcal::sim::NoiseModel;
+use std::path::PathBuf;
+
+/// `hexcal plan`
+#[derive(Args)]
+pub struct PlanArgs {
+    /// Robot file (nominal parameters, limits, workspace box).
+    #[arg(long)]
+    robot: PathBuf,
+    /// Calibration method the poses are for.
+    #[arg(long, value_enum)]
+    method: MethodArg,
+    /// Number of poses to choose.
+    #[arg(long)]
+    count: usize,
+    /// Number of random reachable candidate poses to choose from.
+    #[arg(long, default_value_t = 10_000)]
+    candidates: usize,
+    /// Seed of the candidates and of the start design.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Do not count the U-joint defects among the unknowns (M-II, M-III).
+    #[arg(long)]
+    no_ujoint_defects: bool,
+    /// Weighting of the residuals (as for calibrate).
+    #[arg(long, value_enum, default_value = "paper")]
+    weights: WeightsArg,
+    /// Output pose file.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+pub fn plan_cmd(a: PlanArgs) -> Result<(), CliError> {
+    let inputs = [("--robot", a.robot.as_path())];
+    check_outputs(&[&a.out], &inputs)?;
+    let robot = load_robot(&a.robot)?;
+    let mut calib = CalibrationOptions::new(a.method.into());
+    calib.ujoint_defects = !a.no_ujoint_defects;
+    calib.weights = match a.weights {
+        WeightsArg::Paper => Some(NoiseModel::paper()),
+        WeightsArg::None => None,
+    };
+    let mut o = PlanOptions::new(calib, a.count);
+    o.candidates = a.candidates;
+    o.seed = a.seed;
+    let t0 = std::time::Instant::now();
+    let p = plan(&robot, &o, &mut |msg| {
+        eprintln!("[{:6.2} s] {msg}", t0.elapsed().as_secs_f64())
+    })?;
+    let med = |v: &mut Vec<f64>| {
+        v.sort_by(|a, b| a.total_cmp(b));
+        v[v.len() / 2]
+    };
+    let mut rl: Vec<f64> = p.random.iter().map(|q| q.log_det).collect();
+    let mut rc: Vec<f64> = p.random.iter().map(|q| q.condition_number).collect();
+    let mut rs: Vec<f64> = p.random.iter().map(|q| q.median_std).collect();
+    let (rl, rc, rs) = (med(&mut rl), med(&mut rc), med(&mut rs));
+    let name = o.calib.method.paper_name();
+    eprintln!("hexcal plan: {} poses for {name} ({} unknowns) chosen from {} candidates by DETMAX ({} exchanges{})", a.count, p.unknowns, p.candidates, p.exchanges, if p.converged { ", converged" } else { ", exchange limit reached" });
+    eprintln!(
+        "{:<34} {:>14} {:>20}",
+        "",
+        "planned",
+        format!("random (median of {})", p.random.len())
+    );
+    eprintln!(
+        "{:<34} {:>14.3} {:>20.3}",
+        "log det(J^T J), column-scaled", p.quality.log_det, rl
+    );
+    eprintln!(
+        "{:<34} {:>14.3e} {:>20.3e}",
+        "condition number", p.quality.condition_number, rc
+    );
+    eprintln!(
+        "{:<34} {:>14.4} {:>20.4}",
+        "median std (scaled units)", p.quality.median_std, rs
+    );
+    eprintln!(
+        "median standard deviation divided by {:.2} relative to random poses",
+        rs / p.quality.median_std
+    );
+    eprintln!(
+        "{} of {} chosen poses lie within 2 % of a workspace or joint limit",
+        p.on_boundary,
+        p.poses.len()
+    );
+    let text = format!(
+        "# hexcal plan --method {} --count {} --candidates {} --seed {}: log det {:.6} (random median {:.6})\n{}",
+        o.calib.method.name(),
+        a.count,
+        a.candidates,
+        a.seed,
+        p.quality.log_det,
+        rl,
+        table::poses_to_csv(&p.poses)
+    );
+    emit(&a.out, &inputs, &text)
+}

@@ -1,0 +1,8 @@
+//! Choosing the measurement poses (MODEL.md section 6): candidate poses in
+//! the joint workspace, their per-pose identification-Jacobian blocks, and
+//! an exchange algorithm ([`detmax`]) maximising `det(J^T J)`.
+
+pub mod detmax;
+pub mod plan;
+
+pub use plan::{plan, Plan, PlanError, PlanOptions};

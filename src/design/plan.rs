@@ -1,0 +1,265 @@
+//! `hexcal plan`: draw reachable candidate poses, compute their weighted,
+//! column-scaled identification-Jacobian blocks at the robot file's
+//! parameters, and choose `count` of them by DETMAX; compare the result
+//! with random designs of the same size.
+
+use super::detmax::{detmax, log_det, CandidateSet};
+use crate::calib::analysis;
+use crate::calib::calibrate::{equations, unknowns, weighting};
+use crate::calib::equations::Block;
+use crate::calib::problem::Problem;
+use crate::calib::{CalibError, CalibrationOptions};
+use crate::kinematics::Kinematics;
+use crate::robot::{Pose, Robot};
+use crate::rotation::euler_angles;
+use crate::sim::{self, NoiseModel, NotEnoughPoses};
+use nalgebra::DMatrix;
+use rand::seq::index::sample;
+
+/// Settings of a plan.
+#[derive(Clone, Debug)]
+pub struct PlanOptions {
+    /// Unknowns and weights, as for the calibration that will use the poses.
+    pub calib: CalibrationOptions,
+    /// Poses to choose.
+    pub count: usize,
+    /// Candidate poses to draw.
+    pub candidates: usize,
+    /// Seed of the candidates, the start design and the random designs.
+    pub seed: u64,
+    /// Random designs to compare with.
+    pub random_designs: usize,
+    /// Exchange limit.
+    pub max_exchanges: usize,
+    /// For half of the candidates, the probability that each workspace
+    /// offset is at a bound of the box.
+    pub boundary_share: f64,
+}
+
+impl PlanOptions {
+    /// Defaults: 10,000 candidates, 20 random designs for comparison.
+    pub fn new(calib: CalibrationOptions, count: usize) -> PlanOptions {
+        PlanOptions {
+            calib,
+            count,
+            candidates: 10_000,
+            seed: 1,
+            random_designs: 20,
+            max_exchanges: 1000,
+            boundary_share: 0.8,
+        }
+    }
+}
+
+/// Why no plan was made.
+#[derive(Debug, thiserror::Error)]
+pub enum PlanError {
+    /// Not enough reachable candidates.
+    #[error(transparent)]
+    Poses(#[from] NotEnoughPoses),
+    /// Bad unknowns (patterns).
+    #[error(transparent)]
+    Calib(#[from] CalibError),
+    /// A candidate's equations could not be evaluated.
+    #[error("candidate pose {pose}: {reason}")]
+    NotComputable {
+        /// Candidate index.
+        pose: usize,
+        /// Why.
+        reason: String,
+    },
+    /// Fewer poses or candidates than needed.
+    #[error("method {method} needs at least {min} poses; asked for {count} out of {candidates} candidates")]
+    TooFew {
+        /// Method name.
+        method: &'static str,
+        /// Minimum poses.
+        min: usize,
+        /// Asked.
+        count: usize,
+        /// Candidates.
+        candidates: usize,
+    },
+}
+
+/// Quality figures of one design.
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct DesignQuality {
+    /// `log det(J^T J)` of the column-scaled Jacobian.
+    pub log_det: f64,
+    /// Condition number of the column-scaled Jacobian.
+    pub condition_number: f64,
+    /// Median over the unknowns of the standard deviation implied by the
+    /// noise model, in column-scaled units (comparable between designs).
+    pub median_std: f64,
+}
+
+/// A chosen set of measurement poses.
+#[derive(Clone, Debug)]
+pub struct Plan {
+    /// The chosen poses.
+    pub poses: Vec<Pose>,
+    /// Its quality.
+    pub quality: DesignQuality,
+    /// Quality of random designs of the same size, drawn uniformly in the
+    /// workspace box.
+    pub random: Vec<DesignQuality>,
+    /// Chosen poses within 2 % of a workspace-box or joint limit.
+    pub on_boundary: usize,
+    /// `log det` history of the exchange.
+    pub log_det_history: Vec<f64>,
+    /// Exchanges made.
+    pub exchanges: usize,
+    /// Whether the exchange converged.
+    pub converged: bool,
+    /// Unknowns of the identification.
+    pub unknowns: usize,
+    /// Candidates drawn.
+    pub candidates: usize,
+}
+
+fn quality(cands: &CandidateSet, design: &[usize]) -> DesignQuality {
+    let info = cands.information(design);
+    let obs = analysis::observability(&info, design.len() * cands.m, &[]);
+    let median_std = analysis::inverse_normal(&info).map_or(f64::INFINITY, |inv| {
+        let mut s: Vec<f64> = (0..inv.nrows())
+            .map(|j| inv[(j, j)].max(0.0).sqrt())
+            .collect();
+        s.sort_by(|a, b| a.total_cmp(b));
+        s[s.len() / 2]
+    });
+    DesignQuality {
+        log_det: log_det(&info).unwrap_or(f64::NEG_INFINITY),
+        condition_number: obs.condition_number,
+        median_std,
+    }
+}
+
+/// Whether a pose lies within `frac` of its range from a workspace-box or
+/// joint limit.
+pub fn on_boundary(kin: &Kinematics, robot: &Robot, pose: &Pose, frac: f64) -> bool {
+    let ws = &robot.workspace;
+    let ang = euler_angles(&pose.r) - ws.home_angles;
+    let off = [
+        pose.p[0] - ws.home_p[0],
+        pose.p[1] - ws.home_p[1],
+        pose.p[2] - ws.home_p[2],
+        ang[0],
+        ang[1],
+        ang[2],
+    ];
+    for (v, r) in off.iter().zip(ws.ranges()) {
+        let w = (r[1] - r[0]) * frac;
+        if w > 0.0 && (v - r[0] < w || r[1] - v < w) {
+            return true;
+        }
+    }
+    let Ok(j) = kin.inverse(pose) else {
+        return true;
+    };
+    let lim = &kin.limits;
+    let sw = (lim.stroke[1] - lim.stroke[0]) * frac;
+    j.q.iter().any(|q| {
+        q[2] - lim.stroke[0] < sw
+            || lim.stroke[1] - q[2] < sw
+            || q[0].abs() > lim.ujoint * (1.0 - frac)
+            || q[1].abs() > lim.ujoint * (1.0 - frac)
+    }) || j.sphere.iter().any(|s| *s > lim.sjoint * (1.0 - frac))
+}
+
+/// Choose `opts.count` poses for calibrating `robot` with `opts.calib`.
+pub fn plan(
+    robot: &Robot,
+    opts: &PlanOptions,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Plan, PlanError> {
+    let method = opts.calib.method;
+    if opts.count < method.min_poses() || opts.candidates < opts.count {
+        return Err(PlanError::TooFew {
+            method: method.name(),
+            min: method.min_poses(),
+            count: opts.count,
+            candidates: opts.candidates,
+        });
+    }
+    let kin = Kinematics::new(robot);
+    // Half the candidates uniform in the box (the random designs compared
+    // with are drawn from these), half pushed to its faces.
+    let ws = &robot.workspace;
+    let uniform = opts.candidates / 2;
+    let mut poses = sim::random_poses(&kin, ws, uniform, &mut sim::rng(opts.seed))?;
+    poses.extend(sim::reachable_poses(
+        &kin,
+        opts.candidates - uniform,
+        &mut sim::rng(opts.seed.wrapping_add(3)),
+        |rng| sim::random_boundary_pose(ws, opts.boundary_share, rng),
+    )?);
+    progress(&format!("drew {} reachable candidate poses", poses.len()));
+    let mut rng = sim::rng(0);
+    let samples: Vec<_> = poses
+        .iter()
+        .map(|p| sim::simulate_pose(&kin, p, &NoiseModel::none(), &mut rng).expect("reachable"))
+        .collect();
+    let data = sim::dataset(&samples, "candidates");
+    let param = unknowns(robot, &opts.calib)?;
+    let eqs = equations(method, &data, weighting(&opts.calib, &param));
+    let all: Vec<usize> = (0..param.coords.len()).collect();
+    let problem = Problem::new(eqs.as_ref(), &param, all);
+    let n = problem.active.len();
+    let m = eqs.residuals_per_pose();
+    let model = problem.model(&vec![0.0; n]);
+    let mut j = DMatrix::zeros(poses.len() * m, n);
+    let mut block = Block::new();
+    let mut rows = DMatrix::zeros(m, n);
+    for k in 0..poses.len() {
+        problem
+            .pose_rows(&model, k, &mut block, &mut rows)
+            .map_err(|reason| PlanError::NotComputable { pose: k, reason })?;
+        j.rows_mut(k * m, m).copy_from(&rows);
+    }
+    // Column scaling: unit mean square per candidate.
+    let kf = poses.len() as f64;
+    for c in 0..n {
+        let norm = j.column(c).norm();
+        if norm > 0.0 {
+            j.column_mut(c).scale_mut(kf.sqrt() / norm);
+        }
+    }
+    let cands = CandidateSet { j, m };
+    progress(&format!(
+        "computed the {m} x {n} Jacobian block of every candidate"
+    ));
+    let mut srng = sim::rng(opts.seed.wrapping_add(1));
+    let start: Vec<usize> = sample(&mut srng, cands.len(), opts.count).into_vec();
+    let report = detmax(&cands, start, opts.max_exchanges);
+    progress(&format!(
+        "DETMAX: {} exchanges, log det {:.3}",
+        report.exchanges,
+        report.log_det_history.last().copied().unwrap_or(f64::NAN)
+    ));
+    let mut rrng = sim::rng(opts.seed.wrapping_add(2));
+    let random: Vec<DesignQuality> = (0..opts.random_designs)
+        .map(|_| {
+            quality(
+                &cands,
+                &sample(&mut rrng, uniform.max(opts.count), opts.count).into_vec(),
+            )
+        })
+        .collect();
+    let chosen: Vec<Pose> = report.design.iter().map(|&c| poses[c]).collect();
+    let on_boundary = chosen
+        .iter()
+        .filter(|p| on_boundary(&kin, robot, p, 0.02))
+        .count();
+    Ok(Plan {
+        quality: quality(&cands, &report.design),
+        poses: chosen,
+        random,
+        on_boundary,
+        log_det_history: report.log_det_history,
+        exchanges: report.exchanges,
+        converged: report.converged,
+        unknowns: n,
+        candidates: poses.len(),
+    })
+}
