@@ -77,7 +77,7 @@ fn add_gains(cands: &CandidateSet, g: &DMatrix<f64>) -> Vec<f64> {
         while start < range.end {
             let end = (start + CHUNK).min(range.end);
             let rows = cands.j.rows(start * cands.m, (end - start) * cands.m);
-            let jg = &rows * g;
+            let jg = rows * g;
             for c in 0..end - start {
                 let a = jg.rows(c * cands.m, cands.m);
                 let b = rows.rows(c * cands.m, cands.m);
