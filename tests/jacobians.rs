@@ -13,8 +13,21 @@ use hexcal::sim::NoiseModel;
 
 fn check(method: Method, weighted: bool) {
     let nominal = example_robot();
-    // Generic parameters: everything perturbed, defects included.
-    let truth = common::actual(&nominal, 21, &[]);
+    // Generic parameters: everything perturbed, with U-joint defects large
+    // enough (d ~ 2 mm, beta ~ 0.5 deg) that every column, including the
+    // leg-frame angles in M-I, is well above finite-difference rounding.
+    let mut amp = hexcal::sim::paper_amplitudes();
+    for i in 0..6 {
+        amp[i * 15 + 13] = 0.5f64.to_radians();
+        amp[i * 15 + 14] = 2.0;
+    }
+    let mut truth = nominal.clone();
+    truth.geometry = hexcal::sim::perturb(
+        &nominal.geometry,
+        &amp,
+        &[false; N_PARAMS],
+        &mut hexcal::sim::rng(21),
+    );
     let data = common::dataset(
         &truth,
         &common::poses(&truth, 4, 5),
@@ -35,6 +48,12 @@ fn check(method: Method, weighted: bool) {
     for k in 0..eqs.poses() {
         eqs.eval(&model, k, &mut block, true).unwrap();
         let m = block.m;
+        let mut largest = [0.0f64; 3];
+        for p in 0..N_PARAMS {
+            let n = (0..m).map(|a| block.jac[a][p].powi(2)).sum::<f64>().sqrt();
+            let u = param_unit(p) as usize;
+            largest[u] = largest[u].max(n);
+        }
         for p in 0..N_PARAMS {
             let h = match param_unit(p) {
                 Unit::Deg => 1e-5,
@@ -55,8 +74,13 @@ fn check(method: Method, weighted: bool) {
                 .map(|(f, a)| (f - a).powi(2))
                 .sum::<f64>()
                 .sqrt();
+            // Relative 1e-6 of the column, or 1e-9 of the block's largest
+            // column of the same unit for columns that are nearly or exactly
+            // zero (beta_i, ra_i.ax in M-I), where central differences only
+            // see rounding.
+            let big = largest[param_unit(p) as usize];
             assert!(
-                err <= 1e-6 * norm.max(1e-6),
+                err <= 1e-6 * norm.max(1e-3 * big),
                 "{} weighted={weighted} pose {k} column {}: |analytic - fd| = {err:e}, |fd| = {norm:e}",
                 method.name(),
                 param_name(p)

@@ -40,6 +40,9 @@ pub struct CalibrationOptions {
     pub restarts: usize,
     /// Seed of the restarts.
     pub seed: u64,
+    /// Fewest poses accepted (default: the method's minimum for its full
+    /// parameter set, MODEL.md section 4).
+    pub min_poses: Option<usize>,
 }
 
 impl CalibrationOptions {
@@ -55,6 +58,7 @@ impl CalibrationOptions {
             lm: LmOptions::default(),
             restarts: 0,
             seed: 1,
+            min_poses: None,
         }
     }
 }
@@ -233,14 +237,15 @@ fn keep_priority(param: &Parametrisation) -> Vec<u32> {
         .collect()
 }
 
-fn check_data(data: &Dataset, method: Method) -> Result<(), CalibError> {
+fn check_data(data: &Dataset, method: Method, min_poses: Option<usize>) -> Result<(), CalibError> {
     data.require(method.groups(), &format!("method {}", method.name()))?;
-    if data.len() < method.min_poses() {
+    let need = min_poses.unwrap_or(method.min_poses());
+    if data.len() < need {
         return Err(CalibError::TooFewPoses {
             path: data.path.clone(),
             method: method.name(),
             have: data.len(),
-            need: method.min_poses(),
+            need,
         });
     }
     Ok(())
@@ -276,7 +281,7 @@ fn setup<'a>(
     data: &'a Dataset,
     opts: &CalibrationOptions,
 ) -> Result<Setup<'a>, CalibError> {
-    check_data(data, opts.method)?;
+    check_data(data, opts.method, opts.min_poses)?;
     let param = unknowns(robot, opts)?;
     let eqs = equations(opts.method, data, weighting(opts, &param));
     let priority = keep_priority(&param);

@@ -4,6 +4,7 @@ mod calib_cmds;
 mod demo_cmd;
 mod kin_cmds;
 mod plan_cmd;
+mod validate_cmd;
 
 use clap::{Parser, Subcommand};
 use hexcal::io::{atomic, robot_file, FileError};
@@ -39,6 +40,8 @@ enum Command {
     Observe(calib_cmds::ObserveArgs),
     /// Choose measurement poses that maximise det(J^T J) (DETMAX).
     Plan(plan_cmd::PlanArgs),
+    /// Pose accuracy by forward kinematics, before and after calibration.
+    Validate(validate_cmd::ValidateArgs),
     /// Run the demonstration study on the built-in robot.
     Demo(kin_cmds::DemoArgs),
 }
@@ -65,6 +68,7 @@ pub fn run() -> i32 {
         Command::Calibrate(a) => calib_cmds::calibrate_cmd(a),
         Command::Observe(a) => calib_cmds::observe_cmd(a),
         Command::Plan(a) => plan_cmd::plan_cmd(a),
+        Command::Validate(a) => validate_cmd::validate_cmd(a),
         Command::Demo(a) => kin_cmds::demo(a),
     };
     match result {

@@ -139,6 +139,23 @@ impl LegModel {
         Ok((q3, g))
     }
 
+    /// `q_i3` with its gradient with respect to `v` (leg frame) and its
+    /// derivatives with respect to `d` and `beta` at fixed `v`.
+    pub fn q3_derivatives(
+        &self,
+        v: &Vector3<f64>,
+    ) -> Result<(f64, Vector3<f64>, f64, f64), LegInverseError> {
+        let (q3, grad) = self.q3_with_gradient(v)?;
+        let (sg, cg) = (self.sin_g, self.cos_g);
+        let s = v[0] / sg;
+        let r = (v[1] * v[1] + v[2] * v[2] - s * s * cg * cg).sqrt();
+        let c = r - self.d;
+        let ds = -v[0] * cg / (sg * sg);
+        let dsc2 = 2.0 * s * ds * cg * cg - 2.0 * s * s * cg * sg;
+        let dr = -dsc2 / (2.0 * r);
+        Ok((q3, grad, -c / q3, (s * ds + c * dr) / q3))
+    }
+
     /// Gradient of `q_i3` with respect to `v` (leg frame), at a point where
     /// [`LegModel::inverse`] succeeds.
     pub fn q3_gradient(&self, v: &Vector3<f64>) -> Vector3<f64> {
@@ -234,6 +251,36 @@ mod tests {
             let fd = (m.inverse(&vp).unwrap()[2] - m.inverse(&vm).unwrap()[2]) / (2.0 * h);
             assert!((fd - g[k]).abs() < 1e-8, "{k}: {fd} vs {}", g[k]);
         }
+    }
+
+    #[test]
+    fn q3_derivatives_in_d_and_beta_match_finite_differences() {
+        let base = Leg {
+            a: Vector3::zeros(),
+            ra: Vector3::zeros(),
+            b: Vector3::zeros(),
+            l: 0.0,
+            gain: 1.0,
+            theta1: 0.0,
+            theta2: 0.0,
+            beta: 0.01,
+            d: 2.0,
+        };
+        let v = Vector3::new(40.0, -120.0, 600.0);
+        let (_, _, dd, db) = LegModel::new(&base).q3_derivatives(&v).unwrap();
+        let q3 = |f: &dyn Fn(&mut Leg)| {
+            let mut l = base.clone();
+            f(&mut l);
+            LegModel::new(&l).inverse(&v).unwrap()[2]
+        };
+        let h = 1e-5;
+        let fd_d = (q3(&|l| l.d += h) - q3(&|l| l.d -= h)) / (2.0 * h);
+        let fd_b = (q3(&|l| l.beta += h) - q3(&|l| l.beta -= h)) / (2.0 * h);
+        assert!((fd_d - dd).abs() < 1e-7, "{fd_d} vs {dd}");
+        assert!(
+            (fd_b - db).abs() < 1e-6 * fd_b.abs().max(1.0),
+            "{fd_b} vs {db}"
+        );
     }
 
     #[test]

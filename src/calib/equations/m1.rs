@@ -1,7 +1,10 @@
 //! M-I: external pose + leg lengths. Per configuration and leg,
-//! `G_i = |D_i - a_i| - (gain_i L_i + l_i)` with `D_i` the spherical-joint
-//! centre seen through the measurement chain. Assumes perfect U-joints
-//! (`d_i = 0`, where the leg length is the distance `A_i B_i`).
+//! `G_i = q_i3(D_i) - (gain_i L_i + l_i)` with `D_i` the spherical-joint
+//! centre seen through the measurement chain and `q_i3(.)` the closed-form
+//! leg inverse. With perfect U-joints (`d_i = 0`, the paper's M-I) this is
+//! `|D_i - a_i| - (gain_i L_i + l_i)`; with known defects (say from an
+//! earlier M-II) it stays exact. `ra_i`, `beta_i`, `d_i` are not identified
+//! by default (they are not observable when `d_i = 0`).
 
 use super::{whiten, Block, Data, Equations, EvalError, Weighting};
 use crate::calib::model::CalibModel;
@@ -42,31 +45,41 @@ impl Equations for M1<'_> {
         block.reset(6, jac);
         for i in 0..6 {
             let dp = model.device_point(i, dev);
-            let v = dp.p - model.legs[i].a;
-            let n = v.norm();
             let leg = &model.legs[i];
-            block.r[i] = n - (leg.gain * legs[i] + leg.l);
+            let rel = dp.p - leg.a;
+            let v = leg.ra.transpose() * rel;
+            let (q3, grad, dq_dd, dq_dbeta) =
+                leg.q3_derivatives(&v)
+                    .map_err(|e| EvalError::NotComputable {
+                        pose: k,
+                        reason: format!("leg {}: {e}", i + 1),
+                    })?;
+            block.r[i] = q3 - (leg.gain * legs[i] + leg.l);
             if jac {
-                let u = v / n;
+                let n = leg.ra * grad; // d q3 / d D_i in o
                 let row = &mut block.jac[i];
                 let o = i * LEG_PARAMS;
                 for c in 0..3 {
-                    row[o + leg_offset::A + c] = -u[c];
-                    row[o + leg_offset::B + c] = u.dot(&dp.db.column(c));
+                    row[o + leg_offset::A + c] = -n[c];
+                    row[o + leg_offset::B + c] = n.dot(&dp.db.column(c));
+                    row[o + leg_offset::RA + c] = grad.dot(&(model.dra[i][c].transpose() * rel));
                 }
                 row[o + leg_offset::L] = -1.0;
                 row[o + leg_offset::GAIN] = -legs[i];
+                row[o + leg_offset::D] = dq_dd;
+                row[o + leg_offset::BETA] = dq_dbeta;
                 for (c, d) in dp.dtarget.iter().enumerate() {
-                    row[TARGET_OFFSET + c] = u.dot(d);
+                    row[TARGET_OFFSET + c] = n.dot(d);
                 }
             }
             if let Some(w) = &self.weights {
+                let rl = &w.reference.legs[i];
                 let rp = w.reference.device_point(i, dev);
-                let rv = rp.p - w.reference.legs[i].a;
-                let ru = rv / rv.norm();
-                block.jm[i][i] = -w.reference.legs[i].gain;
+                let rv = rl.ra.transpose() * (rp.p - rl.a);
+                let rn = rl.ra * rl.q3_gradient(&rv);
+                block.jm[i][i] = -rl.gain;
                 for c in 0..6 {
-                    block.jm[i][18 + c] = ru.dot(&rp.dmeas[c]);
+                    block.jm[i][18 + c] = rn.dot(&rp.dmeas[c]);
                 }
             }
         }
