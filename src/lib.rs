@@ -34,6 +34,7 @@
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod calib;
+pub mod crosseval;
 pub mod design;
 pub mod io;
 pub mod kinematics;
