@@ -21,9 +21,18 @@ pub fn transfer(nominal: &Robot, source: &Robot) -> Robot {
 
 /// Cost of criterion `opts.method` on `data` when `a_i`, `b_i`, `l_i` are
 /// those of `robot` and the criterion's other unknowns are re-identified.
-pub fn criterion_cost(nominal: &Robot, robot: &Robot, data: &Dataset, opts: &CalibrationOptions) -> Result<f64, CalibError> {
+pub fn criterion_cost(
+    nominal: &Robot,
+    robot: &Robot,
+    data: &Dataset,
+    opts: &CalibrationOptions,
+) -> Result<f64, CalibError> {
     let mut o = opts.clone();
-    o.fix.extend(["a[1-6].*".to_string(), "b[1-6].*".to_string(), "l[1-6]".to_string()]);
+    o.fix.extend([
+        "a[1-6].*".to_string(),
+        "b[1-6].*".to_string(),
+        "l[1-6]".to_string(),
+    ]);
     o.restarts = 0;
     Ok(calibrate(&transfer(nominal, robot), data, &o)?.lm.cost)
 }
@@ -42,7 +51,11 @@ pub struct CrossRow {
 }
 
 /// Table III over `runs` (method, its calibrated robot, its data).
-pub fn cross_evaluate(nominal: &Robot, runs: &[(Method, Robot, &Dataset)], base: &CalibrationOptions) -> Result<Vec<CrossRow>, CalibError> {
+pub fn cross_evaluate(
+    nominal: &Robot,
+    runs: &[(Method, Robot, &Dataset)],
+    base: &CalibrationOptions,
+) -> Result<Vec<CrossRow>, CalibError> {
     runs.iter()
         .map(|(crit, own, data)| {
             let mut o = base.clone();
@@ -51,7 +64,9 @@ pub fn cross_evaluate(nominal: &Robot, runs: &[(Method, Robot, &Dataset)], base:
             let cown = criterion_cost(nominal, own, data, &o)?;
             let percent = runs
                 .iter()
-                .map(|(_, r, _)| Ok(100.0 * (c0 - criterion_cost(nominal, r, data, &o)?) / (c0 - cown)))
+                .map(|(_, r, _)| {
+                    Ok(100.0 * (c0 - criterion_cost(nominal, r, data, &o)?) / (c0 - cown))
+                })
                 .collect::<Result<Vec<f64>, CalibError>>()?;
             Ok(CrossRow {
                 criterion: *crit,

@@ -365,11 +365,19 @@ fn calibrate_writes_robot_and_report_and_refuses_bad_data() {
 #[test]
 fn demo_runs_and_is_reproducible() {
     let d = tmpdir("demo");
-    let a = hexcal(&["demo", "--out", "demo1"], &d);
+    let a = hexcal(&["demo", "--out", "demo1", "--candidates", "2000"], &d);
     assert!(a.status.success(), "{}", stderr(&a));
-    let b = hexcal(&["demo", "--out", "demo1"], &d);
+    let b = hexcal(&["demo", "--out", "demo1", "--candidates", "2000"], &d);
     assert_eq!(a.stdout, b.stdout, "same seed, same stdout");
-    for f in ["nominal.toml", "actual.toml", "data.csv", "validation.csv"] {
+    for f in [
+        "nominal.toml",
+        "actual.toml",
+        "data-m1.csv",
+        "data-m3.csv",
+        "validation.csv",
+        "report.html",
+        "report-m-ii.json",
+    ] {
         assert!(d.join("demo1").join(f).exists(), "{f}");
     }
 }

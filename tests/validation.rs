@@ -12,14 +12,30 @@ use hexcal::validate::compare;
 fn noise_free_validation_improves_by_100_percent() {
     let nominal = example_robot();
     let truth = common::actual(&nominal, 71, &["theta*.1"]);
-    let data = common::dataset(&truth, &common::poses(&truth, 16, 72), &NoiseModel::none(), 73);
-    let val = common::dataset(&truth, &common::poses(&truth, 4, 74), &NoiseModel::none(), 75);
+    let data = common::dataset(
+        &truth,
+        &common::poses(&truth, 16, 72),
+        &NoiseModel::none(),
+        73,
+    );
+    let val = common::dataset(
+        &truth,
+        &common::poses(&truth, 4, 74),
+        &NoiseModel::none(),
+        75,
+    );
     let cal = calibrate(&nominal, &data, &CalibrationOptions::new(Method::M3)).unwrap();
     let c = compare(&nominal, &cal.robot, &val).unwrap();
     assert_eq!(c.poses.len(), 4);
     for ((b, a), (ip, io)) in c.poses.iter().zip(c.improvements()) {
-        assert!(b.pose.position > 1.0, "the nominal robot is millimetres off");
-        assert!((ip - 100.0).abs() < 1e-6 && (io - 100.0).abs() < 1e-6, "improvement {ip} / {io}");
+        assert!(
+            b.pose.position > 1.0,
+            "the nominal robot is millimetres off"
+        );
+        assert!(
+            (ip - 100.0).abs() < 1e-6 && (io - 100.0).abs() < 1e-6,
+            "improvement {ip} / {io}"
+        );
         assert!(a.leg_residuals.iter().all(|r| r.abs() < 1e-8));
     }
 }
@@ -28,7 +44,12 @@ fn noise_free_validation_improves_by_100_percent() {
 fn cross_evaluation_diagonal_is_100_percent() {
     let nominal = example_robot();
     let truth = common::actual(&nominal, 81, &["theta*.1"]);
-    let data = common::dataset(&truth, &common::poses(&truth, 16, 82), &NoiseModel::paper(), 83);
+    let data = common::dataset(
+        &truth,
+        &common::poses(&truth, 16, 82),
+        &NoiseModel::paper(),
+        83,
+    );
     let base = CalibrationOptions::new(Method::M1);
     let runs: Vec<_> = [Method::M1, Method::M2, Method::M3]
         .iter()
@@ -40,8 +61,19 @@ fn cross_evaluation_diagonal_is_100_percent() {
         .collect();
     let table = cross_evaluate(&nominal, &runs, &base).unwrap();
     for (i, row) in table.iter().enumerate() {
-        assert!((row.percent[i] - 100.0).abs() < 1e-6, "{:?}: {}", row.criterion, row.percent[i]);
+        assert!(
+            (row.percent[i] - 100.0).abs() < 1e-6,
+            "{:?}: {}",
+            row.criterion,
+            row.percent[i]
+        );
         assert!(row.cost_own < row.cost_nominal);
-        assert!(row.percent.iter().all(|p| p.is_finite() && *p <= 100.0 + 1e-6), "{:?}", row.percent);
+        assert!(
+            row.percent
+                .iter()
+                .all(|p| p.is_finite() && *p <= 100.0 + 1e-6),
+            "{:?}",
+            row.percent
+        );
     }
 }

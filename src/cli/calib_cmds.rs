@@ -131,6 +131,9 @@ pub struct CalibrateArgs {
     /// JSON report.
     #[arg(long)]
     report: Option<PathBuf>,
+    /// Self-contained HTML report with plots.
+    #[arg(long)]
+    html: Option<PathBuf>,
     /// Extra solves from randomly perturbed starts, to check they agree.
     #[arg(long, default_value_t = 0)]
     restarts: usize,
@@ -259,9 +262,14 @@ pub fn calibrate_cmd(a: CalibrateArgs) -> Result<(), CliError> {
     let p = &a.problem;
     let inputs = [("--robot", p.robot.as_path()), ("--data", p.data.as_path())];
     let out = Some(a.out.clone());
-    check_outputs(&[&out, &a.report], &inputs)?;
-    if a.report.as_ref() == Some(&a.out) {
-        return Err(CliError("--out and --report name the same file".into()));
+    check_outputs(&[&out, &a.report, &a.html], &inputs)?;
+    if a.report.as_ref() == Some(&a.out)
+        || a.html.as_ref() == Some(&a.out)
+        || (a.html.is_some() && a.html == a.report)
+    {
+        return Err(CliError(
+            "--out, --report and --html must name different files".into(),
+        ));
     }
     let robot = load_robot(&p.robot)?;
     let data = table::read_dataset(&p.data)?;
@@ -300,6 +308,19 @@ pub fn calibrate_cmd(a: CalibrateArgs) -> Result<(), CliError> {
             &inputs,
             &(serde_json::to_string_pretty(&j).expect("json") + "\n"),
         )?;
+    }
+    if let Some(hp) = &a.html {
+        use hexcal::report::html;
+        let mut page = html::Page::new(&format!(
+            "hexcal calibration: {} on {}",
+            cal.method.paper_name(),
+            p.data.display()
+        ));
+        html::robot_section(&mut page, &robot, "Start robot");
+        html::calibration_section(&mut page, cal.method.paper_name(), &cal);
+        html::cost_plot(&mut page, &[(cal.method.paper_name().to_string(), &cal)]);
+        html::top_view(&mut page, &robot, &cal.robot, cal.method.paper_name());
+        emit(&Some(hp.clone()), &inputs, &page.finish())?;
     }
     if !cal.lm.termination.converged() {
         warn(&format!("the solver did not converge ({:?}); the written parameters are the last accepted iterate", cal.lm.termination));

@@ -1,14 +1,21 @@
-//! `hexcal demo`: the paper's experiment in simulation on the built-in robot.
+//! `hexcal demo`: the paper's whole experiment in simulation on the
+//! built-in robot: perturb, plan 16 poses per method (DETMAX), simulate
+//! them and 4 validation poses with the paper's sensor noise, calibrate
+//! with M-I, M-II, M-III (and without U-joint defects when flagged), and
+//! print the Table II, III and IV analogues beside the paper's figures.
 
 use super::CliError;
 use hexcal::calib::gauge::gauge_transforms;
 use hexcal::calib::{calibrate, observe, Calibration, CalibrationOptions, Method};
+use hexcal::crosseval::cross_evaluate;
+use hexcal::design::{plan, PlanOptions};
 use hexcal::io::{atomic::write_atomic, robot_file::robot_to_toml, table};
 use hexcal::kinematics::Kinematics;
 use hexcal::params::N_PARAMS;
-use hexcal::robot::{example_robot, Pose};
-use hexcal::sim::{self, NoiseModel};
-use hexcal::validate::{fk_error, improvement, PoseError};
+use hexcal::report::html::{self, Page};
+use hexcal::robot::{example_robot, Pose, Robot};
+use hexcal::sim::{self, NoiseModel, Sample};
+use hexcal::validate::{fk_error, improvement, Comparison, ModelErrors};
 use std::path::Path;
 use std::time::Instant;
 
@@ -21,7 +28,7 @@ fn write(dir: &Path, name: &str, text: &str) -> Result<(), CliError> {
     Ok(())
 }
 
-fn measurement_csv(samples: &[sim::Sample]) -> String {
+fn measurement_csv(samples: &[Sample]) -> String {
     let mut header = table::leg_columns();
     header.extend(table::encoder_columns());
     header.extend(table::POSE_COLUMNS.iter().map(|s| s.to_string()));
@@ -35,7 +42,70 @@ fn measurement_csv(samples: &[sim::Sample]) -> String {
     )
 }
 
-pub fn run(seed: u64, out: &Path) -> Result<(), CliError> {
+/// The paper's Table IV (position, orientation %) per pose row and method
+/// column (M-I, M-II, M-III); the last row is the mean of the 16
+/// calibration poses.
+const PAPER_TABLE_IV: [[(f64, f64); 3]; 5] = [
+    [(90.63, 71.95), (96.92, 90.71), (98.77, 91.10)],
+    [(87.95, 66.66), (96.77, 90.67), (98.98, 90.48)],
+    [(87.00, 71.04), (96.02, 79.73), (97.70, 80.34)],
+    [(92.11, 85.04), (98.58, 96.99), (98.35, 97.09)],
+    [(92.50, 80.96), (96.61, 81.46), (97.34, 81.79)],
+];
+
+/// The paper's Table III: rows criteria M-I, M-II, M-III; columns the
+/// parameters of M-I, M-II, M-III.
+const PAPER_TABLE_III: [[f64; 3]; 3] = [
+    [100.00, 97.88, 98.17],
+    [72.07, 100.00, 99.97],
+    [54.79, 99.90, 100.00],
+];
+
+fn paper_column(m: Method) -> usize {
+    match m {
+        Method::M1 => 0,
+        Method::M2 | Method::M2Distance => 1,
+        Method::M3 => 2,
+    }
+}
+
+/// Errors of FK from the measured legs against the actual pose (in the
+/// nominal gauge), and leg residuals at that pose, for one robot model.
+fn truth_errors(
+    kin: &Kinematics,
+    samples: &[Sample],
+    truth: &[Pose],
+) -> Result<Vec<ModelErrors>, CliError> {
+    samples
+        .iter()
+        .zip(truth)
+        .map(|(s, t)| {
+            let pose = fk_error(kin, &s.readings.legs, t)?;
+            let pred = kin.readings(&kin.inverse(t)?).legs;
+            Ok(ModelErrors {
+                pose,
+                leg_residuals: std::array::from_fn(|i| s.readings.legs[i] - pred[i]),
+            })
+        })
+        .collect()
+}
+
+fn mean(v: &[ModelErrors]) -> (f64, f64) {
+    let n = v.len().max(1) as f64;
+    (
+        v.iter().map(|e| e.pose.position).sum::<f64>() / n,
+        v.iter().map(|e| e.pose.orientation).sum::<f64>() / n,
+    )
+}
+
+struct Campaign {
+    method: Method,
+    poses: Vec<Pose>,
+    samples: Vec<Sample>,
+    data: table::Dataset,
+}
+
+pub fn run(seed: u64, out: &Path, candidates: usize) -> Result<(), CliError> {
     let t0 = Instant::now();
     std::fs::create_dir_all(out)
         .map_err(|e| CliError(format!("{}: cannot create folder: {e}", out.display())))?;
@@ -57,105 +127,152 @@ pub fn run(seed: u64, out: &Path) -> Result<(), CliError> {
 
     let kin_nom = Kinematics::new(&nominal);
     let kin_act = Kinematics::new(&actual);
-    let mut rng = sim::rng(seed.wrapping_add(1));
-    let poses = sim::random_poses(&kin_act, &actual.workspace, 16, &mut rng)?;
-    let val_poses = sim::random_poses(&kin_act, &actual.workspace, 4, &mut rng)?;
-    write(out, "poses.csv", &table::poses_to_csv(&poses))?;
+    let noise = NoiseModel::paper();
+    let simulate = |ps: &[Pose], s: u64| -> Result<Vec<Sample>, CliError> {
+        let mut rng = sim::rng(s);
+        ps.iter()
+            .map(|p| sim::simulate_pose(&kin_act, p, &noise, &mut rng).map_err(CliError::from))
+            .collect()
+    };
+    let val_poses = sim::random_poses(
+        &kin_act,
+        &actual.workspace,
+        4,
+        &mut sim::rng(seed.wrapping_add(1)),
+    )?;
+    let val = simulate(&val_poses, seed.wrapping_add(2))?;
     write(
         out,
         "validation-poses.csv",
         &table::poses_to_csv(&val_poses),
     )?;
-    let noise = NoiseModel::paper();
-    let mut nrng = sim::rng(seed.wrapping_add(2));
-    let simulate = |ps: &[Pose], rng: &mut sim::SimRng| -> Result<Vec<sim::Sample>, CliError> {
-        ps.iter()
-            .map(|p| sim::simulate_pose(&kin_act, p, &noise, rng).map_err(CliError::from))
-            .collect()
-    };
-    let data = simulate(&poses, &mut nrng)?;
-    let val = simulate(&val_poses, &mut nrng)?;
-    write(out, "data.csv", &measurement_csv(&data))?;
     write(out, "validation.csv", &measurement_csv(&val))?;
-    progress(
-        &t0,
-        "simulated 16 calibration and 4 validation poses with the paper's sensor noise",
-    );
+
+    // Plan 16 poses per method on the nominal robot, then measure them.
+    let mut campaigns: Vec<Campaign> = Vec::new();
+    for (k, m) in [Method::M1, Method::M2, Method::M3].into_iter().enumerate() {
+        let mut po = PlanOptions::new(CalibrationOptions::new(m), 16);
+        po.candidates = candidates;
+        po.seed = seed.wrapping_add(10 + k as u64);
+        let p = plan(&nominal, &po, &mut |_| {})?;
+        let samples = simulate(&p.poses, seed.wrapping_add(20 + k as u64))?;
+        write(
+            out,
+            &format!("poses-{}.csv", m.name()),
+            &table::poses_to_csv(&p.poses),
+        )?;
+        write(
+            out,
+            &format!("data-{}.csv", m.name()),
+            &measurement_csv(&samples),
+        )?;
+        let data = table::read_dataset(&out.join(format!("data-{}.csv", m.name())))?;
+        progress(&t0, &format!("planned 16 poses for {} from {} candidates (log det {:.2}, {} on the boundary) and simulated them", m.paper_name(), candidates, p.quality.log_det, p.on_boundary));
+        campaigns.push(Campaign {
+            method: m,
+            poses: p.poses,
+            samples,
+            data,
+        });
+    }
+    // Random poses, for comparison.
+    let rand_poses = sim::random_poses(
+        &kin_act,
+        &actual.workspace,
+        16,
+        &mut sim::rng(seed.wrapping_add(3)),
+    )?;
+    let rand_samples = simulate(&rand_poses, seed.wrapping_add(4))?;
+    write(out, "poses-random.csv", &table::poses_to_csv(&rand_poses))?;
+    write(out, "data-random.csv", &measurement_csv(&rand_samples))?;
+    let rand_data = table::read_dataset(&out.join("data-random.csv"))?;
 
     println!(
         "hexcal demo (seed {seed}): the paper's experiment in simulation on the built-in robot"
     );
     println!(
-        "robot: {}; actual robot = nominal + the paper's uniform errors (seed {seed})",
+        "robot: {}; actual robot = nominal + the paper's uniform errors",
         nominal.name
     );
-    println!("16 random calibration poses and 4 validation poses, paper sensor noise (leg 4 um, encoder 0.001 deg, device 5 um per point)");
-    println!("files in {}/: nominal.toml actual.toml poses.csv data.csv validation-poses.csv validation.csv, calibrated-*.toml, report-*.json", out.display());
-    let ds = read_back(out, "data.csv")?;
+    println!("per method: 16 poses planned by DETMAX from {candidates} candidates; 4 random validation poses; paper sensor noise");
+    println!("(leg 4 um, encoder 0.001 deg, device 5 um per point). Files in {}/ (robots, poses, data, reports, report.html)", out.display());
 
-    // Table II: identifiability (theta_i.1 freed for M-II and M-III).
+    // Table II.
     println!();
-    println!("Table II analogue: parameters and numerical rank (theta_i.1 freed for M-II, M-III)");
+    println!("Table II analogue: unknowns and numerical rank (theta_i.1 freed for M-II, M-III)");
     println!(
         "{:<8} {:>10} {:>6} {:>12}",
         "method", "unknowns", "rank", "paper rank"
     );
-    for (m, free, paper) in [
-        (Method::M1, vec![], 42),
-        (Method::M2, vec!["theta*.1".to_string()], 66),
-        (Method::M3, vec!["theta*.1".to_string()], 78),
-    ] {
-        let mut o = CalibrationOptions::new(m);
-        o.free = free;
-        let (obs, _) = observe(&nominal, &ds, &o)?;
+    let mut table2 = Vec::new();
+    for (c, paper) in campaigns.iter().zip([42, 66, 78]) {
+        let mut o = CalibrationOptions::new(c.method);
+        if c.method != Method::M1 {
+            o.free = vec!["theta*.1".to_string()];
+        }
+        let (obs, _) = observe(&nominal, &c.data, &o)?;
         println!(
             "{:<8} {:>10} {:>6} {:>12}",
-            m.paper_name(),
+            c.method.paper_name(),
             obs.parameters,
             obs.rank,
             paper
         );
+        table2.push(vec![
+            c.method.paper_name().to_string(),
+            obs.parameters.to_string(),
+            obs.rank.to_string(),
+            paper.to_string(),
+        ]);
     }
 
     // Calibrations.
-    let mut runs: Vec<(String, Calibration)> = Vec::new();
-    for m in [Method::M1, Method::M2, Method::M3] {
-        let cal = calibrate(&nominal, &ds, &CalibrationOptions::new(m))?;
-        progress(
-            &t0,
-            &format!(
-                "calibrated with {} ({} iterations, {:?})",
-                m.paper_name(),
-                cal.lm.iterations,
-                cal.lm.termination
-            ),
-        );
+    let mut runs: Vec<(String, Method, usize, Calibration)> = Vec::new();
+    for (ci, c) in campaigns.iter().enumerate() {
+        let cal = calibrate(&nominal, &c.data, &CalibrationOptions::new(c.method))?;
         let flagged_defects = cal
             .parameters
             .iter()
             .any(|p| p.flagged && (p.name.starts_with("beta") || p.name.starts_with('d')));
-        runs.push((m.paper_name().to_string(), cal));
-        if m != Method::M1 && flagged_defects {
-            let mut o = CalibrationOptions::new(m);
+        progress(
+            &t0,
+            &format!(
+                "calibrated with {} ({} iterations)",
+                c.method.paper_name(),
+                cal.lm.iterations
+            ),
+        );
+        runs.push((c.method.paper_name().to_string(), c.method, ci, cal));
+        if c.method != Method::M1 && flagged_defects {
+            let mut o = CalibrationOptions::new(c.method);
             o.ujoint_defects = false;
-            let cal = calibrate(&nominal, &ds, &o)?;
+            let cal = calibrate(&nominal, &c.data, &o)?;
             progress(
                 &t0,
-                &format!("calibrated with {} without U-joint defects", m.paper_name()),
+                &format!(
+                    "calibrated with {} without U-joint defects (their uncertainties flagged them)",
+                    c.method.paper_name()
+                ),
             );
-            runs.push((format!("{} no-defects", m.paper_name()), cal));
+            runs.push((
+                format!("{} no-defects", c.method.paper_name()),
+                c.method,
+                ci,
+                cal,
+            ));
         }
     }
+    let random_m1 = calibrate(&nominal, &rand_data, &CalibrationOptions::new(Method::M1))?;
     println!();
-    println!("Calibrations (weighted by the sensor noise model):");
+    println!("Calibrations (residuals weighted by the sensor noise model):");
     println!(
-        "{:<20} {:>8} {:>6} {:>11} {:>13} {:>9}  termination",
+        "{:<18} {:>8} {:>6} {:>10} {:>13} {:>8}  termination",
         "method", "unknowns", "rank", "iterations", "RMS resid mm", "flagged"
     );
-    for (name, cal) in &runs {
+    for (name, _, _, cal) in &runs {
         let flagged = cal.parameters.iter().filter(|p| p.flagged).count();
         println!(
-            "{:<20} {:>8} {:>6} {:>11} {:>13.6} {:>9}  {:?}",
+            "{:<18} {:>8} {:>6} {:>10} {:>13.6} {:>8}  {:?}",
             name,
             cal.coordinates.len(),
             cal.observability.rank,
@@ -170,7 +287,12 @@ pub fn run(seed: u64, out: &Path) -> Result<(), CliError> {
             &format!("calibrated-{file}.toml"),
             &robot_to_toml(&cal.robot),
         )?;
-        let j = hexcal::report::calibration_json(cal, seed, "nominal.toml", "data.csv");
+        let j = hexcal::report::calibration_json(
+            cal,
+            seed,
+            "nominal.toml",
+            &format!("data-{}.csv", cal.method.name()),
+        );
         write(
             out,
             &format!("report-{file}.json"),
@@ -178,96 +300,182 @@ pub fn run(seed: u64, out: &Path) -> Result<(), CliError> {
         )?;
     }
 
-    // Table IV: pose accuracy by forward kinematics from the measured leg
-    // readings, against the actual pose (expressed in the nominal gauge).
-    let (tb, tp) = gauge_transforms(&actual.geometry, &nominal.geometry);
-    let truth = |p: &Pose| tb.compose(p).compose(&tp.inverse());
-    let errors = |kin: &Kinematics,
-                  samples: &[sim::Sample],
-                  ps: &[Pose]|
-     -> Result<Vec<PoseError>, CliError> {
-        samples
+    // Table III: cross-evaluation over the three main methods.
+    let main: Vec<(Method, Robot, &table::Dataset)> = runs
+        .iter()
+        .filter(|(n, ..)| !n.contains("no-defects"))
+        .map(|(_, m, ci, cal)| (*m, cal.robot.clone(), &campaigns[*ci].data))
+        .collect();
+    let cross = cross_evaluate(&nominal, &main, &CalibrationOptions::new(Method::M1))?;
+    progress(&t0, "cross-evaluated the three criteria");
+    println!();
+    println!("Table III analogue: each criterion with each method's a_i, b_i, l_i (others re-identified), % from nominal (0) to own minimum (100); paper in brackets");
+    println!(
+        "{:<10} {:>22} {:>22} {:>22}",
+        "criterion", "params of M-I", "params of M-II", "params of M-III"
+    );
+    let mut table3 = Vec::new();
+    for (i, row) in cross.iter().enumerate() {
+        let cells: Vec<String> = row
+            .percent
             .iter()
-            .zip(ps)
-            .map(|(s, p)| fk_error(kin, &s.readings.legs, &truth(p)).map_err(CliError::from))
+            .enumerate()
+            .map(|(j, p)| format!("{p:.2} [{:.2}]", PAPER_TABLE_III[i][j]))
+            .collect();
+        println!(
+            "{:<10} {:>22} {:>22} {:>22}",
+            row.criterion.paper_name(),
+            cells[0],
+            cells[1],
+            cells[2]
+        );
+        let mut r = vec![row.criterion.paper_name().to_string()];
+        r.extend(cells);
+        table3.push(r);
+    }
+
+    // Table IV: FK from the measured legs against the actual pose (in the
+    // nominal gauge, the frame results are reported in).
+    let (tb, tp) = gauge_transforms(&actual.geometry, &nominal.geometry);
+    let truth = |ps: &[Pose]| -> Vec<Pose> {
+        ps.iter()
+            .map(|p| tb.compose(p).compose(&tp.inverse()))
             .collect()
     };
-    let before_val = errors(&kin_nom, &val, &val_poses)?;
-    let before_cal = errors(&kin_nom, &data, &poses)?;
-    let mean = |v: &[PoseError]| {
-        let n = v.len() as f64;
-        (
-            v.iter().map(|e| e.position).sum::<f64>() / n,
-            v.iter().map(|e| e.orientation).sum::<f64>() / n,
-        )
-    };
+    let val_truth = truth(&val_poses);
+    let before_val = truth_errors(&kin_nom, &val, &val_truth)?;
     println!();
-    println!("Pose error of the nominal model (before calibration), mm / deg:");
+    println!("Pose error of the nominal model before calibration, mm / deg:");
     for (k, e) in before_val.iter().enumerate() {
         println!(
             "  validation {}: {:.4} / {:.5}",
             k + 1,
-            e.position,
-            e.orientation.to_degrees()
+            e.pose.position,
+            e.pose.orientation.to_degrees()
         );
     }
-    let (bp, bo) = mean(&before_cal);
-    println!(
-        "  mean of the 16 calibration poses: {bp:.4} / {:.5}",
-        bo.to_degrees()
-    );
     println!();
-    println!("Table IV analogue: accuracy improvement 1 - after/before in position / orientation (%), paper's Hexapode 300 in brackets");
-    let paper: [[(f64, f64); 3]; 5] = [
-        [(90.63, 71.95), (96.92, 90.71), (98.77, 91.10)],
-        [(87.95, 66.66), (96.77, 90.67), (98.98, 90.48)],
-        [(87.00, 71.04), (96.02, 79.73), (97.70, 80.34)],
-        [(92.11, 85.04), (98.58, 96.99), (98.35, 97.09)],
-        [(92.50, 80.96), (96.61, 81.46), (97.34, 81.79)],
-    ];
-    print!("{:<22}", "poses");
-    for (name, _) in &runs {
-        print!(" {:>30}", name);
+    println!("Table IV analogue: accuracy improvement 1 - after/before, position / orientation (%); paper's Hexapode 300 in brackets");
+    print!("{:<20}", "poses");
+    for (name, ..) in &runs {
+        print!(" {:>27}", name);
     }
     println!();
-    let mut table: Vec<Vec<(f64, f64)>> = vec![vec![]; 5];
-    for (_, cal) in &runs {
+    let mut rows4: Vec<Vec<String>> = (0..5)
+        .map(|k| {
+            vec![if k < 4 {
+                format!("validation {}", k + 1)
+            } else {
+                "mean of 16 calibration poses".into()
+            }]
+        })
+        .collect();
+    let mut comparisons = Vec::new();
+    for (name, m, ci, cal) in &runs {
         let kin = Kinematics::new(&cal.robot);
-        let after_val = errors(&kin, &val, &val_poses)?;
-        let after_cal = errors(&kin, &data, &poses)?;
+        let after_val = truth_errors(&kin, &val, &val_truth)?;
+        let c = &campaigns[*ci];
+        let cal_truth = truth(&c.poses);
+        let (bp, bo) = mean(&truth_errors(&kin_nom, &c.samples, &cal_truth)?);
+        let (ap, ao) = mean(&truth_errors(&kin, &c.samples, &cal_truth)?);
+        let pc = paper_column(*m);
         for k in 0..4 {
-            table[k].push((
-                improvement(before_val[k].position, after_val[k].position),
-                improvement(before_val[k].orientation, after_val[k].orientation),
+            let (ip, io) = (
+                improvement(before_val[k].pose.position, after_val[k].pose.position),
+                improvement(
+                    before_val[k].pose.orientation,
+                    after_val[k].pose.orientation,
+                ),
+            );
+            rows4[k].push(format!(
+                "{ip:.2} / {io:.2} [{:.1}/{:.1}]",
+                PAPER_TABLE_IV[k][pc].0, PAPER_TABLE_IV[k][pc].1
             ));
         }
-        let (ap, ao) = mean(&after_cal);
-        table[4].push((improvement(bp, ap), improvement(bo, ao)));
+        rows4[4].push(format!(
+            "{:.2} / {:.2} [{:.1}/{:.1}]",
+            improvement(bp, ap),
+            improvement(bo, ao),
+            PAPER_TABLE_IV[4][pc].0,
+            PAPER_TABLE_IV[4][pc].1
+        ));
+        comparisons.push((
+            name.clone(),
+            Comparison {
+                poses: before_val.iter().copied().zip(after_val).collect(),
+            },
+        ));
     }
-    for (k, row) in table.iter().enumerate() {
-        let label = if k < 4 {
-            format!("validation {}", k + 1)
-        } else {
-            "mean of 16 calib poses".to_string()
-        };
-        print!("{label:<22}");
-        for ((name, _), (p, o)) in runs.iter().zip(row) {
-            let col = if name.starts_with("M-III") {
-                2
-            } else if name.starts_with("M-II") {
-                1
+    for row in &rows4 {
+        print!(
+            "{:<20}",
+            if row[0].starts_with("mean") {
+                "mean of 16 calib."
             } else {
-                0
-            };
-            let (pp, po) = paper[k][col];
-            print!(" {:>30}", format!("{p:.2} / {o:.2} [{pp:.1}/{po:.1}]"));
+                &row[0]
+            }
+        );
+        for cell in &row[1..] {
+            print!(" {cell:>27}");
         }
         println!();
     }
-    progress(&t0, "done");
-    Ok(())
-}
+    let kin_r = Kinematics::new(&random_m1.robot);
+    let after_r = truth_errors(&kin_r, &val, &val_truth)?;
+    let (rb, _) = mean(&before_val);
+    let (ra, _) = mean(&after_r);
+    println!();
+    println!(
+        "For comparison, M-I on 16 random poses instead of planned ones: mean validation improvement {:.2} % in position (condition number {:.3e} against {:.3e} planned).",
+        improvement(rb, ra),
+        random_m1.observability.condition_number,
+        runs[0].3.observability.condition_number
+    );
 
-fn read_back(dir: &Path, name: &str) -> Result<hexcal::io::table::Dataset, CliError> {
-    Ok(table::read_dataset(&dir.join(name))?)
+    // The HTML report.
+    let mut page = Page::new(&format!("hexcal demo (seed {seed})"));
+    html::robot_section(&mut page, &nominal, "Nominal robot");
+    page.p(&format!("Actual robot: nominal plus the paper's uniform errors (seed {seed}). 16 poses per method planned by DETMAX from {candidates} candidates, 4 random validation poses, paper sensor noise."));
+    page.h(2, "Table II analogue: identifiability");
+    page.table(&["method", "unknowns", "rank", "paper rank"], &table2);
+    page.h(
+        2,
+        "Table III analogue: cross-evaluation (%, paper in brackets)",
+    );
+    page.table(
+        &[
+            "criterion",
+            "params of M-I",
+            "params of M-II",
+            "params of M-III",
+        ],
+        &table3,
+    );
+    page.h(
+        2,
+        "Table IV analogue: accuracy improvement (%, position / orientation, paper in brackets)",
+    );
+    let mut header4 = vec!["poses".to_string()];
+    header4.extend(runs.iter().map(|(n, ..)| n.clone()));
+    let header4: Vec<&str> = header4.iter().map(String::as_str).collect();
+    page.table(&header4, &rows4);
+    let cost_runs: Vec<(String, &Calibration)> =
+        runs.iter().map(|(n, _, _, c)| (n.clone(), c)).collect();
+    page.h(2, "Convergence");
+    html::cost_plot(&mut page, &cost_runs);
+    for ((name, _, _, cal), (_, cmp)) in runs.iter().zip(&comparisons) {
+        html::calibration_section(&mut page, name, cal);
+        html::validation_section(
+            &mut page,
+            &format!("{name} (validation poses, against the actual pose)"),
+            cmp,
+        );
+    }
+    if let Some((name, _, _, cal)) = runs.iter().find(|(_, m, ..)| *m == Method::M3) {
+        page.h(2, "Attachment points");
+        html::top_view(&mut page, &nominal, &cal.robot, name);
+    }
+    write(out, "report.html", &page.finish())?;
+    progress(&t0, &format!("wrote {}", out.join("report.html").display()));
+    Ok(())
 }

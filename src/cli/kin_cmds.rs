@@ -327,8 +327,11 @@ pub struct DemoArgs {
     /// Folder for the demo's files.
     #[arg(long, default_value = "hexcal-demo")]
     out: PathBuf,
+    /// Candidate poses for planning each method's 16 poses.
+    #[arg(long, default_value_t = 10_000)]
+    candidates: usize,
 }
 
 pub fn demo(a: DemoArgs) -> Result<(), CliError> {
-    crate::cli::demo_cmd::run(a.seed, &a.out)
+    crate::cli::demo_cmd::run(a.seed, &a.out, a.candidates)
 }

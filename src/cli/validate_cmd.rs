@@ -31,6 +31,9 @@ pub struct ValidateArgs {
     /// JSON report.
     #[arg(long)]
     report: Option<PathBuf>,
+    /// Self-contained HTML report with plots.
+    #[arg(long)]
+    html: Option<PathBuf>,
 }
 
 fn print(c: &Comparison, title: &str) {
@@ -89,12 +92,16 @@ pub fn validate_cmd(a: ValidateArgs) -> Result<(), CliError> {
         ("--calibrated", a.calibrated.as_path()),
         ("--data", a.data.as_path()),
     ];
-    check_outputs(&[&a.report], &inputs)?;
+    check_outputs(&[&a.report, &a.html], &inputs)?;
     let nominal = load_robot(&a.robot)?;
     let calibrated = load_robot(&a.calibrated)?;
     let data = table::read_dataset(&a.data)?;
     data.warnings.iter().for_each(|w| warn(w));
     let carried = compare(&nominal, &calibrated, &data)?;
+    let mut page =
+        hexcal::report::html::Page::new(&format!("hexcal validation on {}", a.data.display()));
+    hexcal::report::html::robot_section(&mut page, &calibrated, "Calibrated robot");
+    hexcal::report::html::validation_section(&mut page, "(targets carried over)", &carried);
     println!("hexcal validate: {} poses of {}; forward kinematics from the leg readings against the device-measured pose", data.len(), a.data.display());
     print(
         &carried,
@@ -119,6 +126,7 @@ pub fn validate_cmd(a: ValidateArgs) -> Result<(), CliError> {
         println!();
         print(&re, "target frames re-identified on this data (both robots), other parameters carried over:");
         report["targets_reidentified"] = to_json(&re);
+        hexcal::report::html::validation_section(&mut page, "(target frames re-identified)", &re);
     }
     if let Some(rp) = &a.report {
         emit(
@@ -126,6 +134,9 @@ pub fn validate_cmd(a: ValidateArgs) -> Result<(), CliError> {
             &inputs,
             &(serde_json::to_string_pretty(&report).expect("json") + "\n"),
         )?;
+    }
+    if let Some(hp) = &a.html {
+        emit(&Some(hp.clone()), &inputs, &page.finish())?;
     }
     Ok(())
 }

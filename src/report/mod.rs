@@ -1,4 +1,8 @@
-//! Machine-readable reports (JSON, `format = "hexcal-report/1"`).
+//! Reports: machine-readable JSON (`format = "hexcal-report/1"`, this
+//! module) and a self-contained HTML page with SVG plots ([`html`], [`plots`]).
+
+pub mod html;
+pub mod plots;
 
 use crate::calib::analysis::Observability;
 use crate::calib::Calibration;
