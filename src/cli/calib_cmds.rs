@@ -53,6 +53,10 @@ pub struct ProblemArgs {
     /// Measurement file.
     #[arg(long)]
     data: PathBuf,
+    /// Unit of the position columns of the input files (default: the
+    /// file's `# units:` comment, else mm).
+    #[arg(long, value_enum)]
+    units: Option<super::UnitsArg>,
     /// Calibration method.
     #[arg(long, value_enum)]
     method: MethodArg,
@@ -272,7 +276,7 @@ pub fn calibrate_cmd(a: CalibrateArgs) -> Result<(), CliError> {
         ));
     }
     let robot = load_robot(&p.robot)?;
-    let data = table::read_dataset(&p.data)?;
+    let data = table::read_dataset_with(&p.data, &super::read_options(p.units))?;
     data.warnings.iter().for_each(|w| warn(w));
     let mut o = p.options()?;
     o.restarts = a.restarts;
@@ -343,7 +347,7 @@ pub fn observe_cmd(a: ObserveArgs) -> Result<(), CliError> {
     let inputs = [("--robot", p.robot.as_path()), ("--data", p.data.as_path())];
     check_outputs(&[&a.report], &inputs)?;
     let robot = load_robot(&p.robot)?;
-    let data = table::read_dataset(&p.data)?;
+    let data = table::read_dataset_with(&p.data, &super::read_options(p.units))?;
     data.warnings.iter().for_each(|w| warn(w));
     let o = p.options()?;
     let (obs, labels) = observe(&robot, &data, &o)?;

@@ -36,6 +36,10 @@ pub struct IkArgs {
     /// Pose file (x,y,z,rz,ry,rx).
     #[arg(long)]
     poses: PathBuf,
+    /// Unit of the position columns of the input files (default: the
+    /// file's `# units:` comment, else mm).
+    #[arg(long, value_enum)]
+    units: Option<super::UnitsArg>,
     /// Output file (default: stdout).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -48,7 +52,7 @@ pub fn ik(a: IkArgs) -> Result<(), CliError> {
     ];
     check_outputs(&[&a.out], &inputs)?;
     let robot = load_robot(&a.robot)?;
-    let pf = table::read_poses(&a.poses)?;
+    let pf = table::read_poses_with(&a.poses, &super::read_options(a.units))?;
     pf.warnings.iter().for_each(|w| warn(w));
     let kin = Kinematics::new(&robot);
     let mut header = leg_columns();
@@ -84,6 +88,10 @@ pub struct FkArgs {
     /// Closed form from leg readings plus U-joint encoders instead of Newton.
     #[arg(long)]
     encoders: bool,
+    /// Unit of the position columns of the input files (default: the
+    /// file's `# units:` comment, else mm).
+    #[arg(long, value_enum)]
+    units: Option<super::UnitsArg>,
     /// Output pose file (default: stdout).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -93,7 +101,7 @@ pub fn fk(a: FkArgs) -> Result<(), CliError> {
     let inputs = [("--robot", a.robot.as_path()), ("--data", a.data.as_path())];
     check_outputs(&[&a.out], &inputs)?;
     let robot = load_robot(&a.robot)?;
-    let data = table::read_dataset(&a.data)?;
+    let data = table::read_dataset_with(&a.data, &super::read_options(a.units))?;
     data.warnings.iter().for_each(|w| warn(w));
     let kin = Kinematics::new(&robot);
     let opts = fk::NewtonOptions::default();
@@ -233,6 +241,10 @@ pub struct SimulateArgs {
     /// Pose file of the configurations to measure.
     #[arg(long)]
     poses: PathBuf,
+    /// Unit of the position columns of the input files (default: the
+    /// file's `# units:` comment, else mm).
+    #[arg(long, value_enum)]
+    units: Option<super::UnitsArg>,
     /// Seed of the sensor noise.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -260,7 +272,7 @@ pub fn simulate(a: SimulateArgs) -> Result<(), CliError> {
     ];
     check_outputs(&[&a.out], &inputs)?;
     let robot = load_robot(&a.robot)?;
-    let pf = table::read_poses(&a.poses)?;
+    let pf = table::read_poses_with(&a.poses, &super::read_options(a.units))?;
     pf.warnings.iter().for_each(|w| warn(w));
     let mut noise = match a.noise {
         NoiseChoice::Paper => NoiseModel::paper(),

@@ -46,6 +46,25 @@ enum Command {
     Demo(kin_cmds::DemoArgs),
 }
 
+/// Unit of the position columns of pose and measurement files.
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum UnitsArg {
+    /// Millimetres.
+    Mm,
+    /// Metres.
+    M,
+}
+
+/// `--units` as read options (absent: the file's `# units:` comment, else mm).
+pub fn read_options(units: Option<UnitsArg>) -> hexcal::io::table::ReadOptions {
+    hexcal::io::table::ReadOptions {
+        units: units.map(|u| match u {
+            UnitsArg::Mm => hexcal::io::table::LengthUnit::Mm,
+            UnitsArg::M => hexcal::io::table::LengthUnit::M,
+        }),
+    }
+}
+
 /// A failed command: the message printed after `hexcal: error: `.
 pub struct CliError(pub String);
 

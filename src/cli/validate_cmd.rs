@@ -21,6 +21,10 @@ pub struct ValidateArgs {
     /// Validation measurement file (L1..L6 and the device columns).
     #[arg(long)]
     data: PathBuf,
+    /// Unit of the position columns of the input files (default: the
+    /// file's `# units:` comment, else mm).
+    #[arg(long, value_enum)]
+    units: Option<super::UnitsArg>,
     /// First re-identify the target frames a0, ra0, b0, rb0 of both robots
     /// on this data (the measuring device moved between sessions).
     #[arg(long)]
@@ -95,7 +99,7 @@ pub fn validate_cmd(a: ValidateArgs) -> Result<(), CliError> {
     check_outputs(&[&a.report, &a.html], &inputs)?;
     let nominal = load_robot(&a.robot)?;
     let calibrated = load_robot(&a.calibrated)?;
-    let data = table::read_dataset(&a.data)?;
+    let data = table::read_dataset_with(&a.data, &super::read_options(a.units))?;
     data.warnings.iter().for_each(|w| warn(w));
     let carried = compare(&nominal, &calibrated, &data)?;
     let mut page =

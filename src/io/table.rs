@@ -57,29 +57,162 @@ impl Group {
     }
 }
 
-/// The numeric cells of a CSV file, by column name, with the file line of
-/// every row.
-struct Table {
-    path: String,
-    columns: HashMap<String, Vec<f64>>,
-    lines: Vec<usize>,
-    warnings: Vec<String>,
+/// Length unit of the positions in a pose or measurement file.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LengthUnit {
+    /// Millimetres (the default).
+    Mm,
+    /// Metres.
+    M,
 }
 
-fn read_table(path: &Path, known: &[String]) -> Result<Table, FileError> {
-    let label = path.display().to_string();
-    let file = std::fs::File::open(path).map_err(|source| FileError::Read {
-        path: label.clone(),
+impl LengthUnit {
+    /// Factor to millimetres.
+    pub fn to_mm(self) -> f64 {
+        match self {
+            LengthUnit::Mm => 1.0,
+            LengthUnit::M => 1000.0,
+        }
+    }
+
+    fn parse(s: &str) -> Option<LengthUnit> {
+        match s.trim() {
+            "mm" => Some(LengthUnit::Mm),
+            "m" => Some(LengthUnit::M),
+            _ => None,
+        }
+    }
+}
+
+/// How to read a pose or measurement file.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ReadOptions {
+    /// Unit of the position columns (`--units`); when `None`, a header
+    /// comment `# units: m` (or `mm`) decides, else millimetres.
+    pub units: Option<LengthUnit>,
+}
+
+/// Largest deviation of a quaternion's norm from 1 that is accepted.
+pub const QUATERNION_TOLERANCE: f64 = 1e-6;
+
+const N_SLOTS: usize = 31;
+const S_LEGS: usize = 0;
+const S_PHI: usize = 6;
+const S_POS: usize = 18;
+const S_EULER: usize = 21;
+const S_QUAT: usize = 24;
+const S_ROTVEC: usize = 28;
+
+fn slot_names() -> Vec<String> {
+    let mut v = leg_columns();
+    v.extend(encoder_columns());
+    v.extend(
+        [
+            "x", "y", "z", "rz", "ry", "rx", "qw", "qx", "qy", "qz", "wx", "wy", "wz",
+        ]
+        .iter()
+        .map(|s| s.to_string()),
+    );
+    v
+}
+
+/// How the rotation of a pose is given.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Rotation {
+    Euler,
+    Quaternion,
+    RotationVector,
+}
+
+struct Header {
+    present: [bool; N_SLOTS],
+    rotation: Option<Rotation>,
+    warnings: Vec<String>,
+    unit: LengthUnit,
+}
+
+impl Header {
+    fn all(&self, range: std::ops::Range<usize>) -> bool {
+        range.into_iter().all(|i| self.present[i])
+    }
+
+    fn has_pose(&self) -> bool {
+        self.all(S_POS..S_POS + 3) && self.rotation.is_some()
+    }
+
+    fn missing_pose(&self) -> Vec<String> {
+        let names = slot_names();
+        let mut m: Vec<String> = (S_POS..S_POS + 3)
+            .filter(|&i| !self.present[i])
+            .map(|i| names[i].clone())
+            .collect();
+        if self.rotation.is_none() {
+            m.push("a rotation (rz,ry,rx or qw,qx,qy,qz or wx,wy,wz)".into());
+        }
+        m
+    }
+}
+
+fn at(label: &str, line: usize, column: Option<usize>, message: String) -> FileError {
+    FileError::At {
+        path: label.to_string(),
+        line,
+        column,
+        message,
+    }
+}
+
+/// The unit declared by a `# units: ...` comment before the header.
+fn header_units(text_start: &str, label: &str) -> Result<Option<(LengthUnit, usize)>, FileError> {
+    for (i, line) in text_start.lines().enumerate() {
+        let t = line.trim();
+        let Some(c) = t.strip_prefix('#') else { break };
+        let c = c.trim();
+        if let Some(rest) = c.strip_prefix("units").map(str::trim) {
+            let v = rest.trim_start_matches([':', '=']).trim();
+            return match LengthUnit::parse(v) {
+                Some(u) => Ok(Some((u, i + 1))),
+                None => Err(at(
+                    label,
+                    i + 1,
+                    None,
+                    format!("unknown units '{v}': expected 'mm' or 'm'"),
+                )),
+            };
+        }
+    }
+    Ok(None)
+}
+
+/// Parse a CSV stream row by row, calling `on_row(line, values)` with the
+/// recognised cells (slots not present are NaN); rows are never collected
+/// here, so a large file is held once, by the caller's typed vectors.
+fn stream<R: std::io::BufRead>(
+    mut reader: R,
+    label: &str,
+    opts: &ReadOptions,
+    mut on_row: impl FnMut(&Header, usize, &[f64; N_SLOTS]) -> Result<(), FileError>,
+) -> Result<Header, FileError> {
+    // Look at the leading comment lines for a units declaration.
+    let head = reader.fill_buf().map_err(|source| FileError::Read {
+        path: label.to_string(),
         source,
     })?;
-    read_table_from(std::io::BufReader::new(file), &label, known)
-}
-
-fn read_table_from<R: std::io::Read>(
-    reader: R,
-    label: &str,
-    known: &[String],
-) -> Result<Table, FileError> {
+    let head_text = String::from_utf8_lossy(&head[..head.len().min(8192)]).into_owned();
+    let declared = header_units(&head_text, label)?;
+    let unit = match (opts.units, declared) {
+        (Some(u), Some((d, line))) if u != d => {
+            return Err(at(
+                label,
+                line,
+                None,
+                format!("the file declares units {d:?} but --units says {u:?}"),
+            ));
+        }
+        (Some(u), _) => u,
+        (None, Some((d, _))) => d,
+        (None, None) => LengthUnit::Mm,
+    };
     let mut rdr = csv::ReaderBuilder::new()
         .comment(Some(b'#'))
         .trim(csv::Trim::All)
@@ -92,12 +225,7 @@ fn read_table_from<R: std::io::Read>(
                 path: label.to_string(),
                 message: format!("read error: {e}"),
             },
-            _ => FileError::At {
-                path: label.to_string(),
-                line,
-                column: None,
-                message: format!("malformed CSV: {e}"),
-            },
+            _ => at(label, line, None, format!("malformed CSV: {e}")),
         }
     };
     let header = rdr.headers().map_err(csv_err)?.clone();
@@ -105,48 +233,85 @@ fn read_table_from<R: std::io::Read>(
     if header.is_empty() || (header.len() == 1 && header[0].is_empty()) {
         return Err(FileError::Content {
             path: label.to_string(),
-            message: format!(
-                "empty file: expected a header line naming columns such as {}",
-                known.iter().take(6).cloned().collect::<Vec<_>>().join(",")
-            ),
+            message: "empty file: expected a header line naming columns such as L1,...,L6 or x,y,z,rz,ry,rx".to_string(),
         });
     }
-    let mut index: Vec<Option<String>> = Vec::with_capacity(header.len());
-    let mut seen: HashMap<&str, usize> = HashMap::new();
-    let mut warnings = Vec::new();
+    let names = slot_names();
     let extra = joint_columns();
+    let mut h = Header {
+        present: [false; N_SLOTS],
+        rotation: None,
+        warnings: Vec::new(),
+        unit,
+    };
+    let mut field_slot: Vec<Option<usize>> = Vec::with_capacity(header.len());
+    let mut seen: HashMap<&str, usize> = HashMap::new();
     for (k, name) in header.iter().enumerate() {
         if let Some(first) = seen.insert(name, k) {
-            return Err(FileError::At {
-                path: label.to_string(),
-                line: header_line,
-                column: Some(k + 1),
-                message: format!(
+            return Err(at(
+                label,
+                header_line,
+                Some(k + 1),
+                format!(
                     "column '{name}' appears twice (fields {} and {})",
                     first + 1,
                     k + 1
                 ),
-            });
+            ));
         }
-        if known.iter().any(|c| c == name) {
-            index.push(Some(name.to_string()));
-        } else {
-            if !extra.iter().any(|c| c == name) {
-                warnings.push(format!(
-                    "{label}: unknown column '{name}' (field {}) is ignored",
-                    k + 1
-                ));
+        match names.iter().position(|n| n == name) {
+            Some(slot) => {
+                h.present[slot] = true;
+                field_slot.push(Some(slot));
             }
-            index.push(None);
+            None => {
+                if !extra.iter().any(|c| c == name) {
+                    h.warnings.push(format!(
+                        "{label}: unknown column '{name}' (field {}) is ignored",
+                        k + 1
+                    ));
+                }
+                field_slot.push(None);
+            }
         }
     }
-    let mut columns: HashMap<String, Vec<f64>> = index
-        .iter()
-        .flatten()
-        .map(|n| (n.clone(), Vec::new()))
-        .collect();
-    let mut lines = Vec::new();
+    let reps: Vec<Rotation> = [
+        (S_EULER..S_EULER + 3, Rotation::Euler),
+        (S_QUAT..S_QUAT + 4, Rotation::Quaternion),
+        (S_ROTVEC..S_ROTVEC + 3, Rotation::RotationVector),
+    ]
+    .into_iter()
+    .filter(|(r, _)| r.clone().any(|i| h.present[i]))
+    .map(|(r, rep)| {
+        if r.clone().all(|i| h.present[i]) {
+            Ok(rep)
+        } else {
+            let missing: Vec<String> = r
+                .filter(|&i| !h.present[i])
+                .map(|i| names[i].clone())
+                .collect();
+            Err(at(
+                label,
+                header_line,
+                None,
+                format!("incomplete rotation columns: {} missing", missing.join(",")),
+            ))
+        }
+    })
+    .collect::<Result<_, _>>()?;
+    if reps.len() > 1 {
+        return Err(at(
+            label,
+            header_line,
+            None,
+            "more than one rotation representation (give one of rz,ry,rx / qw,qx,qy,qz / wx,wy,wz)"
+                .into(),
+        ));
+    }
+    h.rotation = reps.first().copied();
     let mut record = csv::StringRecord::new();
+    let mut values = [f64::NAN; N_SLOTS];
+    let mut rows = 0usize;
     loop {
         match rdr.read_record(&mut record) {
             Ok(false) => break,
@@ -158,66 +323,96 @@ fn read_table_from<R: std::io::Read>(
             continue; // blank line
         }
         if record.len() != header.len() {
-            return Err(FileError::At {
-                path: label.to_string(),
+            return Err(at(
+                label,
                 line,
-                column: None,
-                message: format!(
+                None,
+                format!(
                     "expected {} fields as in the header, found {}",
                     header.len(),
                     record.len()
                 ),
-            });
+            ));
         }
         for (k, cell) in record.iter().enumerate() {
-            let Some(name) = &index[k] else { continue };
-            let value: f64 = cell.parse().map_err(|_| FileError::At {
-                path: label.to_string(),
-                line,
-                column: Some(k + 1),
-                message: format!("column '{name}': expected a number, found '{cell}'"),
+            let Some(slot) = field_slot[k] else { continue };
+            let name = &names[slot];
+            let value: f64 = cell.parse().map_err(|_| {
+                at(
+                    label,
+                    line,
+                    Some(k + 1),
+                    format!("column '{name}': expected a number, found '{cell}'"),
+                )
             })?;
             if !value.is_finite() {
-                return Err(FileError::At {
-                    path: label.to_string(),
+                return Err(at(
+                    label,
                     line,
-                    column: Some(k + 1),
-                    message: format!("column '{name}': expected a finite number, found '{cell}'"),
-                });
+                    Some(k + 1),
+                    format!("column '{name}': expected a finite number, found '{cell}'"),
+                ));
             }
-            columns
-                .get_mut(name)
-                .expect("column registered")
-                .push(value);
+            values[slot] = value;
         }
-        lines.push(line);
+        on_row(&h, line, &values)?;
+        rows += 1;
     }
-    if lines.is_empty() {
+    if rows == 0 {
         return Err(FileError::Content {
             path: label.to_string(),
             message: "no data rows after the header".to_string(),
         });
     }
-    Ok(Table {
-        path: label.to_string(),
-        columns,
-        lines,
-        warnings,
-    })
+    Ok(h)
 }
 
-impl Table {
-    fn missing(&self, names: &[String]) -> Vec<String> {
-        names
-            .iter()
-            .filter(|n| !self.columns.contains_key(n.as_str()))
-            .cloned()
-            .collect()
+/// The pose of a row (positions converted to mm).
+fn row_pose(h: &Header, v: &[f64; N_SLOTS], label: &str, line: usize) -> Result<Pose, FileError> {
+    let f = h.unit.to_mm();
+    let p = nalgebra::Vector3::new(v[S_POS] * f, v[S_POS + 1] * f, v[S_POS + 2] * f);
+    if !(p.iter().all(|x| x.is_finite())) {
+        return Err(at(
+            label,
+            line,
+            None,
+            "position out of range after unit conversion".into(),
+        ));
     }
+    let r = match h.rotation.expect("checked by the caller") {
+        Rotation::Euler => crate::rotation::euler(
+            &nalgebra::Vector3::new(v[S_EULER], v[S_EULER + 1], v[S_EULER + 2])
+                .map(f64::to_radians),
+        ),
+        Rotation::Quaternion => {
+            let q = nalgebra::Vector4::new(v[S_QUAT], v[S_QUAT + 1], v[S_QUAT + 2], v[S_QUAT + 3]);
+            let n = q.norm();
+            if !((n - 1.0).abs() <= QUATERNION_TOLERANCE) {
+                return Err(at(label, line, None, format!("quaternion qw,qx,qy,qz has norm {n}, expected 1 within {QUATERNION_TOLERANCE}")));
+            }
+            let uq = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                q[0], q[1], q[2], q[3],
+            ));
+            *uq.to_rotation_matrix().matrix()
+        }
+        Rotation::RotationVector => crate::rotation::exp_so3(&nalgebra::Vector3::new(
+            v[S_ROTVEC],
+            v[S_ROTVEC + 1],
+            v[S_ROTVEC + 2],
+        )),
+    };
+    if !r.iter().all(|x| x.is_finite()) {
+        return Err(at(label, line, None, "rotation is not finite".into()));
+    }
+    Ok(Pose { r, p })
+}
 
-    fn column(&self, name: &str) -> &[f64] {
-        &self.columns[name]
-    }
+fn open(path: &Path) -> Result<std::io::BufReader<std::fs::File>, FileError> {
+    let file = std::fs::File::open(path).map_err(|source| FileError::Read {
+        path: path.display().to_string(),
+        source,
+    })?;
+    Ok(std::io::BufReader::with_capacity(1 << 16, file))
 }
 
 /// A pose file: platform poses (frame `c` in `o`).
@@ -231,30 +426,42 @@ pub struct PoseFile {
     pub warnings: Vec<String>,
 }
 
-/// Read a pose file (`x,y,z,rz,ry,rx`).
+/// Read a pose file (`x,y,z` and one rotation representation).
 pub fn read_poses(path: &Path) -> Result<PoseFile, FileError> {
-    let known: Vec<String> = POSE_COLUMNS.iter().map(|s| s.to_string()).collect();
-    let t = read_table(path, &known)?;
-    let missing = t.missing(&known);
-    if !missing.is_empty() {
-        return Err(FileError::Content {
-            path: t.path.clone(),
-            message: format!(
-                "a pose file needs the columns x,y,z,rz,ry,rx; it lacks {}",
-                missing.join(",")
-            ),
-        });
-    }
-    let poses = (0..t.lines.len())
-        .map(|k| {
-            let row: [f64; 6] = std::array::from_fn(|c| t.column(POSE_COLUMNS[c])[k]);
-            Pose::from_file_row(&row)
-        })
-        .collect();
+    read_poses_with(path, &ReadOptions::default())
+}
+
+/// Read a pose file with options.
+pub fn read_poses_with(path: &Path, opts: &ReadOptions) -> Result<PoseFile, FileError> {
+    parse_poses(open(path)?, &path.display().to_string(), opts)
+}
+
+/// Parse a pose file from a reader; `label` names it in errors.
+pub fn parse_poses<R: std::io::BufRead>(
+    reader: R,
+    label: &str,
+    opts: &ReadOptions,
+) -> Result<PoseFile, FileError> {
+    let mut poses = Vec::new();
+    let mut lines = Vec::new();
+    let h = stream(reader, label, opts, |h, line, v| {
+        if !h.has_pose() {
+            return Err(FileError::Content {
+                path: label.to_string(),
+                message: format!(
+                    "a pose file needs the columns x,y,z and a rotation; it lacks {}",
+                    h.missing_pose().join(", ")
+                ),
+            });
+        }
+        poses.push(row_pose(h, v, label, line)?);
+        lines.push(line);
+        Ok(())
+    })?;
     Ok(PoseFile {
         poses,
-        lines: t.lines,
-        warnings: t.warnings,
+        lines,
+        warnings: h.warnings,
     })
 }
 
@@ -337,54 +544,69 @@ impl Dataset {
     }
 }
 
-/// Read a measurement file (any subset of `L1..L6`, `phi1.1..phi6.2`,
-/// `x,y,z,rz,ry,rx`).
+/// Read a measurement file (any subset of `L1..L6`, `phi1.1..phi6.2`, and
+/// the device pose `x,y,z` with one rotation representation).
 pub fn read_dataset(path: &Path) -> Result<Dataset, FileError> {
-    let mut known = leg_columns();
-    known.extend(encoder_columns());
-    known.extend(POSE_COLUMNS.iter().map(|s| s.to_string()));
-    let t = read_table(path, &known)?;
-    let n = t.lines.len();
-    let group_present = |names: &[String]| t.missing(names).is_empty();
-    let mut columns: Vec<String> = known
-        .iter()
-        .filter(|c| t.columns.contains_key(c.as_str()))
-        .cloned()
+    read_dataset_with(path, &ReadOptions::default())
+}
+
+/// Read a measurement file with options.
+pub fn read_dataset_with(path: &Path, opts: &ReadOptions) -> Result<Dataset, FileError> {
+    parse_dataset(open(path)?, &path.display().to_string(), opts)
+}
+
+/// Parse a measurement file from a reader; `label` names it in errors.
+/// Rows are converted to typed per-pose values as they are read, so the
+/// file's content is held once.
+pub fn parse_dataset<R: std::io::BufRead>(
+    reader: R,
+    label: &str,
+    opts: &ReadOptions,
+) -> Result<Dataset, FileError> {
+    let mut legs = Vec::new();
+    let mut encoders = Vec::new();
+    let mut device = Vec::new();
+    let mut lines = Vec::new();
+    let h = stream(reader, label, opts, |h, line, v| {
+        if h.all(S_LEGS..S_LEGS + 6) {
+            legs.push(std::array::from_fn(|i| v[S_LEGS + i]));
+        }
+        if h.all(S_PHI..S_PHI + 12) {
+            encoders.push(std::array::from_fn(|i| {
+                [
+                    v[S_PHI + 2 * i].to_radians(),
+                    v[S_PHI + 2 * i + 1].to_radians(),
+                ]
+            }));
+        }
+        if h.has_pose() {
+            device.push(row_pose(h, v, label, line)?);
+        }
+        lines.push(line);
+        Ok(())
+    })?;
+    let names = slot_names();
+    let mut columns: Vec<String> = (0..S_POS)
+        .filter(|&i| h.present[i])
+        .map(|i| names[i].clone())
         .collect();
-    columns.shrink_to_fit();
-    let legs = group_present(&leg_columns()).then(|| {
-        let cols: Vec<&[f64]> = leg_columns().iter().map(|c| t.column(c)).collect();
-        (0..n)
-            .map(|k| std::array::from_fn(|i| cols[i][k]))
-            .collect()
-    });
-    let encoders = group_present(&encoder_columns()).then(|| {
-        let cols: Vec<&[f64]> = encoder_columns().iter().map(|c| t.column(c)).collect();
-        (0..n)
-            .map(|k| {
-                std::array::from_fn(|i| {
-                    [cols[2 * i][k].to_radians(), cols[2 * i + 1][k].to_radians()]
-                })
-            })
-            .collect()
-    });
-    let pose_names: Vec<String> = POSE_COLUMNS.iter().map(|s| s.to_string()).collect();
-    let device = group_present(&pose_names).then(|| {
-        (0..n)
-            .map(|k| {
-                let row: [f64; 6] = std::array::from_fn(|c| t.column(POSE_COLUMNS[c])[k]);
-                Pose::from_file_row(&row)
-            })
-            .collect()
-    });
+    for i in S_POS..S_POS + 3 {
+        if h.present[i] {
+            columns.push(names[i].clone());
+        }
+    }
+    if h.rotation.is_some() {
+        // Any rotation representation provides the canonical device columns.
+        columns.extend(["rz", "ry", "rx"].iter().map(|s| s.to_string()));
+    }
     Ok(Dataset {
-        path: t.path,
-        lines: t.lines,
-        legs,
-        encoders,
-        device,
+        path: label.to_string(),
+        legs: h.all(S_LEGS..S_LEGS + 6).then_some(legs),
+        encoders: h.all(S_PHI..S_PHI + 12).then_some(encoders),
+        device: h.has_pose().then_some(device),
+        lines,
         columns,
-        warnings: t.warnings,
+        warnings: h.warnings,
     })
 }
 
