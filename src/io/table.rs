@@ -121,7 +121,7 @@ fn slot_names() -> Vec<String> {
 enum Rotation {
     Euler,
     Quaternion,
-    RotationVector,
+    Vector,
 }
 
 struct Header {
@@ -278,7 +278,7 @@ fn stream<R: std::io::BufRead>(
     let reps: Vec<Rotation> = [
         (S_EULER..S_EULER + 3, Rotation::Euler),
         (S_QUAT..S_QUAT + 4, Rotation::Quaternion),
-        (S_ROTVEC..S_ROTVEC + 3, Rotation::RotationVector),
+        (S_ROTVEC..S_ROTVEC + 3, Rotation::Vector),
     ]
     .into_iter()
     .filter(|(r, _)| r.clone().any(|i| h.present[i]))
@@ -395,7 +395,7 @@ fn row_pose(h: &Header, v: &[f64; N_SLOTS], label: &str, line: usize) -> Result<
             ));
             *uq.to_rotation_matrix().matrix()
         }
-        Rotation::RotationVector => crate::rotation::exp_so3(&nalgebra::Vector3::new(
+        Rotation::Vector => crate::rotation::exp_so3(&nalgebra::Vector3::new(
             v[S_ROTVEC],
             v[S_ROTVEC + 1],
             v[S_ROTVEC + 2],
