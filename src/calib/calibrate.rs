@@ -89,6 +89,10 @@ pub enum CalibError {
         /// The error.
         source: PatternError,
     },
+    /// The robot's geometry cannot be calibrated (coincident legs,
+    /// collinear gauge points).
+    #[error("the robot geometry is degenerate: {0}")]
+    Degenerate(String),
     /// No parameter is left to identify.
     #[error("no parameter is left to identify (check --fix)")]
     NothingToIdentify,
@@ -254,6 +258,9 @@ fn check_data(data: &Dataset, method: Method, min_poses: Option<usize>) -> Resul
 /// The unknowns of a calibration of `robot` with `opts` (method defaults,
 /// `--free`, `--fix`, gauge), without data.
 pub fn unknowns(robot: &Robot, opts: &CalibrationOptions) -> Result<Parametrisation, CalibError> {
+    if let Some(why) = super::gauge::degenerate(&robot.geometry) {
+        return Err(CalibError::Degenerate(why));
+    }
     let free = free_mask(opts)?;
     let param = Parametrisation::new(&robot.geometry, &free);
     if param.coords.is_empty() {

@@ -62,6 +62,36 @@ fn point(v: &ParamVector, leg: usize, off: usize) -> Vector3<f64> {
     Vector3::new(v[o], v[o + 1], v[o + 2])
 }
 
+/// Why the gauge (and the geometry) is not usable: two legs sharing an
+/// attachment point, or `A1, A2, A3` (or `B1, B2, B3`) collinear so that no
+/// frame is defined. `None` when the geometry is fine.
+pub fn degenerate(g: &Geometry) -> Option<String> {
+    for (letter, pts) in [
+        ("a", g.legs.iter().map(|l| l.a).collect::<Vec<_>>()),
+        ("b", g.legs.iter().map(|l| l.b).collect::<Vec<_>>()),
+    ] {
+        for i in 0..6 {
+            for j in i + 1..6 {
+                if (pts[i] - pts[j]).norm() < 1e-6 {
+                    return Some(format!(
+                        "legs {} and {} have the same {letter} point (they coincide)",
+                        i + 1,
+                        j + 1
+                    ));
+                }
+            }
+        }
+        let (u, v) = (pts[1] - pts[0], pts[2] - pts[0]);
+        if u.cross(&v).norm() <= 1e-9 * u.norm() * v.norm() {
+            let up = letter.to_uppercase();
+            return Some(format!(
+                "{up}1, {up}2, {up}3 are collinear: the gauge frame is not defined"
+            ));
+        }
+    }
+    None
+}
+
 /// Orthonormal gauge axes `(e1, e2)` of three points: `e1` along `P1 P2`,
 /// `e2` in the plane `P1 P2 P3`, normal to `e1`.
 fn gauge_axes(

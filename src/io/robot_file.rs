@@ -250,9 +250,13 @@ pub fn parse_robot(text: &str, path: &str) -> Result<Robot, FileError> {
         ],
     };
     let legs: [Leg; 6] = legs.try_into().expect("six legs checked above");
+    let geometry = Geometry { legs, target };
+    if let Some(why) = crate::calib::gauge::degenerate(&geometry) {
+        return Err(ck.at(raw.leg.span().start, format!("[[leg]] tables: {why}")));
+    }
     Ok(Robot {
         name: raw.name,
-        geometry: Geometry { legs, target },
+        geometry,
         limits,
         workspace,
     })

@@ -407,6 +407,21 @@ fn row_pose(h: &Header, v: &[f64; N_SLOTS], label: &str, line: usize) -> Result<
     Ok(Pose { r, p })
 }
 
+/// Rough number of data rows of a file of `size` bytes, from the line
+/// lengths in the reader's first buffer (used only to reserve memory once).
+fn estimate_rows<R: std::io::BufRead>(reader: &mut R, size: Option<u64>) -> usize {
+    let Some(size) = size else { return 0 };
+    let Ok(head) = reader.fill_buf() else {
+        return 0;
+    };
+    let lines = head.iter().filter(|&&b| b == b'\n').count();
+    if lines < 2 || head.is_empty() {
+        return 0;
+    }
+    let per_line = head.len() as f64 / lines as f64;
+    ((size as f64 / per_line) * 1.02) as usize + 16
+}
+
 fn open(path: &Path) -> Result<std::io::BufReader<std::fs::File>, FileError> {
     let file = std::fs::File::open(path).map_err(|source| FileError::Read {
         path: path.display().to_string(),
@@ -552,7 +567,8 @@ pub fn read_dataset(path: &Path) -> Result<Dataset, FileError> {
 
 /// Read a measurement file with options.
 pub fn read_dataset_with(path: &Path, opts: &ReadOptions) -> Result<Dataset, FileError> {
-    parse_dataset(open(path)?, &path.display().to_string(), opts)
+    let size = std::fs::metadata(path).ok().map(|m| m.len());
+    parse_dataset_sized(open(path)?, &path.display().to_string(), opts, size)
 }
 
 /// Parse a measurement file from a reader; `label` names it in errors.
@@ -563,11 +579,36 @@ pub fn parse_dataset<R: std::io::BufRead>(
     label: &str,
     opts: &ReadOptions,
 ) -> Result<Dataset, FileError> {
+    parse_dataset_sized(reader, label, opts, None)
+}
+
+fn parse_dataset_sized<R: std::io::BufRead>(
+    mut reader: R,
+    label: &str,
+    opts: &ReadOptions,
+    size: Option<u64>,
+) -> Result<Dataset, FileError> {
+    // Reserve once from the file size, so a large file is not held in
+    // vectors grown by doubling.
+    let est = estimate_rows(&mut reader, size);
     let mut legs = Vec::new();
     let mut encoders = Vec::new();
     let mut device = Vec::new();
-    let mut lines = Vec::new();
+    let mut lines = Vec::with_capacity(est);
+    let mut reserved = est == 0;
     let h = stream(reader, label, opts, |h, line, v| {
+        if !reserved {
+            reserved = true;
+            if h.all(S_LEGS..S_LEGS + 6) {
+                legs.reserve_exact(est);
+            }
+            if h.all(S_PHI..S_PHI + 12) {
+                encoders.reserve_exact(est);
+            }
+            if h.has_pose() {
+                device.reserve_exact(est);
+            }
+        }
         if h.all(S_LEGS..S_LEGS + 6) {
             legs.push(std::array::from_fn(|i| v[S_LEGS + i]));
         }
