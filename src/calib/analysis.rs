@@ -75,6 +75,7 @@ pub fn rank_revealing(jtj: &DMatrix<f64>, keep_priority: &[u32]) -> (Vec<usize>,
     let mut l = DMatrix::<f64>::zeros(n, n);
     let mut d: Vec<f64> = (0..n).map(|j| c[(j, j)]).collect();
     let mut chosen: Vec<usize> = Vec::new();
+    let mut pivots: Vec<f64> = Vec::new();
     let mut remaining: Vec<usize> = (0..n).collect();
     while !remaining.is_empty() {
         let best = remaining.iter().map(|&j| d[j]).fold(f64::MIN, f64::max);
@@ -88,6 +89,7 @@ pub fn rank_revealing(jtj: &DMatrix<f64>, keep_priority: &[u32]) -> (Vec<usize>,
             .expect("non-empty");
         let k = chosen.len();
         let piv = d[pick].sqrt();
+        pivots.push(piv);
         l[(pick, k)] = piv;
         remaining.retain(|&j| j != pick);
         for &j in &remaining {
@@ -100,6 +102,24 @@ pub fn rank_revealing(jtj: &DMatrix<f64>, keep_priority: &[u32]) -> (Vec<usize>,
             d[j] -= v * v;
         }
         chosen.push(pick);
+    }
+    // The numerical rank is the number of scaled singular values above
+    // the tolerance (MODEL.md section 4). Pivoting keeps the best columns
+    // first; when a pivot is small, nearly dependent groups can hide
+    // singular values below any single pivot, so the cut is then taken
+    // from the singular values and the last pivots are dropped.
+    let min_pivot = pivots.iter().copied().fold(f64::INFINITY, f64::min);
+    if min_pivot < 1e-2 && !chosen.is_empty() {
+        let ev = eigenvalues(&c);
+        let top = ev.first().copied().unwrap_or(0.0).max(1e-300);
+        let svd_rank = ev
+            .iter()
+            .filter(|l| (*l / top).sqrt() > RANK_TOLERANCE)
+            .count();
+        while chosen.len() > svd_rank {
+            remaining.push(chosen.pop().expect("non-empty"));
+        }
+        remaining.sort_unstable();
     }
     let rank = chosen.len();
     // Groups: express each dependent scaled column in the kept ones.

@@ -10,6 +10,7 @@ use super::gauge::{ParamRole, Parametrisation};
 use super::lm::{self, LmOptions, LmReport};
 use super::model::CalibModel;
 use super::problem::Problem;
+use super::robust::{self, Loss};
 use super::spec::Method;
 use crate::io::table::{Dataset, MissingColumns};
 use crate::params::{
@@ -43,6 +44,25 @@ pub struct CalibrationOptions {
     /// Fewest poses accepted (default: the method's minimum for its full
     /// parameter set, MODEL.md section 4).
     pub min_poses: Option<usize>,
+    /// Robust loss on each configuration's normalised residual.
+    pub loss: Loss,
+    /// Reject, one at a time, the configuration with the largest
+    /// normalised residual while it exceeds this many sigma.
+    pub reject: Option<f64>,
+    /// Gaussian priors: parameter name or glob, and its design tolerance.
+    pub priors: Vec<(String, Tolerance)>,
+    /// Hard bounds: parameter name or glob, and `[min, max]` (file units).
+    pub bounds: Vec<(String, [f64; 2])>,
+}
+
+/// A design tolerance used as a prior standard deviation.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Tolerance {
+    /// In the parameter's file unit (mm, deg, or 1 for gains).
+    Absolute(f64),
+    /// A fraction of the parameter's file value (`"10%"` is 0.1).
+    Relative(f64),
 }
 
 impl CalibrationOptions {
@@ -59,6 +79,10 @@ impl CalibrationOptions {
             restarts: 0,
             seed: 1,
             min_poses: None,
+            loss: Loss::None,
+            reject: None,
+            priors: Vec::new(),
+            bounds: Vec::new(),
         }
     }
 }
@@ -93,6 +117,9 @@ pub enum CalibError {
     /// collinear gauge points).
     #[error("the robot geometry is degenerate: {0}")]
     Degenerate(String),
+    /// A prior or bound is not usable.
+    #[error("{0}")]
+    Prior(String),
     /// No parameter is left to identify.
     #[error("no parameter is left to identify (check --fix)")]
     NothingToIdentify,
@@ -180,6 +207,55 @@ pub struct Calibration {
     pub restarts: Vec<Restart>,
     /// Whether the residuals were weighted by a noise model.
     pub weights: Option<NoiseModel>,
+    /// Every configuration with its status and normalised residual.
+    pub poses: Vec<PoseReport>,
+    /// What each prior did.
+    pub priors: Vec<PriorReport>,
+}
+
+/// How a configuration took part in the fit.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PoseStatus {
+    /// Used with full weight.
+    Used,
+    /// Down-weighted by the robust loss.
+    Downweighted,
+    /// Rejected as an outlier (`--reject`).
+    Rejected,
+}
+
+/// One configuration in the report.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct PoseReport {
+    /// 1-based configuration number.
+    pub index: usize,
+    /// Line in the data file.
+    pub line: usize,
+    /// Used, down-weighted or rejected.
+    pub status: PoseStatus,
+    /// Weight in the final fit.
+    pub weight: f64,
+    /// RMS of its whitened residuals over its degrees of freedom (in
+    /// sigma with a noise model; over the median configuration without).
+    pub normalised_residual: f64,
+}
+
+/// What a prior did to a parameter.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct PriorReport {
+    /// Parameter name.
+    pub name: String,
+    /// Prior standard deviation (file units).
+    pub sigma: f64,
+    /// Change from the file value in prior standard deviations.
+    pub pull_sigmas: f64,
+    /// `(posterior std / prior std)^2`: near 1 when the prior alone
+    /// determines the parameter, near 0 when the data do.
+    pub prior_share: f64,
+    /// `prior_share > 0.5`: the data do not identify this parameter; the
+    /// prior decided it.
+    pub decided_by_prior: bool,
 }
 
 /// Build the equations of a method over a data set.
@@ -277,6 +353,89 @@ pub fn weighting(opts: &CalibrationOptions, param: &Parametrisation) -> Option<W
     })
 }
 
+/// Prior standard deviations (internal units) of the parameters matched
+/// by the options' patterns (a later pattern overrides an earlier one).
+fn resolve_priors(
+    param: &Parametrisation,
+    opts: &CalibrationOptions,
+) -> Result<Vec<(usize, f64)>, CalibError> {
+    let mut sigma: Vec<Option<f64>> = vec![None; N_PARAMS];
+    for (pat, tol) in &opts.priors {
+        for i in match_params(pat).map_err(|source| CalibError::Pattern {
+            option: "prior",
+            source,
+        })? {
+            let f = param_unit(i).to_file();
+            let s_file = match *tol {
+                Tolerance::Absolute(t) => t,
+                Tolerance::Relative(r) => r * (param.base[i] * f).abs(),
+            };
+            if !(s_file > 0.0 && s_file.is_finite()) {
+                return Err(CalibError::Prior(format!(
+                    "'{pat}' gives {} a tolerance of {s_file}; a prior needs a positive standard deviation (a relative tolerance on a zero value is zero)",
+                    param_name(i)
+                )));
+            }
+            sigma[i] = Some(s_file / f);
+        }
+    }
+    Ok(sigma
+        .iter()
+        .enumerate()
+        .filter_map(|(i, s)| s.map(|s| (i, s)))
+        .collect())
+}
+
+/// Lower and upper bounds of the active unknowns.
+type Bounds = (Vec<f64>, Vec<f64>);
+
+/// Hard bounds of the active unknowns, from the options' `[min, max]` per
+/// parameter (file units). The file value must lie within its bounds.
+fn resolve_bounds(
+    param: &Parametrisation,
+    active: &[usize],
+    opts: &CalibrationOptions,
+) -> Result<Option<Bounds>, CalibError> {
+    if opts.bounds.is_empty() {
+        return Ok(None);
+    }
+    let mut lo = vec![f64::NEG_INFINITY; active.len()];
+    let mut hi = vec![f64::INFINITY; active.len()];
+    for (pat, b) in &opts.bounds {
+        for i in match_params(pat).map_err(|source| CalibError::Pattern {
+            option: "bounds",
+            source,
+        })? {
+            let f = param_unit(i).to_file();
+            let v = param.base[i] * f;
+            if !(b[0] <= v && v <= b[1]) {
+                return Err(CalibError::Prior(format!(
+                    "{} = {v} in the robot file lies outside its bounds [{}, {}]",
+                    param_name(i),
+                    b[0],
+                    b[1]
+                )));
+            }
+            for (a, &c) in active.iter().enumerate() {
+                let comps = &param.coords[c].components;
+                if !comps.iter().any(|(p, _)| *p == i) {
+                    continue;
+                }
+                if comps.len() > 1 {
+                    return Err(CalibError::Prior(format!(
+                        "bounds on {} are not supported: it moves along a gauge line or plane ({}); use a prior",
+                        param_name(i),
+                        param.coords[c].label
+                    )));
+                }
+                lo[a] = lo[a].max((b[0] - v) / f);
+                hi[a] = hi[a].min((b[1] - v) / f);
+            }
+        }
+    }
+    Ok(Some((lo, hi)))
+}
+
 struct Setup<'a> {
     param: Parametrisation,
     eqs: Box<dyn Equations + 'a>,
@@ -330,14 +489,18 @@ pub fn calibrate(
     let param = &s.param;
     let ncoord = param.coords.len();
     let all: Vec<usize> = (0..ncoord).collect();
-    let full_problem = Problem::new(s.eqs.as_ref(), param, all.clone());
+    let priors = resolve_priors(param, opts)?;
+    let mut full_problem = Problem::new(s.eqs.as_ref(), param, all.clone());
+    full_problem.priors = priors.clone();
     let n0 = full_problem
         .normal(&vec![0.0; ncoord], true)
         .map_err(CalibError::StartNotComputable)?;
     let (kept, start_dependent) = analysis::rank_revealing(&n0.jtj, &s.priority);
     let mut active = kept;
     active.sort_unstable();
-    let problem = Problem::new(s.eqs.as_ref(), param, active.clone());
+    let mut problem = Problem::new(s.eqs.as_ref(), param, active.clone());
+    problem.priors = priors.clone();
+    problem.bounds = resolve_bounds(param, &active, opts)?;
     let nact = active.len();
     // The start's normal equations restricted to the active unknowns.
     let sub = |m: &nalgebra::DMatrix<f64>| {
@@ -348,7 +511,81 @@ pub fn calibrate(
         sub(&n0.jtj),
         DVector::from_fn(nact, |a, _| n0.jtr[active[a]]),
     );
-    let report = lm::minimize_from(&problem, DVector::zeros(nact), Some(start), &opts.lm);
+    let mut report = lm::minimize_from(&problem, DVector::zeros(nact), Some(start), &opts.lm);
+
+    // Outliers: rejection one configuration at a time, then a robust loss.
+    let npose = s.eqs.poses();
+    let dof_pose = s
+        .eqs
+        .residuals_per_pose()
+        .saturating_sub(s.eqs.lost_per_pose())
+        .max(1);
+    let weighted = opts.weights.is_some();
+    let mut pose_weights = vec![1.0; npose];
+    let normalised_all = |problem: &Problem, x: &DVector<f64>, w: &[f64]| -> Vec<f64> {
+        let res = problem.pose_residuals(x.as_slice());
+        let rms: Vec<f64> = res
+            .iter()
+            .map(|r| {
+                r.as_ref()
+                    .map_or(f64::INFINITY, |r| robust::normalised(r, dof_pose, 1.0))
+            })
+            .collect();
+        // With a noise model the residuals are in sigma already; without,
+        // the robust scale is the median over the configurations in use.
+        let scale = if weighted {
+            1.0
+        } else {
+            robust::median(
+                (0..rms.len())
+                    .filter(|&k| w[k] > 0.0 && rms[k].is_finite())
+                    .map(|k| rms[k])
+                    .collect(),
+            )
+            .max(1e-300)
+        };
+        rms.iter().map(|r| r / scale).collect()
+    };
+    let min_poses = opts.min_poses.unwrap_or(opts.method.min_poses());
+    if let Some(k_sigma) = opts.reject {
+        loop {
+            let z = normalised_all(&problem, &report.x, &pose_weights);
+            let used = pose_weights.iter().filter(|w| **w > 0.0).count();
+            let worst = (0..npose)
+                .filter(|&k| pose_weights[k] > 0.0)
+                .max_by(|&a, &b| z[a].total_cmp(&z[b]));
+            match worst {
+                Some(k) if z[k] > k_sigma && used > min_poses => {
+                    pose_weights[k] = 0.0;
+                    problem.pose_weights = Some(pose_weights.clone());
+                    report = lm::minimize(&problem, report.x.clone(), &opts.lm);
+                }
+                _ => break,
+            }
+        }
+    }
+    if opts.loss != Loss::None {
+        for _ in 0..50 {
+            let z = normalised_all(&problem, &report.x, &pose_weights);
+            let mut change = 0.0f64;
+            for k in 0..npose {
+                if pose_weights[k] == 0.0 && opts.reject.is_some() {
+                    continue; // rejected stays rejected
+                }
+                let w = opts.loss.weight(z[k]);
+                change = change.max((w - pose_weights[k]).abs());
+                pose_weights[k] = w;
+            }
+            problem.pose_weights = Some(pose_weights.clone());
+            report = lm::minimize(&problem, report.x.clone(), &opts.lm);
+            if change < 1e-6 {
+                break;
+            }
+        }
+    }
+    let final_z = normalised_all(&problem, &report.x, &pose_weights);
+    full_problem.pose_weights = problem.pose_weights.clone();
+
     let x = report.x.as_slice().to_vec();
     let z = problem.full(&x);
     let pv = param.params(&z);
@@ -363,9 +600,10 @@ pub fn calibrate(
             .map_err(CalibError::StartNotComputable)?
             .jtj
     };
-    let m = n0.residuals;
+    let used_poses = pose_weights.iter().filter(|w| **w > 0.0).count();
+    let m = used_poses * s.eqs.residuals_per_pose() + priors.len();
     let obs = analysis::observability(&full_jtj, m, &s.priority);
-    let dof = m as i64 - nact as i64 - (s.eqs.lost_per_pose() * s.eqs.poses()) as i64;
+    let dof = m as i64 - nact as i64 - (s.eqs.lost_per_pose() * used_poses) as i64;
     let s2 = if dof > 0 {
         report.cost / dof as f64
     } else {
@@ -390,7 +628,6 @@ pub fn calibrate(
         }
     }
     let nominal = robot.geometry.to_vector();
-    let weighted = opts.weights.is_some();
     let parameters: Vec<ParameterResult> = (0..N_PARAMS)
         .map(|i| {
             let unit = param_unit(i);
@@ -442,9 +679,11 @@ pub fn calibrate(
     // Unweighted residuals in mm.
     let raw = equations(opts.method, data, None);
     let raw_problem = Problem::new(raw.as_ref(), param, active.clone());
-    let residuals = raw_problem
-        .residuals(&x)
-        .map_err(CalibError::StartNotComputable)?;
+    let residuals: Vec<Vec<f64>> = raw_problem
+        .pose_residuals(&x)
+        .into_iter()
+        .map(|r| r.unwrap_or_default())
+        .collect();
     let count: usize = residuals.iter().map(|r| r.len()).sum();
     let rms_mm =
         (residuals.iter().flatten().map(|r| r * r).sum::<f64>() / count.max(1) as f64).sqrt();
@@ -483,6 +722,47 @@ pub fn calibrate(
         });
     }
 
+    // Every configuration: used, down-weighted or rejected.
+    let poses: Vec<PoseReport> = (0..npose)
+        .map(|k| PoseReport {
+            index: k + 1,
+            line: data.lines.get(k).copied().unwrap_or(0),
+            status: if pose_weights[k] == 0.0 {
+                PoseStatus::Rejected
+            } else if pose_weights[k] < 0.999 {
+                PoseStatus::Downweighted
+            } else {
+                PoseStatus::Used
+            },
+            weight: pose_weights[k],
+            normalised_residual: final_z[k],
+        })
+        .collect();
+
+    // What the priors did.
+    let prior_reports: Vec<PriorReport> = priors
+        .iter()
+        .filter(|(i, _)| !comps[*i].is_empty())
+        .map(|&(i, sigma)| {
+            let f = param_unit(i).to_file();
+            let var_model = inv.as_ref().map_or(f64::NAN, |inv| {
+                comps[i]
+                    .iter()
+                    .flat_map(|&(a, wa)| comps[i].iter().map(move |&(b, wb)| wa * wb * inv[(a, b)]))
+                    .sum::<f64>()
+                    .max(0.0)
+            });
+            let share = var_model / (sigma * sigma);
+            PriorReport {
+                name: param_name(i).to_string(),
+                sigma: sigma * f,
+                pull_sigmas: (pv[i] - nominal[i]) / sigma,
+                prior_share: share,
+                decided_by_prior: share > 0.5,
+            }
+        })
+        .collect();
+
     let mut calibrated = robot.clone();
     calibrated.geometry = Geometry::from_vector(&pv);
     calibrated.name = format!("{} (calibrated: {})", robot.name, opts.method.paper_name());
@@ -503,5 +783,7 @@ pub fn calibrate(
         identified: nact,
         restarts,
         weights: opts.weights,
+        poses,
+        priors: prior_reports,
     })
 }

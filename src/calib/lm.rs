@@ -10,6 +10,11 @@ use nalgebra::{DMatrix, DVector};
 pub trait LeastSquares {
     /// Number of unknowns.
     fn dim(&self) -> usize;
+    /// Hard bounds `(lower, upper)` on the unknowns, if any: the solver
+    /// never leaves them (steps are projected).
+    fn bounds(&self) -> Option<(Vec<f64>, Vec<f64>)> {
+        None
+    }
     /// The cost, `J^T J` and `J^T r` at `x`.
     fn normal_equations(
         &self,
@@ -114,7 +119,13 @@ pub fn minimize_from(
     opts: &LmOptions,
 ) -> LmReport {
     let n = problem.dim();
+    let bounds = problem.bounds();
     let mut x = x0;
+    if let Some((lo, hi)) = &bounds {
+        for i in 0..n {
+            x[i] = x[i].clamp(lo[i], hi[i]);
+        }
+    }
     let start = match start {
         Some(s) => Ok(s),
         None => problem.normal_equations(&x),
@@ -199,7 +210,14 @@ pub fn minimize_from(
             continue;
         };
         let dy = chol.solve(&rhs);
-        let dx = DVector::from_fn(n, |i, _| dy[i] * s[i]);
+        let mut dx = DVector::from_fn(n, |i, _| dy[i] * s[i]);
+        if let Some((lo, hi)) = &bounds {
+            // Projected step: the solver never leaves the bounds.
+            for i in 0..n {
+                dx[i] = (x[i] + dx[i]).clamp(lo[i], hi[i]) - x[i];
+            }
+        }
+        let dy = DVector::from_fn(n, |i, _| dx[i] / s[i]);
         let xnorm: f64 = (0..n).map(|i| (x[i] / s[i]).powi(2)).sum::<f64>().sqrt();
         if dy.norm() <= opts.xtol * (xnorm + opts.xtol) {
             return report!(

@@ -10,6 +10,7 @@ pub mod gauge;
 pub mod lm;
 pub mod model;
 pub mod problem;
+pub mod robust;
 pub mod spec;
 
 pub use calibrate::{calibrate, observe, CalibError, Calibration, CalibrationOptions};

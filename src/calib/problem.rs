@@ -24,6 +24,14 @@ pub struct Problem<'a> {
     pub active: Vec<usize>,
     /// `(active column, parameter index, weight)` for every component.
     map: Vec<(usize, usize, f64)>,
+    /// Per-configuration weights (robust loss, rejection: 0 leaves the
+    /// configuration out); all 1 when `None`.
+    pub pose_weights: Option<Vec<f64>>,
+    /// Gaussian priors: `(parameter index, standard deviation)` (internal
+    /// units), each a residual `(P_i - P_i,file) / sigma`.
+    pub priors: Vec<(usize, f64)>,
+    /// Hard bounds on the active unknowns, `(lower, upper)`.
+    pub bounds: Option<(Vec<f64>, Vec<f64>)>,
 }
 
 /// Normal equations of one pass.
@@ -56,6 +64,9 @@ impl<'a> Problem<'a> {
             param,
             active,
             map,
+            pose_weights: None,
+            priors: Vec::new(),
+            bounds: None,
         }
     }
 
@@ -108,6 +119,11 @@ impl<'a> Problem<'a> {
             jtr.gemv(1.0, &jtv, &rb.rows(0, used), 1.0);
         };
         for k in poses {
+            let sw = match &self.pose_weights {
+                Some(w) if w[k] == 0.0 => continue,
+                Some(w) => w[k].sqrt(),
+                None => 1.0,
+            };
             self.equations
                 .eval(model, k, &mut block, jac)
                 .map_err(|e| e.to_string())?;
@@ -116,7 +132,7 @@ impl<'a> Problem<'a> {
                 used = 0;
             }
             for a in 0..block.m {
-                let r = block.r[a];
+                let r = block.r[a] * sw;
                 if !r.is_finite() {
                     return Err(format!("configuration {k}: residual is not finite"));
                 }
@@ -126,6 +142,11 @@ impl<'a> Problem<'a> {
                     continue;
                 }
                 self.map_row(&block.jac[a], &mut jb, used);
+                if sw != 1.0 {
+                    for c in 0..n {
+                        jb[(used, c)] *= sw;
+                    }
+                }
                 rb[used] = r;
                 used += 1;
             }
@@ -207,11 +228,58 @@ impl<'a> Problem<'a> {
             }
             acc
         };
+        let mut total = total;
+        self.add_priors(x, &mut total, jac);
         Ok(total)
     }
 
-    /// Residuals of every configuration at active unknowns `x` (for reports).
+    /// The prior residuals' row (in the active unknowns) of parameter `i`.
+    fn prior_row(&self, i: usize, sigma: f64) -> Vec<(usize, f64)> {
+        self.map
+            .iter()
+            .filter(|(_, p, _)| *p == i)
+            .map(|&(col, _, w)| (col, w / sigma))
+            .collect()
+    }
+
+    /// Prior residuals `(P_i - P_i,file) / sigma` at active unknowns `x`.
+    pub fn prior_residuals(&self, x: &[f64]) -> Vec<f64> {
+        self.priors
+            .iter()
+            .map(|&(i, sigma)| {
+                self.prior_row(i, sigma)
+                    .iter()
+                    .map(|(c, w)| w * x[*c])
+                    .sum()
+            })
+            .collect()
+    }
+
+    fn add_priors(&self, x: &[f64], total: &mut Normal, jac: bool) {
+        for &(i, sigma) in &self.priors {
+            let row = self.prior_row(i, sigma);
+            let r: f64 = row.iter().map(|(c, w)| w * x[*c]).sum();
+            total.cost += r * r;
+            total.residuals += 1;
+            if jac {
+                for &(a, wa) in &row {
+                    total.jtr[a] += wa * r;
+                    for &(b, wb) in &row {
+                        total.jtj[(a, b)] += wa * wb;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Residuals of every configuration at active unknowns `x` (for reports;
+    /// pose weights are not applied, so left-out configurations show too).
     pub fn residuals(&self, x: &[f64]) -> Result<Vec<Vec<f64>>, String> {
+        self.pose_residuals(x).into_iter().collect()
+    }
+
+    /// Residuals of every configuration, each computable or not.
+    pub fn pose_residuals(&self, x: &[f64]) -> Vec<Result<Vec<f64>, String>> {
         let model = self.model(x);
         let mut block = Block::new();
         (0..self.equations.poses())
@@ -228,6 +296,10 @@ impl<'a> Problem<'a> {
 impl LeastSquares for Problem<'_> {
     fn dim(&self) -> usize {
         self.active.len()
+    }
+
+    fn bounds(&self) -> Option<(Vec<f64>, Vec<f64>)> {
+        self.bounds.clone()
     }
 
     fn normal_equations(
