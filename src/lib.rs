@@ -42,5 +42,6 @@ pub mod params;
 pub mod report;
 pub mod robot;
 pub mod rotation;
+pub mod sensors;
 pub mod sim;
 pub mod validate;

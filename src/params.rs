@@ -273,6 +273,16 @@ pub fn param_names() -> &'static [String] {
     &table().names
 }
 
+/// A design tolerance, used as a prior standard deviation.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Tolerance {
+    /// In the parameter's file unit (mm, deg, or 1 for gains).
+    Absolute(f64),
+    /// A fraction of the parameter's file value (`"10%"` is 0.1).
+    Relative(f64),
+}
+
 /// A parameter pattern that matched no parameter name, or was malformed.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum PatternError {

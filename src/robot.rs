@@ -1,7 +1,7 @@
 //! The [`Robot`]: a named geometry with its joint limits and workspace box,
 //! the platform [`Pose`] type, and the built-in example robot.
 
-use crate::params::{Geometry, Leg, Target};
+use crate::params::{Geometry, Leg, Target, Tolerance};
 use crate::rotation::{euler, euler_angles};
 use nalgebra::{Matrix3, Vector3};
 
@@ -133,6 +133,26 @@ pub struct Robot {
     pub limits: Limits,
     /// Workspace box.
     pub workspace: Workspace,
+    /// Design tolerances used as Gaussian priors: name or glob, tolerance.
+    pub priors: Vec<(String, Tolerance)>,
+    /// Hard bounds the solver never leaves: name or glob, `[min, max]`
+    /// (file units).
+    pub bounds: Vec<(String, [f64; 2])>,
+    /// Sensor maps from raw readings to the values of the model, per leg.
+    pub sensors: [SensorMaps; 6],
+}
+
+/// Polynomial maps from a raw sensor reading to the value the model uses
+/// (`sum_k c_k raw^k`, file units); empty means identity. The paper maps
+/// its encoders through degree-5 polynomials calibrated beforehand.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SensorMaps {
+    /// Leg sensor: raw reading to `L_i` (then `q_i3 = gain L_i + l`).
+    pub leg: Vec<f64>,
+    /// First U-joint encoder: raw reading (deg) to `phi_i1` (deg).
+    pub phi1: Vec<f64>,
+    /// Second U-joint encoder: raw reading (deg) to `phi_i2` (deg).
+    pub phi2: Vec<f64>,
 }
 
 /// The built-in example robot: a 6-6 platform with base radius 400 mm,
@@ -187,5 +207,8 @@ pub fn example_robot() -> Robot {
             xyz: [[-60.0, 60.0], [-60.0, 60.0], [-50.0, 50.0]],
             angles: [[deg(-10.0), deg(10.0)]; 3],
         },
+        priors: Vec::new(),
+        bounds: Vec::new(),
+        sensors: Default::default(),
     }
 }

@@ -381,3 +381,144 @@ fn demo_runs_and_is_reproducible() {
         assert!(d.join("demo1").join(f).exists(), "{f}");
     }
 }
+
+#[test]
+fn sensor_maps_priors_and_rejection_from_files() {
+    let d = tmpdir("realdata");
+    example(&d);
+    // A robot whose encoders go through polynomials and with a [prior] table.
+    let nom = std::fs::read_to_string(d.join("nom.toml")).unwrap();
+    let with_maps = nom.replace(
+        "d = 0.0\n",
+        "d = 0.0\npoly_phi1 = [0.01, 1.001, 2e-5]\npoly_l = [0.5, 1.0]\n",
+    );
+    let with_maps = with_maps
+        + "\n[prior]\n\"a*.z\" = 2.0\n\"gain*\" = \"10%\"\n\n[bounds]\n\"d*\" = [-0.5, 0.5]\n";
+    std::fs::write(d.join("maps.toml"), &with_maps).unwrap();
+    for args in [
+        vec![
+            "perturb",
+            "--robot",
+            "maps.toml",
+            "--seed",
+            "4",
+            "--keep",
+            "d*",
+            "beta*",
+            "--out",
+            "act.toml",
+        ],
+        vec![
+            "poses", "--robot", "act.toml", "--count", "40", "--seed", "5", "--out", "p.csv",
+        ],
+        vec![
+            "simulate", "--robot", "act.toml", "--poses", "p.csv", "--seed", "6", "--out", "d.csv",
+        ],
+    ] {
+        let o = hexcal(&args, &d);
+        assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+    }
+    // The perturbed robot file keeps the maps, priors and bounds.
+    let act = std::fs::read_to_string(d.join("act.toml")).unwrap();
+    assert!(
+        act.contains("poly_phi1 = [0.01, 1.001, 2e-5]")
+            && act.contains("[prior]")
+            && act.contains("\"gain*\" = \"10%\""),
+        "{act}"
+    );
+    // Raw readings differ from the model's by the maps; fk inverts them.
+    let o = hexcal(
+        &[
+            "fk",
+            "--robot",
+            "act.toml",
+            "--data",
+            "d.csv",
+            "--encoders",
+            "--out",
+            "fk.csv",
+        ],
+        &d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let read = |f: &str| -> Vec<Vec<f64>> {
+        std::fs::read_to_string(d.join(f))
+            .unwrap()
+            .lines()
+            .filter(|l| !l.starts_with('#'))
+            .skip(1)
+            .map(|l| l.split(',').map(|c| c.parse().unwrap()).collect())
+            .collect()
+    };
+    for (a, b) in read("p.csv").iter().zip(read("fk.csv").iter()) {
+        assert!(
+            (a[0] - b[0]).abs() < 0.05 && (a[2] - b[2]).abs() < 0.05,
+            "{a:?} vs {b:?}"
+        );
+    }
+    // Corrupt two configurations and reject them.
+    let text = std::fs::read_to_string(d.join("d.csv")).unwrap();
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    for k in [10, 20] {
+        let mut cells: Vec<String> = lines[k].split(',').map(String::from).collect();
+        let v: f64 = cells[2].parse().unwrap();
+        cells[2] = format!("{}", v + 2.0);
+        lines[k] = cells.join(",");
+    }
+    std::fs::write(d.join("bad.csv"), lines.join("\n") + "\n").unwrap();
+    let o = hexcal(
+        &[
+            "calibrate",
+            "--robot",
+            "maps.toml",
+            "--data",
+            "bad.csv",
+            "--method",
+            "m1",
+            "--reject",
+            "3",
+            "--out",
+            "c.toml",
+            "--report",
+            "r.json",
+        ],
+        &d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("rejected configurations"), "{out}");
+    assert!(out.contains("priors on"), "{out}");
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("r.json")).unwrap()).unwrap();
+    let rejected: Vec<u64> = r["configurations"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|c| c["status"] == "rejected")
+        .map(|c| c["line"].as_u64().unwrap())
+        .collect();
+    assert_eq!(rejected, vec![11, 21], "file lines of the corrupted rows");
+    assert!(!r["priors"].as_array().unwrap().is_empty());
+    // A bad prior file is named with its line.
+    std::fs::write(d.join("bad-prior.toml"), "[prior]\n\"a9.z\" = 1.0\n").unwrap();
+    let o = hexcal(
+        &[
+            "calibrate",
+            "--robot",
+            "nom.toml",
+            "--data",
+            "d.csv",
+            "--method",
+            "m1",
+            "--prior",
+            "bad-prior.toml",
+            "--out",
+            "c2.toml",
+        ],
+        &d,
+    );
+    fails_with(
+        &o,
+        &["bad-prior.toml:2:", "'a9.z' matches no parameter name"],
+    );
+}

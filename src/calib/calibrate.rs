@@ -55,15 +55,7 @@ pub struct CalibrationOptions {
     pub bounds: Vec<(String, [f64; 2])>,
 }
 
-/// A design tolerance used as a prior standard deviation.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Tolerance {
-    /// In the parameter's file unit (mm, deg, or 1 for gains).
-    Absolute(f64),
-    /// A fraction of the parameter's file value (`"10%"` is 0.1).
-    Relative(f64),
-}
+pub use crate::params::Tolerance;
 
 impl CalibrationOptions {
     /// Defaults for a method: U-joint defects identified, weights from the

@@ -3,9 +3,9 @@
 use super::{check_outputs, emit, load_robot, warn, CliError};
 use clap::{Args, ValueEnum};
 use hexcal::calib::analysis::Observability;
+use hexcal::calib::calibrate::PoseStatus;
 use hexcal::calib::{calibrate, observe, Calibration, CalibrationOptions, Method};
 use hexcal::io::robot_file::robot_to_toml;
-use hexcal::io::table;
 use hexcal::report;
 use hexcal::sim::NoiseModel;
 use std::path::PathBuf;
@@ -81,11 +81,60 @@ pub struct ProblemArgs {
     /// Device standard deviation per target-point coordinate for the weights (mm).
     #[arg(long)]
     sigma_device: Option<f64>,
+    /// Robust loss on each configuration's normalised residual.
+    #[arg(long, value_enum)]
+    loss: Option<LossArg>,
+    /// Scale of the robust loss, in normalised-residual units (sigma with
+    /// noise weights; median configuration without).
+    #[arg(long, default_value_t = 3.0)]
+    loss_scale: f64,
+    /// Reject, one at a time, the configuration whose normalised residual is
+    /// largest while it exceeds K (sigma), refitting each time.
+    #[arg(long, value_name = "K")]
+    reject: Option<f64>,
+    /// Prior file with [prior] and [bounds] tables (added to the robot file's).
+    #[arg(long, value_name = "FILE")]
+    prior: Option<PathBuf>,
+}
+
+/// Robust losses on the command line.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum LossArg {
+    /// Huber: quadratic up to the scale, linear beyond.
+    Huber,
+    /// Cauchy: strongly down-weights large residuals.
+    Cauchy,
 }
 
 impl ProblemArgs {
-    fn options(&self) -> Result<CalibrationOptions, CliError> {
+    fn options(&self, robot: &hexcal::robot::Robot) -> Result<CalibrationOptions, CliError> {
         let mut o = CalibrationOptions::new(self.method.into());
+        o.priors = robot.priors.clone();
+        o.bounds = robot.bounds.clone();
+        if let Some(pf) = &self.prior {
+            let (p, b) = hexcal::io::robot_file::read_priors(pf)?;
+            o.priors.extend(p);
+            o.bounds.extend(b);
+        }
+        if !(self.loss_scale.is_finite() && self.loss_scale > 0.0) {
+            return Err(CliError(format!(
+                "--loss-scale: expected a positive number, found {}",
+                self.loss_scale
+            )));
+        }
+        o.loss = match self.loss {
+            None => hexcal::calib::robust::Loss::None,
+            Some(LossArg::Huber) => hexcal::calib::robust::Loss::Huber(self.loss_scale),
+            Some(LossArg::Cauchy) => hexcal::calib::robust::Loss::Cauchy(self.loss_scale),
+        };
+        if let Some(k) = self.reject {
+            if !(k.is_finite() && k > 0.0) {
+                return Err(CliError(format!(
+                    "--reject: expected a positive number of sigma, found {k}"
+                )));
+            }
+        }
+        o.reject = self.reject;
         o.fix = self.fix.clone();
         o.free = self.free.clone();
         o.ujoint_defects = !self.no_ujoint_defects;
@@ -253,6 +302,63 @@ fn print_calibration(cal: &Calibration, data_path: &str) {
     if let Some((a, b, r)) = cal.correlations.first() {
         println!("most correlated pair: {a} / {b}: r = {r:+.4}");
     }
+    let rejected: Vec<String> = cal
+        .poses
+        .iter()
+        .filter(|p| p.status == PoseStatus::Rejected)
+        .map(|p| {
+            format!(
+                "{} (line {}, {:.1})",
+                p.index, p.line, p.normalised_residual
+            )
+        })
+        .collect();
+    let down: Vec<String> = cal
+        .poses
+        .iter()
+        .filter(|p| p.status == PoseStatus::Downweighted)
+        .map(|p| format!("{} (weight {:.3})", p.index, p.weight))
+        .collect();
+    if !rejected.is_empty() {
+        println!(
+            "rejected configurations (normalised residual): {}",
+            rejected.join(", ")
+        );
+    }
+    if !down.is_empty() {
+        println!("down-weighted configurations: {}", down.join(", "));
+    }
+    if let Some(worst) = cal
+        .poses
+        .iter()
+        .filter(|p| p.status != PoseStatus::Rejected)
+        .max_by(|a, b| a.normalised_residual.total_cmp(&b.normalised_residual))
+    {
+        println!(
+            "largest normalised residual in use: configuration {} (line {}): {:.2}",
+            worst.index, worst.line, worst.normalised_residual
+        );
+    }
+    let decided: Vec<&str> = cal
+        .priors
+        .iter()
+        .filter(|p| p.decided_by_prior)
+        .map(|p| p.name.as_str())
+        .collect();
+    if !cal.priors.is_empty() {
+        let pulled = cal
+            .priors
+            .iter()
+            .max_by(|a, b| a.pull_sigmas.abs().total_cmp(&b.pull_sigmas.abs()))
+            .expect("non-empty");
+        println!(
+            "priors on {} parameters; largest pull {} = {:+.2} prior sigma; decided by the prior (data do not identify them): {}",
+            cal.priors.len(),
+            pulled.name,
+            pulled.pull_sigmas,
+            if decided.is_empty() { "none".to_string() } else { decided.join(" ") }
+        );
+    }
     if !cal.restarts.is_empty() {
         let agree = cal.restarts.iter().filter(|r| r.agrees).count();
         println!(
@@ -276,9 +382,8 @@ pub fn calibrate_cmd(a: CalibrateArgs) -> Result<(), CliError> {
         ));
     }
     let robot = load_robot(&p.robot)?;
-    let data = table::read_dataset_with(&p.data, &super::read_options(p.units))?;
-    data.warnings.iter().for_each(|w| warn(w));
-    let mut o = p.options()?;
+    let data = super::load_data(&robot, &p.data, p.units)?;
+    let mut o = p.options(&robot)?;
     o.restarts = a.restarts;
     o.seed = a.seed;
     o.lm.max_iterations = a.max_iterations;
@@ -347,9 +452,8 @@ pub fn observe_cmd(a: ObserveArgs) -> Result<(), CliError> {
     let inputs = [("--robot", p.robot.as_path()), ("--data", p.data.as_path())];
     check_outputs(&[&a.report], &inputs)?;
     let robot = load_robot(&p.robot)?;
-    let data = table::read_dataset_with(&p.data, &super::read_options(p.units))?;
-    data.warnings.iter().for_each(|w| warn(w));
-    let o = p.options()?;
+    let data = super::load_data(&robot, &p.data, p.units)?;
+    let o = p.options(&robot)?;
     let (obs, labels) = observe(&robot, &data, &o)?;
     println!(
         "hexcal observe: {} on {} ({} poses), at the robot file's parameters",

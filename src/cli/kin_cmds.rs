@@ -66,7 +66,9 @@ pub fn ik(a: IkArgs) -> Result<(), CliError> {
                 a.poses.display()
             ))
         })?;
-        let mut row = table::readings_row(&kin.readings(&j));
+        let raw = hexcal::sensors::raw(&robot, &kin.readings(&j))
+            .map_err(|e| CliError(format!("{}:{line}: {e}", a.poses.display())))?;
+        let mut row = table::readings_row(&raw);
         for q in &j.q {
             row.extend([q[0].to_degrees(), q[1].to_degrees(), q[2]]);
         }
@@ -101,8 +103,7 @@ pub fn fk(a: FkArgs) -> Result<(), CliError> {
     let inputs = [("--robot", a.robot.as_path()), ("--data", a.data.as_path())];
     check_outputs(&[&a.out], &inputs)?;
     let robot = load_robot(&a.robot)?;
-    let data = table::read_dataset_with(&a.data, &super::read_options(a.units))?;
-    data.warnings.iter().for_each(|w| warn(w));
+    let data = super::load_data(&robot, &a.data, a.units)?;
     let kin = Kinematics::new(&robot);
     let opts = fk::NewtonOptions::default();
     let mut poses: Vec<Pose> = Vec::with_capacity(data.len());
@@ -315,7 +316,9 @@ pub fn simulate(a: SimulateArgs) -> Result<(), CliError> {
                 a.poses.display()
             ))
         })?;
-        let mut row = table::readings_row(&s.readings);
+        let raw = hexcal::sensors::raw(&robot, &s.readings)
+            .map_err(|e| CliError(format!("{}:{line}: {e}", a.poses.display())))?;
+        let mut row = table::readings_row(&raw);
         row.extend(s.device.to_file_row());
         rows.push(row);
     }

@@ -104,6 +104,19 @@ pub fn warn(msg: &str) {
     eprintln!("hexcal: warning: {msg}");
 }
 
+/// Read a measurement file, print its warnings, and apply the robot's
+/// sensor maps.
+pub fn load_data(
+    robot: &Robot,
+    path: &Path,
+    units: Option<UnitsArg>,
+) -> Result<hexcal::io::table::Dataset, CliError> {
+    let mut data = hexcal::io::table::read_dataset_with(path, &read_options(units))?;
+    data.warnings.iter().for_each(|w| warn(w));
+    hexcal::sensors::correct(robot, &mut data);
+    Ok(data)
+}
+
 /// Read a robot file.
 pub fn load_robot(path: &Path) -> Result<Robot, CliError> {
     Ok(robot_file::read_robot(path)?)

@@ -1,9 +1,8 @@
 //! `hexcal validate`: pose accuracy before and after calibration.
 
 use super::calib_cmds::WeightsArg;
-use super::{check_outputs, emit, load_robot, warn, CliError};
+use super::{check_outputs, emit, load_robot, CliError};
 use clap::Args;
-use hexcal::io::table;
 use hexcal::sim::NoiseModel;
 use hexcal::validate::{compare, reidentify_targets, Comparison};
 use serde_json::json;
@@ -99,8 +98,7 @@ pub fn validate_cmd(a: ValidateArgs) -> Result<(), CliError> {
     check_outputs(&[&a.report, &a.html], &inputs)?;
     let nominal = load_robot(&a.robot)?;
     let calibrated = load_robot(&a.calibrated)?;
-    let data = table::read_dataset_with(&a.data, &super::read_options(a.units))?;
-    data.warnings.iter().for_each(|w| warn(w));
+    let data = super::load_data(&nominal, &a.data, a.units)?;
     let carried = compare(&nominal, &calibrated, &data)?;
     let mut page =
         hexcal::report::html::Page::new(&format!("hexcal validation on {}", a.data.display()));

@@ -2,8 +2,9 @@
 //! `docs/formats.md`): reading with line-precise errors, and writing.
 
 use super::{line_column, FileError};
+use crate::params::Tolerance;
 use crate::params::{Geometry, Leg, Target};
-use crate::robot::{Limits, Robot, Workspace};
+use crate::robot::{Limits, Robot, SensorMaps, Workspace};
 use nalgebra::Vector3;
 use serde::Deserialize;
 use std::fmt::Write as _;
@@ -22,6 +23,15 @@ struct RawRobot {
     target: Option<RawTarget>,
     limits: RawLimits,
     workspace: RawWorkspace,
+    prior: RawPriors,
+    bounds: RawBounds,
+}
+
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum RawTolerance {
+    Number(f64),
+    Text(String),
 }
 
 #[derive(Deserialize)]
@@ -36,6 +46,9 @@ struct RawLeg {
     theta2: Spanned<f64>,
     beta: Spanned<f64>,
     d: Spanned<f64>,
+    poly_l: Option<Spanned<Vec<f64>>>,
+    poly_phi1: Option<Spanned<Vec<f64>>>,
+    poly_phi2: Option<Spanned<Vec<f64>>>,
 }
 
 #[derive(Deserialize)]
@@ -131,6 +144,76 @@ fn rad3(v: [f64; 3]) -> Vector3<f64> {
     vec3(v).map(f64::to_radians)
 }
 
+type RawPriors = Option<std::collections::BTreeMap<String, Spanned<RawTolerance>>>;
+type RawBounds = Option<std::collections::BTreeMap<String, Spanned<[f64; 2]>>>;
+
+/// Priors and bounds, in the order of their (sorted) keys.
+pub type PriorsAndBounds = (Vec<(String, Tolerance)>, Vec<(String, [f64; 2])>);
+
+fn convert_priors(
+    ck: &Checker,
+    prior: &RawPriors,
+    bounds: &RawBounds,
+) -> Result<PriorsAndBounds, FileError> {
+    let mut priors = Vec::new();
+    for (pat, v) in prior.iter().flatten() {
+        crate::params::match_params(pat)
+            .map_err(|e| ck.at(v.span().start, format!("[prior]: {e}")))?;
+        let bad = || {
+            ck.at(v.span().start, format!("[prior] '{pat}': expected a positive tolerance in the parameter's unit (2.0) or a percentage (\"10%\")"))
+        };
+        let tol = match v.get_ref() {
+            RawTolerance::Number(x) if *x > 0.0 && x.is_finite() => Tolerance::Absolute(*x),
+            RawTolerance::Text(t) => match t
+                .trim()
+                .strip_suffix('%')
+                .and_then(|p| p.trim().parse::<f64>().ok())
+            {
+                Some(p) if p > 0.0 && p.is_finite() => Tolerance::Relative(p / 100.0),
+                _ => return Err(bad()),
+            },
+            _ => return Err(bad()),
+        };
+        priors.push((pat.clone(), tol));
+    }
+    let mut out_bounds = Vec::new();
+    for (pat, v) in bounds.iter().flatten() {
+        crate::params::match_params(pat)
+            .map_err(|e| ck.at(v.span().start, format!("[bounds]: {e}")))?;
+        out_bounds.push((pat.clone(), ck.range(&format!("bounds.{pat}"), v)?));
+    }
+    Ok((priors, out_bounds))
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawPriorFile {
+    prior: RawPriors,
+    bounds: RawBounds,
+}
+
+/// Read a prior file (`--prior FILE`): `[prior]` and `[bounds]` tables as in
+/// the robot file.
+pub fn read_priors(path: &Path) -> Result<PriorsAndBounds, FileError> {
+    let label = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|source| FileError::Read {
+        path: label.clone(),
+        source,
+    })?;
+    let ck = Checker {
+        path: &label,
+        text: &text,
+    };
+    let raw: RawPriorFile = toml::from_str(&text).map_err(|e| match e.span() {
+        Some(s) => ck.at(s.start, e.message().to_string()),
+        None => FileError::Content {
+            path: label.clone(),
+            message: e.message().to_string(),
+        },
+    })?;
+    convert_priors(&ck, &raw.prior, &raw.bounds)
+}
+
 /// Read a robot file from disk.
 pub fn read_robot(path: &Path) -> Result<Robot, FileError> {
     let label = path.display().to_string();
@@ -174,6 +257,7 @@ pub fn parse_robot(text: &str, path: &str) -> Result<Robot, FileError> {
         ));
     }
     let mut legs = Vec::with_capacity(6);
+    let mut sensors: [SensorMaps; 6] = Default::default();
     for (i, sl) in legs_raw.iter().enumerate() {
         let n = i + 1;
         let rl = sl.get_ref();
@@ -188,6 +272,19 @@ pub fn parse_robot(text: &str, path: &str) -> Result<Robot, FileError> {
                 format!("key 'leg {n}: gain': expected a non-zero gain"),
             ));
         }
+        let poly = |k: &str, v: &Option<Spanned<Vec<f64>>>| -> Result<Vec<f64>, FileError> {
+            let Some(v) = v else { return Ok(Vec::new()) };
+            let c = v.get_ref();
+            if c.len() < 2 || c.len() > 10 || c.iter().any(|x| !x.is_finite()) {
+                return Err(ck.at(v.span().start, format!("key 'leg {n}: {k}': expected 2 to 10 finite polynomial coefficients [c0, c1, ...]")));
+            }
+            Ok(c.clone())
+        };
+        sensors[i] = SensorMaps {
+            leg: poly("poly_l", &rl.poly_l)?,
+            phi1: poly("poly_phi1", &rl.poly_phi1)?,
+            phi2: poly("poly_phi2", &rl.poly_phi2)?,
+        };
         legs.push(Leg {
             a: vec3(ck.finite(&key("a"), &rl.a)?),
             ra: rad3(ck.finite(&key("ra"), &rl.ra)?),
@@ -254,11 +351,15 @@ pub fn parse_robot(text: &str, path: &str) -> Result<Robot, FileError> {
     if let Some(why) = crate::calib::gauge::degenerate(&geometry) {
         return Err(ck.at(raw.leg.span().start, format!("[[leg]] tables: {why}")));
     }
+    let (priors, bounds) = convert_priors(&ck, &raw.prior, &raw.bounds)?;
     Ok(Robot {
         name: raw.name,
         geometry,
         limits,
         workspace,
+        priors,
+        bounds,
+        sensors,
     })
 }
 
@@ -284,7 +385,7 @@ pub fn robot_to_toml(robot: &Robot) -> String {
     let g = &robot.geometry;
     let _ = writeln!(s, "format = \"{FORMAT}\"");
     let _ = writeln!(s, "name = {}", toml_string(&robot.name));
-    for leg in &g.legs {
+    for (i, leg) in g.legs.iter().enumerate() {
         let _ = writeln!(s, "\n[[leg]]");
         let _ = writeln!(s, "a = {}", arr(leg.a.as_slice()));
         let _ = writeln!(s, "ra = {}", arr(&deg3(&leg.ra)));
@@ -295,6 +396,16 @@ pub fn robot_to_toml(robot: &Robot) -> String {
         let _ = writeln!(s, "theta2 = {}", num(leg.theta2.to_degrees()));
         let _ = writeln!(s, "beta = {}", num(leg.beta.to_degrees()));
         let _ = writeln!(s, "d = {}", num(leg.d));
+        let maps = &robot.sensors[i];
+        for (k, c) in [
+            ("poly_l", &maps.leg),
+            ("poly_phi1", &maps.phi1),
+            ("poly_phi2", &maps.phi2),
+        ] {
+            if !c.is_empty() {
+                let _ = writeln!(s, "{k} = {}", arr(c));
+            }
+        }
     }
     let t = &g.target;
     let _ = writeln!(s, "\n[target]");
@@ -325,6 +436,25 @@ pub fn robot_to_toml(robot: &Robot) -> String {
             "{name} = {}",
             arr(&[r[0].to_degrees(), r[1].to_degrees()])
         );
+    }
+    if !robot.priors.is_empty() {
+        let _ = writeln!(s, "\n[prior]");
+        for (pat, t) in &robot.priors {
+            match t {
+                Tolerance::Absolute(x) => {
+                    let _ = writeln!(s, "{} = {}", toml_string(pat), num(*x));
+                }
+                Tolerance::Relative(r) => {
+                    let _ = writeln!(s, "{} = \"{}%\"", toml_string(pat), r * 100.0);
+                }
+            }
+        }
+    }
+    if !robot.bounds.is_empty() {
+        let _ = writeln!(s, "\n[bounds]");
+        for (pat, b) in &robot.bounds {
+            let _ = writeln!(s, "{} = {}", toml_string(pat), arr(b));
+        }
     }
     s
 }

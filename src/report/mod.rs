@@ -81,5 +81,14 @@ pub fn calibration_json(cal: &Calibration, seed: u64, robot_path: &str, data_pat
         "correlations": cal.correlations.iter().map(|(a, b, r)| json!({"a": a, "b": b, "r": r})).collect::<Vec<_>>(),
         "residuals_mm": cal.residuals,
         "restarts": cal.restarts,
+        "configurations": cal.poses.iter().zip(&cal.residuals).map(|(p, r)| json!({
+            "index": p.index,
+            "line": p.line,
+            "status": p.status,
+            "weight": p.weight,
+            "normalised_residual": finite_or_null(p.normalised_residual),
+            "residuals_mm": r,
+        })).collect::<Vec<_>>(),
+        "priors": cal.priors,
     })
 }
