@@ -69,6 +69,16 @@ fn scaled(jtj: &DMatrix<f64>, s: &[f64]) -> DMatrix<f64> {
 /// the one with the lower value is kept (so that, e.g., an encoder offset
 /// rather than a frame angle is the one held fixed).
 pub fn rank_revealing(jtj: &DMatrix<f64>, keep_priority: &[u32]) -> (Vec<usize>, Vec<Dependency>) {
+    rank_revealing_with(jtj, keep_priority, None)
+}
+
+/// [`rank_revealing`] with the scaled eigenvalues (largest first) when the
+/// caller has them already.
+fn rank_revealing_with(
+    jtj: &DMatrix<f64>,
+    keep_priority: &[u32],
+    eigen: Option<&[f64]>,
+) -> (Vec<usize>, Vec<Dependency>) {
     let n = jtj.nrows();
     let s = scales(jtj);
     let c = scaled(jtj, &s);
@@ -106,11 +116,15 @@ pub fn rank_revealing(jtj: &DMatrix<f64>, keep_priority: &[u32]) -> (Vec<usize>,
     // The numerical rank is the number of scaled singular values above
     // the tolerance (MODEL.md section 4). Pivoting keeps the best columns
     // first; when a pivot is small, nearly dependent groups can hide
-    // singular values below any single pivot, so the cut is then taken
+    // singular values below any single pivot (by up to a factor ~100 in
+    // practice), so below a pivot of 1e-4 the cut is taken
     // from the singular values and the last pivots are dropped.
     let min_pivot = pivots.iter().copied().fold(f64::INFINITY, f64::min);
-    if min_pivot < 1e-2 && !chosen.is_empty() {
-        let ev = eigenvalues(&c);
+    if min_pivot < 1e-4 && !chosen.is_empty() {
+        let ev = match eigen {
+            Some(e) => e.to_vec(),
+            None => eigenvalues(&c),
+        };
         let top = ev.first().copied().unwrap_or(0.0).max(1e-300);
         let svd_rank = ev
             .iter()
@@ -165,10 +179,10 @@ fn eigenvalues(c: &DMatrix<f64>) -> Vec<f64> {
 /// [`rank_revealing`]), singular values and observability indices.
 pub fn observability(jtj: &DMatrix<f64>, residuals: usize, keep_priority: &[u32]) -> Observability {
     let n = jtj.nrows();
-    let (kept, dependent) = rank_revealing(jtj, keep_priority);
-    let rank = kept.len();
     let c = scaled(jtj, &scales(jtj));
     let ev_all = if n > 0 { eigenvalues(&c) } else { vec![] };
+    let (kept, dependent) = rank_revealing_with(jtj, keep_priority, Some(&ev_all));
+    let rank = kept.len();
     let ev_kept = if rank == n {
         ev_all.clone()
     } else {

@@ -514,34 +514,40 @@ pub fn calibrate(
         .max(1);
     let weighted = opts.weights.is_some();
     let mut pose_weights = vec![1.0; npose];
-    let normalised_all = |problem: &Problem, x: &DVector<f64>, w: &[f64]| -> Vec<f64> {
-        let res = problem.pose_residuals(x.as_slice());
-        let rms: Vec<f64> = res
-            .iter()
-            .map(|r| {
-                r.as_ref()
-                    .map_or(f64::INFINITY, |r| robust::normalised(r, dof_pose, 1.0))
-            })
-            .collect();
-        // With a noise model the residuals are in sigma already; without,
-        // the robust scale is the median over the configurations in use.
-        let scale = if weighted {
-            1.0
-        } else {
-            robust::median(
-                (0..rms.len())
-                    .filter(|&k| w[k] > 0.0 && rms[k].is_finite())
-                    .map(|k| rms[k])
-                    .collect(),
-            )
-            .max(1e-300)
+    // Normalised residual of every configuration, and its residuals in mm.
+    let normalised_all =
+        |problem: &Problem, x: &DVector<f64>, w: &[f64]| -> (Vec<f64>, Vec<Vec<f64>>) {
+            let res = problem.pose_residuals(x.as_slice());
+            let rms: Vec<f64> = res
+                .iter()
+                .map(|r| {
+                    r.as_ref()
+                        .map_or(f64::INFINITY, |r| robust::normalised(&r.0, dof_pose, 1.0))
+                })
+                .collect();
+            let mm: Vec<Vec<f64>> = res
+                .into_iter()
+                .map(|r| r.map(|r| r.1).unwrap_or_default())
+                .collect();
+            // With a noise model the residuals are in sigma already; without,
+            // the robust scale is the median over the configurations in use.
+            let scale = if weighted {
+                1.0
+            } else {
+                robust::median(
+                    (0..rms.len())
+                        .filter(|&k| w[k] > 0.0 && rms[k].is_finite())
+                        .map(|k| rms[k])
+                        .collect(),
+                )
+                .max(1e-300)
+            };
+            (rms.iter().map(|r| r / scale).collect(), mm)
         };
-        rms.iter().map(|r| r / scale).collect()
-    };
     let min_poses = opts.min_poses.unwrap_or(opts.method.min_poses());
     if let Some(k_sigma) = opts.reject {
         loop {
-            let z = normalised_all(&problem, &report.x, &pose_weights);
+            let (z, _) = normalised_all(&problem, &report.x, &pose_weights);
             let used = pose_weights.iter().filter(|w| **w > 0.0).count();
             let worst = (0..npose)
                 .filter(|&k| pose_weights[k] > 0.0)
@@ -558,7 +564,7 @@ pub fn calibrate(
     }
     if opts.loss != Loss::None {
         for _ in 0..50 {
-            let z = normalised_all(&problem, &report.x, &pose_weights);
+            let (z, _) = normalised_all(&problem, &report.x, &pose_weights);
             let mut change = 0.0f64;
             for k in 0..npose {
                 if pose_weights[k] == 0.0 && opts.reject.is_some() {
@@ -575,7 +581,7 @@ pub fn calibrate(
             }
         }
     }
-    let final_z = normalised_all(&problem, &report.x, &pose_weights);
+    let (final_z, residuals) = normalised_all(&problem, &report.x, &pose_weights);
     full_problem.pose_weights = problem.pose_weights.clone();
 
     let x = report.x.as_slice().to_vec();
@@ -668,14 +674,7 @@ pub fn calibrate(
         correlations.truncate(10);
     }
 
-    // Unweighted residuals in mm.
-    let raw = equations(opts.method, data, None);
-    let raw_problem = Problem::new(raw.as_ref(), param, active.clone());
-    let residuals: Vec<Vec<f64>> = raw_problem
-        .pose_residuals(&x)
-        .into_iter()
-        .map(|r| r.unwrap_or_default())
-        .collect();
+    // Residuals in mm (before whitening) of every configuration.
     let count: usize = residuals.iter().map(|r| r.len()).sum();
     let rms_mm =
         (residuals.iter().flatten().map(|r| r * r).sum::<f64>() / count.max(1) as f64).sqrt();

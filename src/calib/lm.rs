@@ -42,7 +42,7 @@ impl Default for LmOptions {
     fn default() -> Self {
         LmOptions {
             max_iterations: 200,
-            ftol: 1e-12,
+            ftol: 1e-10,
             xtol: 1e-13,
             gtol: 1e-13,
             initial_damping: 1e-9,

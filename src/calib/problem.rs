@@ -34,6 +34,9 @@ pub struct Problem<'a> {
     pub bounds: Option<(Vec<f64>, Vec<f64>)>,
 }
 
+/// One configuration's residuals: whitened, and in mm.
+pub type PoseResiduals = (Vec<f64>, Vec<f64>);
+
 /// Normal equations of one pass.
 pub struct Normal {
     /// `sum r^2`.
@@ -272,14 +275,10 @@ impl<'a> Problem<'a> {
         }
     }
 
-    /// Residuals of every configuration at active unknowns `x` (for reports;
-    /// pose weights are not applied, so left-out configurations show too).
-    pub fn residuals(&self, x: &[f64]) -> Result<Vec<Vec<f64>>, String> {
-        self.pose_residuals(x).into_iter().collect()
-    }
-
-    /// Residuals of every configuration, each computable or not.
-    pub fn pose_residuals(&self, x: &[f64]) -> Vec<Result<Vec<f64>, String>> {
+    /// Residuals of every configuration at active unknowns `x`, each
+    /// computable or not, as `(whitened, mm)`; pose weights are not applied,
+    /// so left-out configurations show too.
+    pub fn pose_residuals(&self, x: &[f64]) -> Vec<Result<PoseResiduals, String>> {
         let model = self.model(x);
         let mut block = Block::new();
         (0..self.equations.poses())
@@ -287,7 +286,7 @@ impl<'a> Problem<'a> {
                 self.equations
                     .eval(&model, k, &mut block, false)
                     .map_err(|e| e.to_string())?;
-                Ok(block.r[..block.m].to_vec())
+                Ok((block.r[..block.m].to_vec(), block.residuals_mm().to_vec()))
             })
             .collect()
     }

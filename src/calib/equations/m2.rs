@@ -122,10 +122,12 @@ impl Equations for M2<'_> {
         let c: [Vector3<f64>; 6] = std::array::from_fn(|i| r * bs[i]);
         let e: [Vector3<f64>; 6] = std::array::from_fn(|i| pts[i] - p - c[i]);
         let f: [Vector3<f64>; 6] = std::array::from_fn(|i| weights[i].0 * e[i]);
+        block.whitened = self.weights.is_some();
         for i in 0..6 {
             let re = weights[i].1 * e[i];
             for q in 0..3 {
                 block.r[3 * i + q] = re[q];
+                block.raw[3 * i + q] = e[i][q];
             }
         }
         if !jac {

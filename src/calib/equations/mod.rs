@@ -76,6 +76,21 @@ pub struct Block {
     pub jac: [[f64; N_PARAMS]; MAX_RESIDUALS],
     /// `dr / d(measurements)` at the reference parameters.
     pub jm: [[f64; N_MEAS]; MAX_RESIDUALS],
+    /// The residuals before whitening (mm), when `whitened`.
+    pub raw: [f64; MAX_RESIDUALS],
+    /// Whether `r` was whitened (then `raw` holds the residuals in mm).
+    pub whitened: bool,
+}
+
+impl Block {
+    /// The residuals in mm (before any whitening).
+    pub fn residuals_mm(&self) -> &[f64] {
+        if self.whitened {
+            &self.raw[..self.m]
+        } else {
+            &self.r[..self.m]
+        }
+    }
 }
 
 impl Block {
@@ -86,12 +101,15 @@ impl Block {
             r: [0.0; MAX_RESIDUALS],
             jac: [[0.0; N_PARAMS]; MAX_RESIDUALS],
             jm: [[0.0; N_MEAS]; MAX_RESIDUALS],
+            raw: [0.0; MAX_RESIDUALS],
+            whitened: false,
         })
     }
 
     /// Zero the first `m` rows and set the residual count.
     pub fn reset(&mut self, m: usize, jac: bool) {
         self.m = m;
+        self.whitened = false;
         self.r[..m].fill(0.0);
         if jac {
             for row in &mut self.jac[..m] {
@@ -180,6 +198,8 @@ pub fn whiten(
     diagonal: bool,
 ) -> Result<(), EvalError> {
     let m = block.m;
+    block.raw[..m].copy_from_slice(&block.r[..m]);
+    block.whitened = true;
     let mut rot = nalgebra::Matrix3::zeros();
     if let Some(r0) = device_r {
         let c = nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::from(noise.device_rotation));
