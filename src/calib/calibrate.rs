@@ -522,7 +522,7 @@ pub fn calibrate(
                 .iter()
                 .map(|r| {
                     r.as_ref()
-                        .map_or(f64::INFINITY, |r| robust::normalised(&r.0, dof_pose, 1.0))
+                        .map_or(f64::INFINITY, |r| (r.0 / dof_pose as f64).sqrt())
                 })
                 .collect();
             let mm: Vec<Vec<f64>> = res

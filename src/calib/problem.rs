@@ -34,8 +34,9 @@ pub struct Problem<'a> {
     pub bounds: Option<(Vec<f64>, Vec<f64>)>,
 }
 
-/// One configuration's residuals: whitened, and in mm.
-pub type PoseResiduals = (Vec<f64>, Vec<f64>);
+/// One configuration's sum of squared whitened residuals, and its
+/// residuals in mm.
+pub type PoseResiduals = (f64, Vec<f64>);
 
 /// Normal equations of one pass.
 pub struct Normal {
@@ -276,8 +277,9 @@ impl<'a> Problem<'a> {
     }
 
     /// Residuals of every configuration at active unknowns `x`, each
-    /// computable or not, as `(whitened, mm)`; pose weights are not applied,
-    /// so left-out configurations show too.
+    /// computable or not, as (sum of squared whitened residuals, residuals
+    /// in mm); pose weights are not applied, so left-out configurations
+    /// show too.
     pub fn pose_residuals(&self, x: &[f64]) -> Vec<Result<PoseResiduals, String>> {
         let model = self.model(x);
         let mut block = Block::new();
@@ -286,7 +288,8 @@ impl<'a> Problem<'a> {
                 self.equations
                     .eval(&model, k, &mut block, false)
                     .map_err(|e| e.to_string())?;
-                Ok((block.r[..block.m].to_vec(), block.residuals_mm().to_vec()))
+                let ss = block.r[..block.m].iter().map(|r| r * r).sum::<f64>();
+                Ok((ss, block.residuals_mm().to_vec()))
             })
             .collect()
     }

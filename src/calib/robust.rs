@@ -1,6 +1,7 @@
 //! Outliers: robust losses applied per configuration by iteratively
-//! reweighted least squares, and the normalised residual used to reject
-//! configurations one at a time.
+//! reweighted least squares (the normalised residual itself, RMS of a
+//! configuration's whitened residuals over its degrees of freedom, is
+//! computed in [`super::calibrate`]).
 
 /// A robust loss on each configuration's normalised residual.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
@@ -31,12 +32,6 @@ impl Loss {
     }
 }
 
-/// Normalised residual of a configuration: the RMS of its (whitened)
-/// residuals over its degrees of freedom `dof`, divided by `scale`.
-pub fn normalised(residuals: &[f64], dof: usize, scale: f64) -> f64 {
-    (residuals.iter().map(|r| r * r).sum::<f64>() / dof.max(1) as f64).sqrt() / scale
-}
-
 /// Median of a non-empty list (robust scale of unweighted residuals).
 pub fn median(mut v: Vec<f64>) -> f64 {
     if v.is_empty() {
@@ -61,6 +56,5 @@ mod tests {
         assert!((Loss::Huber(3.0).weight(6.0) - 0.5).abs() < 1e-15);
         assert!((Loss::Cauchy(2.0).weight(2.0) - 0.5).abs() < 1e-15);
         assert_eq!(median(vec![3.0, 1.0, 2.0]), 2.0);
-        assert!((normalised(&[3.0, 4.0], 2, 1.0) - (12.5f64).sqrt()).abs() < 1e-15);
     }
 }
