@@ -36,6 +36,17 @@ fn fails_with(o: &Output, parts: &[&str]) {
     assert!(!e.contains("panicked"), "panic: {e}");
 }
 
+/// The numeric rows of a CSV written by hexcal (comments and header skipped).
+fn read_csv(dir: &Path, file: &str) -> Vec<Vec<f64>> {
+    std::fs::read_to_string(dir.join(file))
+        .unwrap()
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .skip(1)
+        .map(|l| l.split(',').map(|c| c.parse().unwrap()).collect())
+        .collect()
+}
+
 fn example(dir: &Path) {
     let o = hexcal(&["example-robot", "--out", "nom.toml"], dir);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -76,15 +87,7 @@ fn simulation_pipeline_round_trips_through_files() {
         let o = hexcal(&args, &d);
         assert!(o.status.success(), "{args:?}: {}", stderr(&o));
     }
-    let read = |f: &str| -> Vec<Vec<f64>> {
-        std::fs::read_to_string(d.join(f))
-            .unwrap()
-            .lines()
-            .filter(|l| !l.starts_with('#'))
-            .skip(1)
-            .map(|l| l.split(',').map(|c| c.parse().unwrap()).collect())
-            .collect()
-    };
+    let read = |f: &str| read_csv(&d, f);
     let (p, fk, fke) = (read("p.csv"), read("fk.csv"), read("fk-enc.csv"));
     assert_eq!(p.len(), 12);
     for ((a, b), c) in p.iter().zip(&fk).zip(&fke) {
@@ -441,15 +444,7 @@ fn sensor_maps_priors_and_rejection_from_files() {
         &d,
     );
     assert!(o.status.success(), "{}", stderr(&o));
-    let read = |f: &str| -> Vec<Vec<f64>> {
-        std::fs::read_to_string(d.join(f))
-            .unwrap()
-            .lines()
-            .filter(|l| !l.starts_with('#'))
-            .skip(1)
-            .map(|l| l.split(',').map(|c| c.parse().unwrap()).collect())
-            .collect()
-    };
+    let read = |f: &str| read_csv(&d, f);
     for (a, b) in read("p.csv").iter().zip(read("fk.csv").iter()) {
         assert!(
             (a[0] - b[0]).abs() < 0.05 && (a[2] - b[2]).abs() < 0.05,

@@ -72,15 +72,9 @@ pub struct ProblemArgs {
     /// Weighting of the residuals.
     #[arg(long, value_enum, default_value = "paper")]
     weights: WeightsArg,
-    /// Leg-sensor standard deviation for the weights (mm).
-    #[arg(long)]
-    sigma_leg: Option<f64>,
-    /// Encoder standard deviation for the weights (deg).
-    #[arg(long)]
-    sigma_encoder: Option<f64>,
-    /// Device standard deviation per target-point coordinate for the weights (mm).
-    #[arg(long)]
-    sigma_device: Option<f64>,
+    /// Standard deviations of the weights.
+    #[command(flatten)]
+    sigma: super::SigmaArgs,
     /// Robust loss on each configuration's normalised residual.
     #[arg(long, value_enum)]
     loss: Option<LossArg>,
@@ -142,30 +136,7 @@ impl ProblemArgs {
             WeightsArg::None => None,
             WeightsArg::Paper => {
                 let mut n = NoiseModel::paper();
-                for (name, v, slot, f) in [
-                    ("--sigma-leg", self.sigma_leg, &mut n.leg, 1.0),
-                    (
-                        "--sigma-encoder",
-                        self.sigma_encoder,
-                        &mut n.encoder,
-                        1f64.to_radians(),
-                    ),
-                    (
-                        "--sigma-device",
-                        self.sigma_device,
-                        &mut n.device_point,
-                        1.0,
-                    ),
-                ] {
-                    if let Some(v) = v {
-                        if !(v.is_finite() && v > 0.0) {
-                            return Err(CliError(format!(
-                                "{name}: expected a finite standard deviation > 0, found {v}"
-                            )));
-                        }
-                        *slot = v * f;
-                    }
-                }
+                self.sigma.apply(&mut n, false)?;
                 Some(n)
             }
         };

@@ -252,15 +252,8 @@ pub struct SimulateArgs {
     /// Noise model.
     #[arg(long, value_enum, default_value = "paper")]
     noise: NoiseChoice,
-    /// Leg-sensor standard deviation (mm), overriding the model's.
-    #[arg(long)]
-    sigma_leg: Option<f64>,
-    /// Encoder standard deviation (deg), overriding the model's.
-    #[arg(long)]
-    sigma_encoder: Option<f64>,
-    /// Device standard deviation per target-point coordinate (mm), overriding the model's.
-    #[arg(long)]
-    sigma_device: Option<f64>,
+    #[command(flatten)]
+    sigma: super::SigmaArgs,
     /// Output measurement file (default: stdout).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -279,30 +272,7 @@ pub fn simulate(a: SimulateArgs) -> Result<(), CliError> {
         NoiseChoice::Paper => NoiseModel::paper(),
         NoiseChoice::None => NoiseModel::none(),
     };
-    for (name, v, slot, to_internal) in [
-        ("--sigma-leg", a.sigma_leg, &mut noise.leg, 1.0),
-        (
-            "--sigma-encoder",
-            a.sigma_encoder,
-            &mut noise.encoder,
-            1f64.to_radians(),
-        ),
-        (
-            "--sigma-device",
-            a.sigma_device,
-            &mut noise.device_point,
-            1.0,
-        ),
-    ] {
-        if let Some(v) = v {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(CliError(format!(
-                    "{name}: expected a finite standard deviation >= 0, found {v}"
-                )));
-            }
-            *slot = v * to_internal;
-        }
-    }
+    a.sigma.apply(&mut noise, true)?;
     let kin = Kinematics::new(&robot);
     let mut rng = sim::rng(a.seed);
     let mut header = leg_columns();

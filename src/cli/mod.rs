@@ -65,6 +65,52 @@ pub fn read_options(units: Option<UnitsArg>) -> hexcal::io::table::ReadOptions {
     }
 }
 
+/// Standard deviations overriding a noise model's.
+#[derive(clap::Args)]
+pub struct SigmaArgs {
+    /// Leg-sensor standard deviation (mm), overriding the noise model's.
+    #[arg(long)]
+    sigma_leg: Option<f64>,
+    /// Encoder standard deviation (deg), overriding the noise model's.
+    #[arg(long)]
+    sigma_encoder: Option<f64>,
+    /// Device standard deviation per target-point coordinate (mm), overriding the noise model's.
+    #[arg(long)]
+    sigma_device: Option<f64>,
+}
+
+impl SigmaArgs {
+    /// Apply the overrides; zero is accepted only when `allow_zero`.
+    pub fn apply(&self, n: &mut hexcal::sim::NoiseModel, allow_zero: bool) -> Result<(), CliError> {
+        for (name, v, slot, to_internal) in [
+            ("--sigma-leg", self.sigma_leg, &mut n.leg, 1.0),
+            (
+                "--sigma-encoder",
+                self.sigma_encoder,
+                &mut n.encoder,
+                1f64.to_radians(),
+            ),
+            (
+                "--sigma-device",
+                self.sigma_device,
+                &mut n.device_point,
+                1.0,
+            ),
+        ] {
+            if let Some(v) = v {
+                if !(v.is_finite() && (v > 0.0 || (allow_zero && v == 0.0))) {
+                    let bound = if allow_zero { ">= 0" } else { "> 0" };
+                    return Err(CliError(format!(
+                        "{name}: expected a finite standard deviation {bound}, found {v}"
+                    )));
+                }
+                *slot = v * to_internal;
+            }
+        }
+        Ok(())
+    }
+}
+
 /// A failed command: the message printed after `hexcal: error: `.
 pub struct CliError(pub String);
 

@@ -85,8 +85,9 @@ impl LegModel {
         Vector3::new(xg, c1 * yg - s1 * c2, s1 * yg + c1 * c2)
     }
 
-    /// Closed-form leg inverse: joint values placing `B_i` at `v` (leg frame).
-    pub fn inverse(&self, v: &Vector3<f64>) -> Result<LegJoints, LegInverseError> {
+    /// The common part of the leg inverse: `s = q3 sin q2`, `s cos g` and
+    /// `r = d + q3 cos q2` for a point `v` in the leg frame.
+    fn solve_s_r(&self, v: &Vector3<f64>) -> Result<(f64, f64, f64), LegInverseError> {
         if !(v[0].is_finite() && v[1].is_finite() && v[2].is_finite()) {
             return Err(LegInverseError::NonFinite);
         }
@@ -99,7 +100,12 @@ impl LegModel {
         if !(r2 > 0.0) {
             return Err(LegInverseError::TooClose);
         }
-        let r = r2.sqrt();
+        Ok((s, sc, r2.sqrt()))
+    }
+
+    /// Closed-form leg inverse: joint values placing `B_i` at `v` (leg frame).
+    pub fn inverse(&self, v: &Vector3<f64>) -> Result<LegJoints, LegInverseError> {
+        let (s, sc, r) = self.solve_s_r(v)?;
         let c = r - self.d;
         let q3 = s.hypot(c);
         let q2 = s.atan2(c);
@@ -114,20 +120,7 @@ impl LegModel {
         &self,
         v: &Vector3<f64>,
     ) -> Result<(f64, Vector3<f64>), LegInverseError> {
-        if self.sin_g.abs() < 1e-9 {
-            return Err(LegInverseError::DegenerateUJoint);
-        }
-        let s = v[0] / self.sin_g;
-        let sc = s * self.cos_g;
-        let r2 = v[1] * v[1] + v[2] * v[2] - sc * sc;
-        if !(r2 > 0.0) {
-            return Err(if r2.is_nan() {
-                LegInverseError::NonFinite
-            } else {
-                LegInverseError::TooClose
-            });
-        }
-        let r = r2.sqrt();
+        let (s, sc, r) = self.solve_s_r(v)?;
         let c = r - self.d;
         let q3 = (s * s + c * c).sqrt(); // no overflow risk at robot scales
         let dr_ds = -sc * self.cos_g / r;
@@ -147,29 +140,12 @@ impl LegModel {
     ) -> Result<(f64, Vector3<f64>, f64, f64), LegInverseError> {
         let (q3, grad) = self.q3_with_gradient(v)?;
         let (sg, cg) = (self.sin_g, self.cos_g);
-        let s = v[0] / sg;
-        let r = (v[1] * v[1] + v[2] * v[2] - s * s * cg * cg).sqrt();
+        let (s, _, r) = self.solve_s_r(v)?;
         let c = r - self.d;
         let ds = -v[0] * cg / (sg * sg);
         let dsc2 = 2.0 * s * ds * cg * cg - 2.0 * s * s * cg * sg;
         let dr = -dsc2 / (2.0 * r);
         Ok((q3, grad, -c / q3, (s * ds + c * dr) / q3))
-    }
-
-    /// Gradient of `q_i3` with respect to `v` (leg frame), at a point where
-    /// [`LegModel::inverse`] succeeds.
-    pub fn q3_gradient(&self, v: &Vector3<f64>) -> Vector3<f64> {
-        let s = v[0] / self.sin_g;
-        let sc = s * self.cos_g;
-        let r = (v[1] * v[1] + v[2] * v[2] - sc * sc).sqrt();
-        let c = r - self.d;
-        let q3 = s.hypot(c);
-        let dr_ds = -sc * self.cos_g / r;
-        Vector3::new(
-            (s + c * dr_ds) / (q3 * self.sin_g),
-            c * v[1] / (r * q3),
-            c * v[2] / (r * q3),
-        )
     }
 
     /// The homogeneous chain `H_i = Rx(q1) Rz(pi/2+beta) Tz(d) Rx(q2) Tz(q3)
@@ -241,7 +217,7 @@ mod tests {
     fn q3_gradient_matches_finite_differences() {
         let m = leg();
         let v = m.position(&[0.2, -0.3, 640.0]);
-        let g = m.q3_gradient(&v);
+        let g = m.q3_with_gradient(&v).unwrap().1;
         for k in 0..3 {
             let h = 1e-4;
             let mut vp = v;

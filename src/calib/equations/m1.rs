@@ -76,7 +76,16 @@ impl Equations for M1<'_> {
                 let rl = &w.reference.legs[i];
                 let rp = w.reference.device_point(i, dev);
                 let rv = rl.ra.transpose() * (rp.p - rl.a);
-                let rn = rl.ra * rl.q3_gradient(&rv);
+                let (_, rg) = rl
+                    .q3_with_gradient(&rv)
+                    .map_err(|e| EvalError::NotComputable {
+                        pose: k,
+                        reason: format!(
+                            "leg {} at the reference parameters of the weights: {e}",
+                            i + 1
+                        ),
+                    })?;
+                let rn = rl.ra * rg;
                 block.jm[i][i] = -rl.gain;
                 for c in 0..6 {
                     block.jm[i][18 + c] = rn.dot(&rp.dmeas[c]);
