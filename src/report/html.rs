@@ -201,6 +201,54 @@ pub fn calibration_section(page: &mut Page, name: &str, cal: &Calibration) {
         ],
         &rows,
     );
+    let flagged_poses: Vec<Vec<String>> = cal
+        .poses
+        .iter()
+        .filter(|p| p.status != crate::calib::calibrate::PoseStatus::Used)
+        .map(|p| {
+            vec![
+                p.index.to_string(),
+                p.line.to_string(),
+                format!("{:?}", p.status).to_lowercase(),
+                format!("{:.4}", p.weight),
+                format!("{:.2}", p.normalised_residual),
+            ]
+        })
+        .collect();
+    if !flagged_poses.is_empty() {
+        page.p("Configurations rejected or down-weighted as outliers:");
+        page.table(
+            &[
+                "configuration",
+                "line",
+                "status",
+                "weight",
+                "normalised residual",
+            ],
+            &flagged_poses,
+        );
+    }
+    if !cal.priors.is_empty() {
+        let rows: Vec<Vec<String>> = cal
+            .priors
+            .iter()
+            .map(|p| {
+                vec![
+                    p.name.clone(),
+                    fmt(p.sigma),
+                    format!("{:+.2}", p.pull_sigmas),
+                    format!("{:.2}", p.prior_share),
+                    if p.decided_by_prior {
+                        "!decided by the prior".into()
+                    } else {
+                        String::new()
+                    },
+                ]
+            })
+            .collect();
+        page.p("Priors: pull in prior standard deviations, and share (posterior/prior variance; near 1 when the data do not identify the parameter).");
+        page.table(&["parameter", "prior std", "pull", "share", ""], &rows);
+    }
     let per_leg = match cal.residuals.first().map_or(0, |r| r.len()) {
         18 => 3,
         _ => 1,
