@@ -39,6 +39,12 @@ fn ten_million_rows_are_streamed() {
     // Typed storage: 6 readings + 1 line number per row.
     let typed = (n * (6 * 8 + 8)) as u64;
     let growth = after.saturating_sub(before);
+    eprintln!(
+        "10M rows: peak memory grew by {} MiB for {} MiB of typed rows (file {} MiB)",
+        growth >> 20,
+        typed >> 20,
+        file_bytes >> 20
+    );
     assert!(
         growth < typed + typed / 4 + (64 << 20),
         "peak memory grew by {} MiB for {} MiB of typed rows (file {} MiB)",
