@@ -6,6 +6,7 @@ use crate::params::{leg_offset, LEG_PARAMS, N_PARAMS, TARGET_OFFSET};
 
 /// What is known of one joint variable in every configuration.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum JointStatus {
     /// Read by a sensor in each configuration.
     Measured,
@@ -137,5 +138,23 @@ impl Method {
             }
         }
         f
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn table_i_free_variables_per_configuration() {
+        // M-I: q1, q2, q4..q6 free on six legs; M-II: the pose (leg 0) and
+        // q4..q6; M-III: q4..q6 only.
+        assert_eq!(Method::M1.specification().free_per_pose(), 30);
+        assert_eq!(Method::M2.specification().free_per_pose(), 24);
+        assert_eq!(Method::M3.specification().free_per_pose(), 18);
+        assert_eq!(
+            Method::M3.specification().joints[0],
+            [JointStatus::Measured; 6]
+        );
     }
 }

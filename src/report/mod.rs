@@ -46,6 +46,11 @@ pub fn calibration_json(cal: &Calibration, seed: u64, robot_path: &str, data_pat
         "command": "calibrate",
         "method": cal.method.name(),
         "method_paper": cal.method.paper_name(),
+        "specification": {
+            "joints": cal.method.specification().joints,
+            "legs": "0 (measurement chain) to 6; joints q1..q6 each measured, constrained or free",
+            "free_per_pose": cal.method.specification().free_per_pose(),
+        },
         "seed": seed,
         "robot": robot_path,
         "data": data_path,
