@@ -234,3 +234,63 @@ fn priors_decide_what_planar_data_cannot_identify() {
         );
     }
 }
+
+#[test]
+fn hard_bounds_are_never_left() {
+    let nominal = example_robot();
+    let truth = common::actual(&nominal, 101, &["theta*.1"]);
+    let data = common::dataset(
+        &truth,
+        &common::poses(&truth, 16, 102),
+        &NoiseModel::paper(),
+        103,
+    );
+    let mut o = CalibrationOptions::new(Method::M2);
+    let free = calibrate(&nominal, &data, &o).unwrap();
+    let outside = free
+        .parameters
+        .iter()
+        .filter(|p| p.name.starts_with('d') && p.value.abs() > 0.002)
+        .count();
+    assert!(outside > 0, "without bounds some d_i leave [-0.002, 0.002]");
+    o.bounds = vec![("d*".into(), [-0.002, 0.002]), ("l1".into(), [-0.3, 0.3])];
+    let cal = calibrate(&nominal, &data, &o).unwrap();
+    for p in cal
+        .parameters
+        .iter()
+        .filter(|p| p.name.starts_with('d') || p.name == "l1")
+    {
+        let b = if p.name == "l1" { 0.3 } else { 0.002 };
+        assert!(
+            p.value.abs() <= b + 1e-15,
+            "{} = {} outside its bound {b}",
+            p.name,
+            p.value
+        );
+    }
+    // A bound on a gauge point that moves along a line not parallel to an
+    // axis (second geometry) is refused with the reason.
+    let other = common::other_robot();
+    let odata = common::dataset(
+        &other,
+        &common::poses(&other, 16, 104),
+        &NoiseModel::paper(),
+        105,
+    );
+    o.bounds = vec![("a2.y".into(), [-1000.0, 1000.0])];
+    let err = calibrate(&other, &odata, &o)
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(err.contains("gauge line or plane"), "{err}");
+    // On the example robot a2 moves along y only: a bound on a2.y works.
+    o.bounds = vec![("a2.y".into(), [69.0, 69.5])];
+    let cal = calibrate(&nominal, &data, &o).unwrap();
+    let a2y = cal
+        .parameters
+        .iter()
+        .find(|p| p.name == "a2.y")
+        .unwrap()
+        .value;
+    assert!((69.0..=69.5).contains(&a2y), "a2.y = {a2y}");
+}

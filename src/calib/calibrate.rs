@@ -420,8 +420,11 @@ fn resolve_bounds(
                         param.coords[c].label
                     )));
                 }
-                lo[a] = lo[a].max((b[0] - v) / f);
-                hi[a] = hi[a].min((b[1] - v) / f);
+                // P_i = file value + w z (file units: times f).
+                let w = comps[0].1 * f;
+                let (z0, z1) = ((b[0] - v) / w, (b[1] - v) / w);
+                lo[a] = lo[a].max(z0.min(z1));
+                hi[a] = hi[a].min(z0.max(z1));
             }
         }
     }
