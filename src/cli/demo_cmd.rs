@@ -29,16 +29,11 @@ fn write(dir: &Path, name: &str, text: &str) -> Result<(), CliError> {
 }
 
 fn measurement_csv(samples: &[Sample]) -> String {
-    let mut header = table::leg_columns();
-    header.extend(table::encoder_columns());
-    header.extend(table::POSE_COLUMNS.iter().map(|s| s.to_string()));
     table::write_csv(
-        &header,
-        samples.iter().map(|s| {
-            let mut row = table::readings_row(&s.readings);
-            row.extend(s.device.to_file_row());
-            row
-        }),
+        &table::measurement_header(),
+        samples
+            .iter()
+            .map(|s| table::measurement_row(&s.readings, &s.device)),
     )
 }
 

@@ -1,10 +1,10 @@
 //! Commands of the robot model and simulation: `example-robot`, `ik`, `fk`,
 //! `perturb`, `poses`, `simulate`.
 
-use super::{check_outputs, emit, load_robot, warn, CliError};
+use super::{check_outputs, emit, load_robot, CliError};
 use clap::{Args, ValueEnum};
 use hexcal::io::robot_file::robot_to_toml;
-use hexcal::io::table::{self, encoder_columns, joint_columns, leg_columns, Group, POSE_COLUMNS};
+use hexcal::io::table::{self, encoder_columns, joint_columns, leg_columns, Group};
 use hexcal::kinematics::{fk, Kinematics};
 use hexcal::params::{match_params, N_PARAMS};
 use hexcal::robot::Pose;
@@ -52,8 +52,7 @@ pub fn ik(a: IkArgs) -> Result<(), CliError> {
     ];
     check_outputs(&[&a.out], &inputs)?;
     let robot = load_robot(&a.robot)?;
-    let pf = table::read_poses_with(&a.poses, &super::read_options(a.units))?;
-    pf.warnings.iter().for_each(|w| warn(w));
+    let pf = super::load_poses(&a.poses, a.units)?;
     let kin = Kinematics::new(&robot);
     let mut header = leg_columns();
     header.extend(encoder_columns());
@@ -266,8 +265,7 @@ pub fn simulate(a: SimulateArgs) -> Result<(), CliError> {
     ];
     check_outputs(&[&a.out], &inputs)?;
     let robot = load_robot(&a.robot)?;
-    let pf = table::read_poses_with(&a.poses, &super::read_options(a.units))?;
-    pf.warnings.iter().for_each(|w| warn(w));
+    let pf = super::load_poses(&a.poses, a.units)?;
     let mut noise = match a.noise {
         NoiseChoice::Paper => NoiseModel::paper(),
         NoiseChoice::None => NoiseModel::none(),
@@ -275,9 +273,7 @@ pub fn simulate(a: SimulateArgs) -> Result<(), CliError> {
     a.sigma.apply(&mut noise, true)?;
     let kin = Kinematics::new(&robot);
     let mut rng = sim::rng(a.seed);
-    let mut header = leg_columns();
-    header.extend(encoder_columns());
-    header.extend(POSE_COLUMNS.iter().map(|s| s.to_string()));
+    let header = table::measurement_header();
     let mut rows = Vec::with_capacity(pf.poses.len());
     for (pose, line) in pf.poses.iter().zip(&pf.lines) {
         let s = sim::simulate_pose(&kin, pose, &noise, &mut rng).map_err(|e| {
@@ -288,9 +284,7 @@ pub fn simulate(a: SimulateArgs) -> Result<(), CliError> {
         })?;
         let raw = hexcal::sensors::raw(&robot, &s.readings)
             .map_err(|e| CliError(format!("{}:{line}: {e}", a.poses.display())))?;
-        let mut row = table::readings_row(&raw);
-        row.extend(s.device.to_file_row());
-        rows.push(row);
+        rows.push(table::measurement_row(&raw, &s.device));
     }
     let text = format!(
         "# hexcal simulate --seed {} noise: leg {} mm, encoder {} deg, device {} mm per point (Gaussian standard deviations)\n{}",

@@ -163,6 +163,16 @@ pub fn load_data(
     Ok(data)
 }
 
+/// Read a pose file and print its warnings.
+pub fn load_poses(
+    path: &Path,
+    units: Option<UnitsArg>,
+) -> Result<hexcal::io::table::PoseFile, CliError> {
+    let pf = hexcal::io::table::read_poses_with(path, &read_options(units))?;
+    pf.warnings.iter().for_each(|w| warn(w));
+    Ok(pf)
+}
+
 /// Read a robot file.
 pub fn load_robot(path: &Path) -> Result<Robot, CliError> {
     Ok(robot_file::read_robot(path)?)

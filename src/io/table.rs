@@ -672,6 +672,22 @@ pub fn poses_to_csv(poses: &[Pose]) -> String {
     write_csv(&header, poses.iter().map(|p| p.to_file_row().to_vec()))
 }
 
+/// Header of a full measurement file: `L1..L6`, `phi1.1..phi6.2`,
+/// `x,y,z,rz,ry,rx`.
+pub fn measurement_header() -> Vec<String> {
+    let mut header = leg_columns();
+    header.extend(encoder_columns());
+    header.extend(POSE_COLUMNS.iter().map(|s| s.to_string()));
+    header
+}
+
+/// The row of a full measurement file for readings and a device reading.
+pub fn measurement_row(r: &Readings, device: &Pose) -> Vec<f64> {
+    let mut row = readings_row(r);
+    row.extend(device.to_file_row());
+    row
+}
+
 /// The row of measurement columns for readings (file units: deg for phi).
 pub fn readings_row(r: &Readings) -> Vec<f64> {
     let mut v: Vec<f64> = r.legs.to_vec();
