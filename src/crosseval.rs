@@ -6,6 +6,7 @@
 
 use crate::calib::{calibrate, CalibError, CalibrationOptions, Method};
 use crate::io::table::Dataset;
+use crate::params::{ParamKind, ParamSet};
 use crate::robot::Robot;
 
 /// `nominal` with the `a_i`, `b_i`, `l_i` of `source`.
@@ -28,11 +29,11 @@ pub fn criterion_cost(
     opts: &CalibrationOptions,
 ) -> Result<f64, CalibError> {
     let mut o = opts.clone();
-    o.fix.extend([
-        "a[1-6].*".to_string(),
-        "b[1-6].*".to_string(),
-        "l[1-6]".to_string(),
-    ]);
+    o.fix = o.fix.union(&ParamSet::kinds(&[
+        ParamKind::A,
+        ParamKind::B,
+        ParamKind::L,
+    ]));
     o.restarts = 0;
     Ok(calibrate(&transfer(nominal, robot), data, &o)?.lm.cost)
 }
@@ -59,7 +60,7 @@ pub fn cross_evaluate(
     runs.iter()
         .map(|(crit, own, data)| {
             let mut o = base.clone();
-            o.method = *crit;
+            o.method = crit.spec();
             let c0 = criterion_cost(nominal, nominal, data, &o)?;
             let cown = criterion_cost(nominal, own, data, &o)?;
             let percent = runs

@@ -1,7 +1,9 @@
 //! The [`Robot`]: a named geometry with its joint limits and workspace box,
-//! the platform [`Pose`] type, and the built-in example robot.
+//! and the calibration set-up that travels with it in the robot file
+//! ([`CalibrationSetup`]: priors, bounds, sensor maps); the platform
+//! [`Pose`] type, and the built-in example robot.
 
-use crate::params::{Geometry, Leg, Target, Tolerance};
+use crate::params::{Geometry, Leg, ParamSet, Target, Tolerance};
 use crate::rotation::{euler, euler_angles};
 use nalgebra::{Matrix3, Vector3};
 
@@ -123,7 +125,7 @@ impl Workspace {
 }
 
 /// A complete robot description: what a robot file holds.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 pub struct Robot {
     /// Free-form name.
     pub name: String,
@@ -133,13 +135,30 @@ pub struct Robot {
     pub limits: Limits,
     /// Workspace box.
     pub workspace: Workspace,
-    /// Design tolerances used as Gaussian priors: name or glob, tolerance.
-    pub priors: Vec<(String, Tolerance)>,
-    /// Hard bounds the solver never leaves: name or glob, `[min, max]`
-    /// (file units).
-    pub bounds: Vec<(String, [f64; 2])>,
+    /// Priors, bounds and sensor maps used when calibrating this robot.
+    pub setup: CalibrationSetup,
+}
+
+/// What a calibration of a robot needs beyond its geometry: design
+/// tolerances, hard bounds and the maps of its sensors.
+#[derive(Clone, Debug, Default)]
+pub struct CalibrationSetup {
+    /// Design tolerances used as Gaussian priors (each set from one
+    /// pattern of the file; later entries override earlier ones).
+    pub priors: Vec<(ParamSet, Tolerance)>,
+    /// Hard bounds the solver never leaves, `[min, max]` in file units.
+    pub bounds: Vec<(ParamSet, [f64; 2])>,
     /// Sensor maps from raw readings to the values of the model, per leg.
     pub sensors: [SensorMaps; 6],
+}
+
+impl CalibrationSetup {
+    /// Whether any leg has a sensor map.
+    pub fn has_sensor_maps(&self) -> bool {
+        self.sensors
+            .iter()
+            .any(|m| !(m.leg.is_empty() && m.phi1.is_empty() && m.phi2.is_empty()))
+    }
 }
 
 /// Polynomial maps from a raw sensor reading to the value the model uses
@@ -191,6 +210,7 @@ pub fn example_robot() -> Robot {
         ra0: Vector3::zeros(),
         b0: Vector3::new(10.0, 20.0, 30.0),
         rb0: Vector3::zeros(),
+        points: Vec::new(),
     };
     let deg = f64::to_radians;
     Robot {
@@ -207,8 +227,6 @@ pub fn example_robot() -> Robot {
             xyz: [[-60.0, 60.0], [-60.0, 60.0], [-50.0, 50.0]],
             angles: [[deg(-10.0), deg(10.0)]; 3],
         },
-        priors: Vec::new(),
-        bounds: Vec::new(),
-        sensors: Default::default(),
+        setup: CalibrationSetup::default(),
     }
 }

@@ -78,6 +78,29 @@ pub fn log_so3(r: &Matrix3<f64>) -> Vector3<f64> {
     nalgebra::Rotation3::from_matrix_unchecked(*r).scaled_axis()
 }
 
+/// The inverse of the left Jacobian of SO(3) at rotation vector `phi`:
+/// `log(exp(d) exp(phi)) = phi + J_l^-1(phi) d + O(d^2)`.
+pub fn left_jacobian_inverse(phi: &Vector3<f64>) -> Matrix3<f64> {
+    let t = phi.norm();
+    let k = skew(phi);
+    let c = if t < 1e-4 {
+        // 1/t^2 - (1 + cos t) / (2 t sin t) = 1/12 + t^2/720 + ...
+        1.0 / 12.0 + t * t / 720.0
+    } else {
+        1.0 / (t * t) - (1.0 + t.cos()) / (2.0 * t * t.sin())
+    };
+    Matrix3::identity() - k * 0.5 + k * k * c
+}
+
+/// The vector of a skew-symmetric matrix (inverse of [`skew`]).
+pub fn vee(m: &Matrix3<f64>) -> Vector3<f64> {
+    Vector3::new(
+        m[(2, 1)] - m[(1, 2)],
+        m[(0, 2)] - m[(2, 0)],
+        m[(1, 0)] - m[(0, 1)],
+    ) * 0.5
+}
+
 /// Angle in radians of the rotation `a^T b` (distance between two rotations).
 pub fn angle_between(a: &Matrix3<f64>, b: &Matrix3<f64>) -> f64 {
     log_so3(&(a.transpose() * b)).norm()
@@ -142,6 +165,25 @@ mod tests {
                 (back - w).norm() <= 1e-12 * w.norm().max(1e-3),
                 "{w:?} -> {back:?}"
             );
+        }
+    }
+
+    #[test]
+    fn left_jacobian_inverse_matches_finite_differences() {
+        for phi in [
+            Vector3::new(0.3, -0.2, 0.5),
+            Vector3::new(1e-6, 2e-6, -1e-6),
+        ] {
+            let j = left_jacobian_inverse(&phi);
+            for k in 0..3 {
+                let h = 1e-7;
+                let mut d = Vector3::zeros();
+                d[k] = h;
+                let plus = log_so3(&(exp_so3(&d) * exp_so3(&phi)));
+                let minus = log_so3(&(exp_so3(&(-d)) * exp_so3(&phi)));
+                let fd = (plus - minus) / (2.0 * h);
+                assert!((fd - j.column(k)).norm() < 1e-7, "{phi:?} column {k}");
+            }
         }
     }
 

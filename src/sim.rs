@@ -3,11 +3,10 @@
 //! sensor readings the real cell would give (MODEL.md section 7).
 
 use crate::kinematics::{Kinematics, KinematicsError, Readings};
-use crate::params::{
-    leg_offset, target_offset, Geometry, ParamVector, LEG_PARAMS, N_PARAMS, TARGET_OFFSET,
-};
+use crate::params::Geometry;
 use crate::robot::{Pose, Workspace};
 use crate::rotation::kabsch;
+pub use crate::sensors::NoiseModel;
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution, Normal};
@@ -21,46 +20,19 @@ pub fn rng(seed: u64) -> SimRng {
     SimRng::seed_from_u64(seed)
 }
 
-/// The paper's error amplitudes (internal units), per parameter: 5 mm on
-/// `a0`, `b0`; 1 deg on `ra0`, `rb0`; 1 mm on `a_i`, `b_i`, `l_i`; 0.1 deg
-/// on `ra_i` and the encoder offsets; 0.01 mm on `d_i`; 0.01 deg on
-/// `beta_i`; gains are not perturbed.
-pub fn paper_amplitudes() -> ParamVector {
-    use leg_offset::*;
-    let mut v = [0.0; N_PARAMS];
-    let deg = f64::to_radians;
-    for i in 0..6 {
-        let o = i * LEG_PARAMS;
-        for k in 0..3 {
-            v[o + A + k] = 1.0;
-            v[o + B + k] = 1.0;
-            v[o + RA + k] = deg(0.1);
-        }
-        v[o + L] = 1.0;
-        v[o + THETA1] = deg(0.1);
-        v[o + THETA2] = deg(0.1);
-        v[o + D] = 0.01;
-        v[o + BETA] = deg(0.01);
-    }
-    for k in 0..3 {
-        v[TARGET_OFFSET + target_offset::A0 + k] = 5.0;
-        v[TARGET_OFFSET + target_offset::B0 + k] = 5.0;
-        v[TARGET_OFFSET + target_offset::RA0 + k] = deg(1.0);
-        v[TARGET_OFFSET + target_offset::RB0 + k] = deg(1.0);
-    }
-    v
-}
+pub use crate::params::amplitudes::{amplitudes, paper_amplitudes, POINT_AMPLITUDE};
 
 /// Add independent uniform errors in `[-amp_k, amp_k]` to every parameter
-/// `k` whose `keep[k]` is false.
-pub fn perturb(
-    g: &Geometry,
-    amplitudes: &ParamVector,
-    keep: &[bool; N_PARAMS],
-    rng: &mut SimRng,
-) -> Geometry {
+/// `k` whose `keep[k]` is false (`amplitudes` and `keep` cover the
+/// geometry's parameter space, see [`amplitudes`]).
+pub fn perturb(g: &Geometry, amplitudes: &[f64], keep: &[bool], rng: &mut SimRng) -> Geometry {
     let mut v = g.to_vector();
-    for k in 0..N_PARAMS {
+    assert!(
+        amplitudes.len() == v.len() && keep.len() == v.len(),
+        "amplitudes and keep-mask must cover the {} parameters",
+        v.len()
+    );
+    for k in 0..v.len() {
         // Draw for every parameter so that keeping one leaves the others'
         // errors unchanged for the same seed.
         let u: f64 = rng.random_range(-1.0..=1.0);
@@ -159,56 +131,16 @@ pub fn reachable_poses(
     Ok(out)
 }
 
-/// Sensor noise: independent Gaussian errors whose standard deviations are
-/// the stated accuracies.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
-pub struct NoiseModel {
-    /// Leg-sensor standard deviation (sensor units; mm for gain 1).
-    pub leg: f64,
-    /// Encoder standard deviation (rad).
-    pub encoder: f64,
-    /// Standard deviation of each coordinate of each measured target point
-    /// of the external device (mm).
-    pub device_point: f64,
-    /// Radius of the device's three-point target around `b0` (mm).
-    pub device_radius: f64,
-}
-
-impl NoiseModel {
-    /// The paper's cell: leg sensors 4 um, encoders 0.001 deg, coordinate
-    /// measuring machine 5 um per point (three points at 100 mm from `b0`).
-    pub fn paper() -> NoiseModel {
-        NoiseModel {
-            leg: 0.004,
-            encoder: 0.001f64.to_radians(),
-            device_point: 0.005,
-            device_radius: 100.0,
-        }
-    }
-
-    /// No noise at all.
-    pub fn none() -> NoiseModel {
-        NoiseModel {
-            leg: 0.0,
-            encoder: 0.0,
-            device_point: 0.0,
-            device_radius: 100.0,
-        }
-    }
-
-    /// Whether every standard deviation is zero.
-    pub fn is_none(&self) -> bool {
-        self.leg == 0.0 && self.encoder == 0.0 && self.device_point == 0.0
-    }
-}
-
 /// One simulated configuration: what the sensors and the device report.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub struct Sample {
     /// Leg and encoder readings.
     pub readings: Readings,
     /// Device reading: `b0` relative to `a0`.
     pub device: Pose,
+    /// Position-only device readings: each target point in frame `a0`
+    /// (empty when the robot has no target points).
+    pub points: Vec<Vector3<f64>>,
 }
 
 fn normal(sigma: f64) -> Normal<f64> {
@@ -218,11 +150,7 @@ fn normal(sigma: f64) -> Normal<f64> {
 /// The device reading measured through three target points with noise.
 pub fn noisy_device(reading: &Pose, noise: &NoiseModel, rng: &mut SimRng) -> Pose {
     let n = normal(noise.device_point);
-    let r = noise.device_radius;
-    let local: [Vector3<f64>; 3] = std::array::from_fn(|j| {
-        let t = 2.0 * std::f64::consts::PI * j as f64 / 3.0;
-        Vector3::new(r * t.cos(), r * t.sin(), 0.0)
-    });
+    let local = noise.device_target();
     let measured: [Vector3<f64>; 3] = std::array::from_fn(|j| {
         let e = Vector3::new(n.sample(rng), n.sample(rng), n.sample(rng));
         reading.p + reading.r * local[j] + e
@@ -252,25 +180,47 @@ pub fn simulate_pose(
         readings.phi[i][1] += ne.sample(rng);
     }
     let device = noisy_device(&kin.device_reading(pose), noise, rng);
-    Ok(Sample { readings, device })
+    let np = normal(noise.point);
+    let points = kin
+        .device_points(pose)
+        .into_iter()
+        .map(|p| p + Vector3::new(np.sample(rng), np.sample(rng), np.sample(rng)))
+        .collect();
+    Ok(Sample {
+        readings,
+        device,
+        points,
+    })
 }
 
 /// A measurement data set holding simulated samples (every column present),
 /// as if read from a file labelled `label`.
 pub fn dataset(samples: &[Sample], label: &str) -> crate::io::table::Dataset {
-    use crate::io::table::Group;
+    use crate::io::table::{point_columns, Group};
     let mut columns = Vec::new();
     for g in [Group::Legs, Group::Encoders, Group::Device] {
         columns.extend(g.columns());
     }
+    let point_count = samples.first().map_or(0, |s| s.points.len());
+    columns.extend(point_columns(point_count));
     crate::io::table::Dataset {
         path: label.to_string(),
         lines: (2..2 + samples.len()).collect(),
         legs: Some(samples.iter().map(|s| s.readings.legs).collect()),
         encoders: Some(samples.iter().map(|s| s.readings.phi).collect()),
         device: Some(samples.iter().map(|s| s.device).collect()),
+        points: (point_count > 0).then(|| {
+            samples
+                .iter()
+                .flat_map(|s| s.points.iter().copied())
+                .collect()
+        }),
+        point_count,
+        experiment: None,
+        fields: columns.clone(),
         columns,
         warnings: vec![],
+        header_line: 1,
     }
 }
 
@@ -287,8 +237,8 @@ pub fn campaign(
     let mut actual = nominal.clone();
     actual.geometry = perturb(
         &nominal.geometry,
-        &paper_amplitudes(),
-        &[false; N_PARAMS],
+        &amplitudes(&nominal.geometry),
+        &vec![false; nominal.geometry.space().len()],
         &mut rng(seed),
     );
     let kin = Kinematics::new(&actual);

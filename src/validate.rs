@@ -9,8 +9,9 @@ use crate::calib::{calibrate, CalibError, CalibrationOptions, Method};
 use crate::io::table::{Dataset, Group, MissingColumns};
 use crate::kinematics::fk::{self, FkError, NewtonOptions};
 use crate::kinematics::Kinematics;
+use crate::params::{ParamKind, ParamSet};
 use crate::robot::{Pose, Robot};
-use crate::sim::NoiseModel;
+use crate::sensors::NoiseModel;
 
 /// Position (mm) and orientation (rad) error of one pose.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
@@ -187,7 +188,7 @@ pub fn reidentify_targets(
     weights: Option<NoiseModel>,
 ) -> Result<Robot, CalibError> {
     let mut o = CalibrationOptions::new(Method::M1);
-    o.fix = vec!["a[1-6].*".into(), "b[1-6].*".into(), "l*".into()];
+    o.fix = ParamSet::kinds(&[ParamKind::A, ParamKind::B, ParamKind::L]);
     o.weights = weights;
     o.min_poses = Some(2);
     let cal = calibrate(robot, data, &o)?;

@@ -11,7 +11,7 @@ use hexcal::sim::NoiseModel;
 
 fn opts(method: Method, free: &[&str]) -> CalibrationOptions {
     let mut o = CalibrationOptions::new(method);
-    o.free = free.iter().map(|s| s.to_string()).collect();
+    o.free = hexcal::params::ParamSet::parse(free).unwrap();
     o
 }
 
@@ -233,7 +233,7 @@ fn m2_distance_stalls_from_planar_nominal_and_procrustes_does_not() {
         "distance form reached cost {:e}",
         dist.lm.cost
     );
-    o.method = Method::M2;
+    o.method = Method::M2.spec();
     let proc = calibrate(&nominal, &data, &o).unwrap();
     assert_eq!(proc.start_rank, 66);
     assert!(

@@ -3,10 +3,11 @@
 
 mod common;
 
-use hexcal::calib::calibrate::{PoseStatus, Tolerance};
 use hexcal::calib::robust::Loss;
 use hexcal::calib::{calibrate, Calibration, CalibrationOptions, Method};
+use hexcal::calib::{OutlierPolicy, PoseStatus};
 use hexcal::kinematics::Kinematics;
+use hexcal::params::{ParamSet, Tolerance};
 use hexcal::robot::{example_robot, Pose, Robot};
 use hexcal::rotation::exp_so3;
 use hexcal::sim::{self, NoiseModel};
@@ -38,6 +39,10 @@ fn corrupted() -> (
     (nominal, clean, bad)
 }
 
+fn set(pattern: &str) -> ParamSet {
+    ParamSet::parse([pattern]).unwrap()
+}
+
 fn within_std(a: &Calibration, b: &Calibration) -> f64 {
     a.parameters
         .iter()
@@ -64,7 +69,7 @@ fn reject_removes_exactly_the_gross_errors() {
     top.sort();
     assert_eq!(top, vec![5, 12, 21, 33]);
     let mut r = o.clone();
-    r.reject = Some(3.0);
+    r.outliers = OutlierPolicy::Reject(3.0);
     let cal = calibrate(&nominal, &bad, &r).unwrap();
     let rejected: Vec<usize> = cal
         .poses
@@ -85,18 +90,17 @@ fn robust_losses_down_weight_the_gross_errors() {
     let plain = calibrate(&nominal, &bad, &o).unwrap();
     for loss in [Loss::Cauchy(3.0), Loss::Huber(3.0)] {
         let mut r = o.clone();
-        r.loss = loss;
+        r.outliers = OutlierPolicy::Robust(loss);
         let cal = calibrate(&nominal, &bad, &r).unwrap();
         for k in [5, 12, 21, 33] {
-            assert_eq!(
-                cal.poses[k].status,
-                PoseStatus::Downweighted,
+            assert!(
+                matches!(cal.poses[k].status, PoseStatus::Downweighted(_)),
                 "{loss:?} pose {k}"
             );
             assert!(
-                cal.poses[k].weight < 0.1,
+                cal.poses[k].weight() < 0.1,
                 "{loss:?} pose {k} weight {}",
-                cal.poses[k].weight
+                cal.poses[k].weight()
             );
         }
         let dev = within_std(&reference, &cal);
@@ -138,7 +142,7 @@ fn leg_gains_in_motor_revolutions_are_identified() {
         "readings are in revolutions"
     );
     let mut o = CalibrationOptions::new(Method::M1);
-    o.free = vec!["gain*".into()];
+    o.free = set("gain*");
     let cal = calibrate(&nominal, &data, &o).unwrap();
     assert_eq!(cal.observability.rank, 48);
     for (i, leg) in truth.geometry.legs.iter().enumerate() {
@@ -188,7 +192,7 @@ fn priors_decide_what_planar_data_cannot_identify() {
         .filter(|q| ["a4.z", "a5.z", "a6.z"].contains(&q.name.as_str()))
     {
         assert!(
-            q.dependent || (q.flagged && q.std > 10.0),
+            q.is_dependent() || (q.is_flagged() && q.std > 10.0),
             "{}: std {} mm",
             q.name,
             q.std
@@ -196,8 +200,8 @@ fn priors_decide_what_planar_data_cannot_identify() {
     }
     let mut p = o.clone();
     p.priors = vec![
-        ("a[1-6].*".into(), Tolerance::Absolute(1.0)),
-        ("b[1-6].*".into(), Tolerance::Absolute(1.0)),
+        (set("a[1-6].*"), Tolerance::Absolute(1.0)),
+        (set("b[1-6].*"), Tolerance::Absolute(1.0)),
     ];
     let cal = calibrate(&nominal, &data, &p).unwrap();
     assert_eq!(
@@ -253,7 +257,7 @@ fn hard_bounds_are_never_left() {
         .filter(|p| p.name.starts_with('d') && p.value.abs() > 0.002)
         .count();
     assert!(outside > 0, "without bounds some d_i leave [-0.002, 0.002]");
-    o.bounds = vec![("d*".into(), [-0.002, 0.002]), ("l1".into(), [-0.3, 0.3])];
+    o.bounds = vec![(set("d*"), [-0.002, 0.002]), (set("l1"), [-0.3, 0.3])];
     let cal = calibrate(&nominal, &data, &o).unwrap();
     for p in cal
         .parameters
@@ -277,14 +281,14 @@ fn hard_bounds_are_never_left() {
         &NoiseModel::paper(),
         105,
     );
-    o.bounds = vec![("a2.y".into(), [-1000.0, 1000.0])];
+    o.bounds = vec![(set("a2.y"), [-1000.0, 1000.0])];
     let err = calibrate(&other, &odata, &o)
         .err()
         .expect("refused")
         .to_string();
     assert!(err.contains("gauge line or plane"), "{err}");
     // On the example robot a2 moves along y only: a bound on a2.y works.
-    o.bounds = vec![("a2.y".into(), [69.0, 69.5])];
+    o.bounds = vec![(set("a2.y"), [69.0, 69.5])];
     let cal = calibrate(&nominal, &data, &o).unwrap();
     let a2y = cal
         .parameters

@@ -55,7 +55,7 @@ fn cross_evaluation_diagonal_is_100_percent() {
         .iter()
         .map(|&m| {
             let mut o = base.clone();
-            o.method = m;
+            o.method = m.spec();
             (m, calibrate(&nominal, &data, &o).unwrap().robot, &data)
         })
         .collect();

@@ -216,6 +216,32 @@ pub fn observability(jtj: &DMatrix<f64>, residuals: usize, keep_priority: &[u32]
     }
 }
 
+/// A column keeps less than this fraction of its squared norm through the
+/// elimination of the per-configuration unknowns: it lost everything and
+/// is not identifiable (what is left is rounding, which column scaling
+/// would blow up into an apparently identifiable direction).
+pub const LOST_FRACTION: f64 = 1e-12;
+
+/// The columns of a reduced `J^T J` that lost almost all their norm to the
+/// elimination (`reduced_jj <= LOST_FRACTION * before_jj`), or that were
+/// zero to begin with.
+pub fn lost_columns(reduced: &DMatrix<f64>, before: &DVector<f64>) -> Vec<usize> {
+    (0..reduced.nrows())
+        .filter(|&j| !(reduced[(j, j)] > LOST_FRACTION * before[j]) || before[j] == 0.0)
+        .collect()
+}
+
+/// `jtj` with the rows and columns `lost` set to zero, so that the rank
+/// analysis sees them as no information at all.
+pub fn without_columns(jtj: &DMatrix<f64>, lost: &[usize]) -> DMatrix<f64> {
+    let mut m = jtj.clone();
+    for &j in lost {
+        m.row_mut(j).fill(0.0);
+        m.column_mut(j).fill(0.0);
+    }
+    m
+}
+
 /// `(J^T J)^-1` computed in scaled form, or `None` if singular.
 pub fn inverse_normal(jtj: &DMatrix<f64>) -> Option<DMatrix<f64>> {
     let s = scales(jtj);

@@ -1,16 +1,14 @@
 //! The gauge (frame convention) and the calibration unknowns.
 //!
 //! The base frame `o` and platform frame `c` are arbitrary, so 6 + 6
-//! coordinates must be fixed. hexcal fixes them as MODEL.md section 1
-//! prescribes, for any design frame: `A1` keeps its nominal position, `A2`
+//! coordinates must be fixed. hexcal fixes them as docs/model.md (the
+//! gauge) prescribes, for any design frame: `A1` keeps its nominal position, `A2`
 //! moves only along the nominal line `A1 A2`, `A3` only within the nominal
 //! plane `A1 A2 A3` (0 + 1 + 2 free coordinates instead of 9); likewise
 //! `B1, B2, B3`. The unknowns are therefore coordinates `z` along fixed
 //! directions of the parameter vector: `P(z) = P_file + sum_k z_k dir_k`.
 
-use crate::params::{
-    leg_offset, param_name, param_unit, Geometry, ParamVector, LEG_PARAMS, N_PARAMS,
-};
+use crate::params::{leg_offset, param_name, param_unit, Geometry, ParamVector, LEG_PARAMS};
 use crate::robot::Pose;
 use crate::rotation::{euler, euler_angles};
 use nalgebra::{Matrix3, Vector3};
@@ -25,6 +23,14 @@ pub struct Coordinate {
     pub components: Vec<(usize, f64)>,
     /// Internal-to-file unit factor for reporting (1 for mm, 180/pi for deg).
     pub to_file: f64,
+}
+
+impl Coordinate {
+    /// The parameter block the coordinate moves (a gauge direction stays
+    /// within one attachment point).
+    pub fn block(&self) -> crate::calib::blocks::ParamBlock {
+        crate::calib::blocks::ParamBlock::of_param(self.components[0].0)
+    }
 }
 
 /// How a parameter takes part in a calibration.
@@ -54,42 +60,12 @@ pub struct Parametrisation {
     /// The unknowns.
     pub coords: Vec<Coordinate>,
     /// Role of every named parameter.
-    pub roles: [ParamRole; N_PARAMS],
+    pub roles: Vec<ParamRole>,
 }
 
 fn point(v: &ParamVector, leg: usize, off: usize) -> Vector3<f64> {
     let o = leg * LEG_PARAMS + off;
     Vector3::new(v[o], v[o + 1], v[o + 2])
-}
-
-/// Why the gauge (and the geometry) is not usable: two legs sharing an
-/// attachment point, or `A1, A2, A3` (or `B1, B2, B3`) collinear so that no
-/// frame is defined. `None` when the geometry is fine.
-pub fn degenerate(g: &Geometry) -> Option<String> {
-    for (letter, pts) in [
-        ("a", g.legs.iter().map(|l| l.a).collect::<Vec<_>>()),
-        ("b", g.legs.iter().map(|l| l.b).collect::<Vec<_>>()),
-    ] {
-        for i in 0..6 {
-            for j in i + 1..6 {
-                if (pts[i] - pts[j]).norm() < 1e-6 {
-                    return Some(format!(
-                        "legs {} and {} have the same {letter} point (they coincide)",
-                        i + 1,
-                        j + 1
-                    ));
-                }
-            }
-        }
-        let (u, v) = (pts[1] - pts[0], pts[2] - pts[0]);
-        if u.cross(&v).norm() <= 1e-9 * u.norm() * v.norm() {
-            let up = letter.to_uppercase();
-            return Some(format!(
-                "{up}1, {up}2, {up}3 are collinear: the gauge frame is not defined"
-            ));
-        }
-    }
-    None
 }
 
 /// Orthonormal gauge axes `(e1, e2)` of three points: `e1` along `P1 P2`,
@@ -109,9 +85,11 @@ impl Parametrisation {
     /// Unknowns for the parameters marked `free`, in the gauge of `start`
     /// (whose `A1..A3`, `B1..B3` define the gauge line and plane). A gauge
     /// point moves only if all three of its coordinates are free.
-    pub fn new(start: &Geometry, free: &[bool; N_PARAMS]) -> Parametrisation {
+    pub fn new(start: &Geometry, free: &[bool]) -> Parametrisation {
         let base = start.to_vector();
-        let mut roles = [ParamRole::Fixed; N_PARAMS];
+        let n = base.len();
+        assert_eq!(free.len(), n, "one flag per parameter");
+        let mut roles = vec![ParamRole::Fixed; n];
         let mut coords = Vec::new();
         let mut gauge_dirs: Vec<GaugePoint> = Vec::new();
         for (off, letter) in [(leg_offset::A, "a"), (leg_offset::B, "b")] {
@@ -138,13 +116,13 @@ impl Parametrisation {
                 ],
             ));
         }
-        let mut gauge_param = [false; N_PARAMS];
+        let mut gauge_param = vec![false; n];
         for (leg, off, _) in &gauge_dirs {
             for k in 0..3 {
                 gauge_param[leg * LEG_PARAMS + off + k] = true;
             }
         }
-        for idx in 0..N_PARAMS {
+        for idx in 0..n {
             if gauge_param[idx] {
                 continue;
             }
@@ -194,7 +172,7 @@ impl Parametrisation {
 
     /// Parameters at unknowns `z` (one value per coordinate).
     pub fn params(&self, z: &[f64]) -> ParamVector {
-        let mut v = self.base;
+        let mut v = self.base.clone();
         for (c, &zk) in self.coords.iter().zip(z) {
             for &(i, w) in &c.components {
                 v[i] += w * zk;
@@ -256,5 +234,8 @@ pub fn to_gauge(g: &Geometry, nominal: &Geometry) -> Geometry {
     out.target.ra0 = euler_angles(&(tb.r * euler(&g.target.ra0)));
     out.target.b0 = map(&tp, &g.target.b0);
     out.target.rb0 = euler_angles(&(tp.r * euler(&g.target.rb0)));
+    for (t, src) in out.target.points.iter_mut().zip(&g.target.points) {
+        *t = map(&tp, src);
+    }
     out
 }

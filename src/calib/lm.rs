@@ -2,24 +2,38 @@
 //! Nielsen's damping update). The problem supplies `J^T J` and `J^T r`
 //! accumulated configuration by configuration, so `J` is never stored. A
 //! step at which the model cannot be evaluated is rejected like a step that
-//! raises the cost. The solver always returns a report with a reason.
+//! raises the cost. The solver is a state ([`LevenbergMarquardt`]) whose
+//! iteration is a sequence of named steps; it always ends with a
+//! [`Termination`], and observers see every iteration (cost history,
+//! progress).
 
+use super::forms::EvalError;
+use super::normal::{Bounds, NormalEquations, Problem};
 use nalgebra::{DMatrix, DVector};
 
 /// A nonlinear least-squares problem `min sum r(x)^2`.
-pub trait LeastSquares {
+pub trait LeastSquares: Sync {
     /// Number of unknowns.
     fn dim(&self) -> usize;
-    /// Hard bounds `(lower, upper)` on the unknowns, if any: the solver
-    /// never leaves them (steps are projected).
-    fn bounds(&self) -> Option<(Vec<f64>, Vec<f64>)> {
-        None
-    }
+    /// Hard bounds on the unknowns, if any: the solver never leaves them
+    /// (steps are projected).
+    fn bounds(&self) -> Option<&Bounds>;
     /// The cost, `J^T J` and `J^T r` at `x`.
-    fn normal_equations(
-        &self,
-        x: &DVector<f64>,
-    ) -> Result<(f64, DMatrix<f64>, DVector<f64>), String>;
+    fn normal_equations(&self, x: &DVector<f64>) -> Result<NormalEquations, EvalError>;
+}
+
+impl LeastSquares for Problem<'_> {
+    fn dim(&self) -> usize {
+        Problem::dim(self)
+    }
+
+    fn bounds(&self) -> Option<&Bounds> {
+        Problem::bounds(self)
+    }
+
+    fn normal_equations(&self, x: &DVector<f64>) -> Result<NormalEquations, EvalError> {
+        self.normal(x.as_slice(), super::blocks::Eval::WithJacobian)
+    }
 }
 
 /// Solver settings.
@@ -67,7 +81,11 @@ pub enum Termination {
     /// No step could lower the cost even with very large damping.
     NoProgress,
     /// The model cannot be evaluated at the start.
-    NotComputableAtStart(String),
+    NotComputableAtStart(#[serde(serialize_with = "as_text")] EvalError),
+}
+
+fn as_text<S: serde::Serializer>(e: &EvalError, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(&e.to_string())
 }
 
 impl Termination {
@@ -80,6 +98,11 @@ impl Termination {
                 | Termination::StepConverged
                 | Termination::GradientConverged
         )
+    }
+
+    /// Whether the solver reached a point at all (it may not have converged).
+    pub fn usable(&self) -> bool {
+        !matches!(self, Termination::NotComputableAtStart(_))
     }
 }
 
@@ -98,197 +121,286 @@ pub struct LmReport {
     pub cost_history: Vec<f64>,
     /// Steps rejected because the model could not be evaluated there.
     pub rejected_not_computable: usize,
-    /// `J^T J` at the final unknowns (empty if the start was not computable).
-    pub jtj: DMatrix<f64>,
+    /// Normal equations at the final unknowns (`None` if the start was
+    /// not computable).
+    pub normal: Option<NormalEquations>,
 }
 
-/// Normal equations at a point: cost, `J^T J`, `J^T r`.
-pub type NormalEquations = (f64, DMatrix<f64>, DVector<f64>);
+/// One iteration as an observer sees it.
+#[derive(Clone, Copy, Debug)]
+pub struct IterationRecord {
+    /// Trial steps so far.
+    pub tries: usize,
+    /// Accepted steps so far.
+    pub iterations: usize,
+    /// Cost at the current point.
+    pub cost: f64,
+    /// Whether this trial was accepted.
+    pub accepted: bool,
+    /// Damping after the trial.
+    pub damping: f64,
+}
+
+/// Something that watches the iterations (progress bars, logs).
+pub trait Observer {
+    /// Called after every trial step.
+    fn observe(&mut self, record: &IterationRecord);
+}
+
+/// An observer that watches nothing.
+pub struct Silent;
+
+impl Observer for Silent {
+    fn observe(&mut self, _: &IterationRecord) {}
+}
+
+/// The outcome of one trial step.
+enum Trial {
+    Better(NormalEquations),
+    Worse,
+    NotComputable,
+}
+
+/// The Levenberg-Marquardt state.
+pub struct LevenbergMarquardt<'p, P: LeastSquares + ?Sized> {
+    problem: &'p P,
+    opts: LmOptions,
+    x: DVector<f64>,
+    normal: NormalEquations,
+    /// Moré scaling: running maximum of the column norms squared.
+    diag: Vec<f64>,
+    mu: f64,
+    nu: f64,
+    iterations: usize,
+    tries: usize,
+    rejected: usize,
+    history: Vec<f64>,
+}
 
 /// Minimise from `x0`.
 pub fn minimize(problem: &dyn LeastSquares, x0: DVector<f64>, opts: &LmOptions) -> LmReport {
-    minimize_from(problem, x0, None, opts)
+    minimize_from(problem, x0, None, opts, &mut Silent)
 }
 
 /// Minimise from `x0`, reusing its normal equations when the caller has
-/// them already.
+/// them already, with an observer.
 pub fn minimize_from(
     problem: &dyn LeastSquares,
     x0: DVector<f64>,
     start: Option<NormalEquations>,
     opts: &LmOptions,
+    observer: &mut dyn Observer,
 ) -> LmReport {
-    let n = problem.dim();
-    let bounds = problem.bounds();
-    let mut x = x0;
-    if let Some((lo, hi)) = &bounds {
-        for i in 0..n {
-            x[i] = x[i].clamp(lo[i], hi[i]);
-        }
+    match LevenbergMarquardt::start(problem, x0, start, opts) {
+        Ok(lm) => lm.run(observer),
+        Err(report) => *report,
     }
-    let start = match start {
-        Some(s) => Ok(s),
-        None => problem.normal_equations(&x),
-    };
-    let (mut cost, mut a, mut g) = match start {
-        Ok(v) => v,
-        Err(e) => {
-            return LmReport {
-                x,
-                cost: f64::NAN,
-                termination: Termination::NotComputableAtStart(e),
-                iterations: 0,
-                cost_history: vec![],
-                rejected_not_computable: 0,
-                jtj: DMatrix::zeros(0, 0),
+}
+
+impl<'p, P: LeastSquares + ?Sized> LevenbergMarquardt<'p, P> {
+    /// The state at `x0` (projected onto the bounds), or the report of a
+    /// start that cannot be evaluated.
+    pub fn start(
+        problem: &'p P,
+        x0: DVector<f64>,
+        start: Option<NormalEquations>,
+        opts: &LmOptions,
+    ) -> Result<Self, Box<LmReport>> {
+        let mut x = x0;
+        if let Some(b) = problem.bounds() {
+            for i in 0..x.len() {
+                x[i] = x[i].clamp(b.lower[i], b.upper[i]);
             }
         }
-    };
-    macro_rules! report {
-        ($x:expr, $cost:expr, $t:expr, $it:expr, $h:expr, $rej:expr) => {
-            LmReport {
-                x: $x,
-                cost: $cost,
-                termination: $t,
-                iterations: $it,
-                cost_history: $h,
-                rejected_not_computable: $rej,
-                jtj: a,
+        let normal = match start.map_or_else(|| problem.normal_equations(&x), Ok) {
+            Ok(n) => n,
+            Err(e) => {
+                return Err(Box::new(LmReport {
+                    x,
+                    cost: f64::NAN,
+                    termination: Termination::NotComputableAtStart(e),
+                    iterations: 0,
+                    cost_history: vec![],
+                    rejected_not_computable: 0,
+                    normal: None,
+                }))
             }
         };
+        let diag = (0..x.len())
+            .map(|j| normal.jtj[(j, j)].max(1e-300))
+            .collect();
+        Ok(LevenbergMarquardt {
+            problem,
+            opts: *opts,
+            history: vec![normal.cost],
+            x,
+            normal,
+            diag,
+            mu: opts.initial_damping,
+            nu: 2.0,
+            iterations: 0,
+            tries: 0,
+            rejected: 0,
+        })
     }
-    let mut history = vec![cost];
-    if n == 0 || cost == 0.0 {
-        return report!(x, cost, Termination::ZeroResidual, 0, history, 0);
+
+    /// Iterate until a termination.
+    pub fn run(mut self, observer: &mut dyn Observer) -> LmReport {
+        let termination = if self.x.is_empty() || self.normal.cost == 0.0 {
+            Termination::ZeroResidual
+        } else {
+            loop {
+                if let Some(t) = self.next_iter(observer) {
+                    break t;
+                }
+            }
+        };
+        self.report(termination)
     }
-    // Moré scaling: running maximum of the column norms.
-    let mut diag: Vec<f64> = (0..n).map(|j| a[(j, j)].max(1e-300)).collect();
-    let mut mu = opts.initial_damping;
-    let mut nu = 2.0;
-    let mut iterations = 0;
-    let mut rejected = 0;
-    let mut tries = 0;
-    loop {
-        if tries >= opts.max_iterations {
-            return report!(
-                x,
-                cost,
-                Termination::MaxIterations,
-                iterations,
-                history,
-                rejected
-            );
+
+    /// One trial step; `Some` when the solver stops.
+    pub fn next_iter(&mut self, observer: &mut dyn Observer) -> Option<Termination> {
+        if self.tries >= self.opts.max_iterations {
+            return Some(Termination::MaxIterations);
         }
-        tries += 1;
-        // Gradient test: cosine between r and each column of J.
-        let gmax = (0..n)
+        self.tries += 1;
+        if self.gradient_converged() {
+            return Some(Termination::GradientConverged);
+        }
+        let Some(dx) = self.damped_step() else {
+            self.increase_damping();
+            return None;
+        };
+        if self.step_converged(&dx) {
+            return Some(Termination::StepConverged);
+        }
+        let xt = &self.x + &dx;
+        let pred = self.predicted_reduction(&dx);
+        let (accepted, done) = match self.evaluate(&xt) {
+            Trial::Better(n) => (true, self.accept(xt, n, pred)),
+            Trial::Worse => (false, self.increase_damping()),
+            Trial::NotComputable => {
+                self.rejected += 1;
+                (false, self.increase_damping())
+            }
+        };
+        observer.observe(&IterationRecord {
+            tries: self.tries,
+            iterations: self.iterations,
+            cost: self.normal.cost,
+            accepted,
+            damping: self.mu,
+        });
+        done
+    }
+
+    /// Gradient test: the cosine between `r` and each column of `J`.
+    fn gradient_converged(&self) -> bool {
+        let (a, g, cost) = (&self.normal.jtj, &self.normal.jtr, self.normal.cost);
+        let gmax = (0..self.x.len())
             .map(|j| g[j].abs() / (a[(j, j)].max(1e-300) * cost).sqrt())
             .fold(0.0, f64::max);
-        if gmax <= opts.gtol {
-            return report!(
-                x,
-                cost,
-                Termination::GradientConverged,
-                iterations,
-                history,
-                rejected
-            );
-        }
-        // Solve (A + mu * D) dx = -g in scaled variables.
-        let s: Vec<f64> = diag.iter().map(|d| 1.0 / d.sqrt()).collect();
+        gmax <= self.opts.gtol
+    }
+
+    fn scales(&self) -> Vec<f64> {
+        self.diag.iter().map(|d| 1.0 / d.sqrt()).collect()
+    }
+
+    /// Solve `(A + mu D) dx = -g` in scaled variables and project onto the
+    /// bounds; `None` when the damped matrix is not positive definite.
+    fn damped_step(&self) -> Option<DVector<f64>> {
+        let n = self.x.len();
+        let s = self.scales();
+        let (a, g) = (&self.normal.jtj, &self.normal.jtr);
         let mut m = DMatrix::zeros(n, n);
         for i in 0..n {
             for j in 0..n {
                 m[(i, j)] = a[(i, j)] * s[i] * s[j];
             }
-            m[(i, i)] += mu;
+            m[(i, i)] += self.mu;
         }
         let rhs = DVector::from_fn(n, |i, _| -g[i] * s[i]);
-        let Some(chol) = m.cholesky() else {
-            mu *= nu;
-            nu *= 2.0;
-            continue;
-        };
-        let dy = chol.solve(&rhs);
+        let dy = m.cholesky()?.solve(&rhs);
         let mut dx = DVector::from_fn(n, |i, _| dy[i] * s[i]);
-        if let Some((lo, hi)) = &bounds {
-            // Projected step: the solver never leaves the bounds.
+        if let Some(b) = self.problem.bounds() {
             for i in 0..n {
-                dx[i] = (x[i] + dx[i]).clamp(lo[i], hi[i]) - x[i];
+                dx[i] = (self.x[i] + dx[i]).clamp(b.lower[i], b.upper[i]) - self.x[i];
             }
         }
-        let dy = DVector::from_fn(n, |i, _| dx[i] / s[i]);
-        let xnorm: f64 = (0..n).map(|i| (x[i] / s[i]).powi(2)).sum::<f64>().sqrt();
-        if dy.norm() <= opts.xtol * (xnorm + opts.xtol) {
-            return report!(
-                x,
-                cost,
-                Termination::StepConverged,
-                iterations,
-                history,
-                rejected
-            );
+        Some(dx)
+    }
+
+    /// The scaled step is below `xtol` of the scaled unknowns.
+    fn step_converged(&self, dx: &DVector<f64>) -> bool {
+        let s = self.scales();
+        let n = self.x.len();
+        let dy: f64 = (0..n).map(|i| (dx[i] / s[i]).powi(2)).sum::<f64>().sqrt();
+        let xnorm: f64 = (0..n)
+            .map(|i| (self.x[i] / s[i]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        dy <= self.opts.xtol * (xnorm + self.opts.xtol)
+    }
+
+    /// Reduction of the quadratic model for step `dx`.
+    fn predicted_reduction(&self, dx: &DVector<f64>) -> f64 {
+        -(2.0 * dx.dot(&self.normal.jtr) + (&self.normal.jtj * dx).dot(dx))
+    }
+
+    /// One pass gives the trial cost and, if it is accepted, the next
+    /// normal equations (most steps are accepted).
+    fn evaluate(&self, xt: &DVector<f64>) -> Trial {
+        match self.problem.normal_equations(xt) {
+            Ok(n) if n.cost.is_finite() && n.cost < self.normal.cost => Trial::Better(n),
+            Ok(_) => Trial::Worse,
+            Err(_) => Trial::NotComputable,
         }
-        let xt = &x + &dx;
-        // Predicted reduction of the quadratic model.
-        let pred = -(2.0 * dx.dot(&g) + (&a * &dx).dot(&dx));
-        // One pass gives the trial cost and, if it is accepted, the next
-        // normal equations (most LM steps are accepted).
-        match problem.normal_equations(&xt) {
-            Ok((ct, a2, g2)) if ct.is_finite() && ct < cost => {
-                let rho = if pred > 0.0 { (cost - ct) / pred } else { 1.0 };
-                let rel = (cost - ct) / cost;
-                x = xt;
-                cost = ct;
-                a = a2;
-                g = g2;
-                iterations += 1;
-                history.push(cost);
-                for (j, d) in diag.iter_mut().enumerate() {
-                    *d = d.max(a[(j, j)]);
-                }
-                mu *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
-                nu = 2.0;
-                if cost == 0.0 {
-                    return report!(
-                        x,
-                        cost,
-                        Termination::ZeroResidual,
-                        iterations,
-                        history,
-                        rejected
-                    );
-                }
-                if rel <= opts.ftol {
-                    return report!(
-                        x,
-                        cost,
-                        Termination::CostConverged,
-                        iterations,
-                        history,
-                        rejected
-                    );
-                }
-            }
-            Ok(_) => {
-                mu *= nu;
-                nu *= 2.0;
-            }
-            Err(_) => {
-                rejected += 1;
-                mu *= nu;
-                nu *= 2.0;
-            }
+    }
+
+    /// Move to an accepted trial point; `Some` when that converges.
+    fn accept(&mut self, xt: DVector<f64>, n: NormalEquations, pred: f64) -> Option<Termination> {
+        let cost = self.normal.cost;
+        let rho = if pred > 0.0 {
+            (cost - n.cost) / pred
+        } else {
+            1.0
+        };
+        let rel = (cost - n.cost) / cost;
+        self.x = xt;
+        self.normal = n;
+        self.iterations += 1;
+        self.history.push(self.normal.cost);
+        for (j, d) in self.diag.iter_mut().enumerate() {
+            *d = d.max(self.normal.jtj[(j, j)]);
         }
-        if mu > 1e20 {
-            return report!(
-                x,
-                cost,
-                Termination::NoProgress,
-                iterations,
-                history,
-                rejected
-            );
+        self.mu *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
+        self.nu = 2.0;
+        if self.normal.cost == 0.0 {
+            Some(Termination::ZeroResidual)
+        } else if rel <= self.opts.ftol {
+            Some(Termination::CostConverged)
+        } else {
+            None
+        }
+    }
+
+    /// Raise the damping after a rejected trial; `Some` when it is hopeless.
+    fn increase_damping(&mut self) -> Option<Termination> {
+        self.mu *= self.nu;
+        self.nu *= 2.0;
+        (self.mu > 1e20).then_some(Termination::NoProgress)
+    }
+
+    fn report(self, termination: Termination) -> LmReport {
+        LmReport {
+            cost: self.normal.cost,
+            x: self.x,
+            termination,
+            iterations: self.iterations,
+            cost_history: self.history,
+            rejected_not_computable: self.rejected,
+            normal: Some(self.normal),
         }
     }
 }
@@ -296,6 +408,7 @@ pub fn minimize_from(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::calib::forms::EvalFailure;
 
     /// Rosenbrock as least squares: r = (10 (y - x^2), 1 - x), with the
     /// region x > 1.5 made non-computable to exercise step rejection.
@@ -304,17 +417,24 @@ mod tests {
         fn dim(&self) -> usize {
             2
         }
-        fn normal_equations(
-            &self,
-            x: &DVector<f64>,
-        ) -> Result<(f64, DMatrix<f64>, DVector<f64>), String> {
+        fn bounds(&self) -> Option<&Bounds> {
+            None
+        }
+        fn normal_equations(&self, x: &DVector<f64>) -> Result<NormalEquations, EvalError> {
             if x[0] > 1.5 {
-                return Err("outside".into());
+                return Err(EvalFailure::NonFinite.at(0));
             }
             let r = DVector::from_vec(vec![10.0 * (x[1] - x[0] * x[0]), 1.0 - x[0]]);
-            let c = r.norm_squared();
             let j = DMatrix::from_row_slice(2, 2, &[-20.0 * x[0], 10.0, -1.0, 0.0]);
-            Ok((c, j.transpose() * &j, j.transpose() * r))
+            let jtj = j.transpose() * &j;
+            Ok(NormalEquations {
+                cost: r.norm_squared(),
+                diag_before: jtj.diagonal(),
+                diag_after_latent: jtj.diagonal(),
+                jtj,
+                jtr: j.transpose() * r,
+                residuals: 2,
+            })
         }
     }
 
@@ -345,5 +465,6 @@ mod tests {
             rep.termination,
             Termination::NotComputableAtStart(_)
         ));
+        assert!(!rep.termination.usable());
     }
 }

@@ -1,17 +1,38 @@
-//! Calibration: the methods of Table I ([`spec`]), their constraint
-//! equations ([`equations`]), the gauge and unknowns ([`gauge`]), the
-//! identification problem ([`problem`]), the solver ([`lm`]), rank and
-//! uncertainty ([`analysis`]), and the whole run ([`calibrate`]).
+//! Calibration, from a method's table to a summary:
+//!
+//! * [`crate::method`]: measured / constrained / free tables (the paper's
+//!   Table I and any other) and their default unknowns;
+//! * [`model`]: a parameter vector prepared for the residuals;
+//! * [`blocks`]: residual blocks over parameter blocks;
+//! * [`forms`]: the formulations that write them (the paper's closed forms,
+//!   and the general formulation for any table);
+//! * [`gauge`]: the frame convention and the unknowns;
+//! * [`normal`]: the normal equations with the per-configuration unknowns
+//!   eliminated (Schur complement);
+//! * [`lm`]: the Levenberg-Marquardt solver;
+//! * [`analysis`]: rank, dependent groups, observability, covariance;
+//! * the pipeline [`calibrate`] of stages [`setup`], [`identifiability`],
+//!   [`solve`], [`uncertainty`], ending in a [`summary`].
 
 pub mod analysis;
+pub mod blocks;
 pub mod calibrate;
-pub mod equations;
+pub mod forms;
 pub mod gauge;
+pub mod identifiability;
 pub mod lm;
 pub mod model;
-pub mod problem;
+pub mod normal;
 pub mod robust;
-pub mod spec;
+pub mod setup;
+pub mod solve;
+pub mod summary;
+pub mod uncertainty;
 
-pub use calibrate::{calibrate, observe, CalibError, Calibration, CalibrationOptions};
-pub use spec::Method;
+pub use crate::method::{DeviceKind, JointStatus, Method, MethodSpec};
+pub use calibrate::{
+    calibrate, calibrate_observed, observe, CalibError, Calibration, CalibrationOptions, ParamFlag,
+    ParamStatus, Route,
+};
+pub use normal::PoseStatus;
+pub use solve::OutlierPolicy;

@@ -1,21 +1,21 @@
-//! The parameter-dependent quantities every constraint equation needs,
-//! computed once per parameter vector (not once per pose): leg models,
-//! the rotations `Ra_i`, `Ra0`, `Rb0` and their derivatives, and the two
-//! points each leg closes its loop on, with their parameter Jacobians.
+//! The parameter-dependent quantities every residual needs, computed once
+//! per parameter vector (not once per configuration): leg models, the
+//! rotations `Ra_i`, `Ra0`, `Rb0` and their derivatives, the target points,
+//! and the two points each leg closes its loop on, with their Jacobians.
 
 use crate::kinematics::leg::LegModel;
-use crate::params::{leg_offset, Geometry, ParamVector, LEG_PARAMS};
+use crate::params::{leg_offset, Geometry, LEG_PARAMS};
 use crate::robot::Pose;
-use crate::rotation::{euler_with_derivatives, rx, skew};
+use crate::rotation::{euler_with_derivatives, skew};
 use nalgebra::{Matrix3, Vector3};
 
-/// A parameter vector prepared for the equations.
+/// A parameter vector prepared for the residuals.
 pub struct CalibModel {
     /// Leg models (rotations precomputed).
     pub legs: [LegModel; 6],
     /// `dRa_i / d(az, ay, ax)`.
     pub dra: [[Matrix3<f64>; 3]; 6],
-    /// `Ra0` and its derivatives.
+    /// `Ra0`.
     pub ra0: Matrix3<f64>,
     /// `dRa0 / d(az, ay, ax)`.
     pub dra0: [Matrix3<f64>; 3],
@@ -23,11 +23,18 @@ pub struct CalibModel {
     pub rb0: Matrix3<f64>,
     /// `dRb0 / d(az, ay, ax)`.
     pub drb0: [Matrix3<f64>; 3],
-    /// `a0`, `b0`.
+    /// Origin of `a0` in `o`.
     pub a0: Vector3<f64>,
     /// Origin of `b0` in `c`.
     pub b0: Vector3<f64>,
+    /// Target points `t_k` in `c`.
+    pub points: Vec<Vector3<f64>>,
+    /// A number no other model shares: caches of per-configuration
+    /// unknowns know which parameters they were solved at.
+    pub stamp: u64,
 }
+
+static STAMPS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
 
 /// The leg's closing point `P_i = a_i + Ra_i T_i(q)` from sensor readings,
 /// with its derivatives with respect to the leg's 15 parameters and to
@@ -58,7 +65,7 @@ pub struct DevicePoint {
 
 impl CalibModel {
     /// Prepare a parameter vector.
-    pub fn new(v: &ParamVector) -> CalibModel {
+    pub fn new(v: &[f64]) -> CalibModel {
         let g = Geometry::from_vector(v);
         let legs = std::array::from_fn(|i| LegModel::new(&g.legs[i]));
         let dra = std::array::from_fn(|i| euler_with_derivatives(&g.legs[i].ra).1);
@@ -73,6 +80,8 @@ impl CalibModel {
             drb0,
             a0: g.target.a0,
             b0: g.target.b0,
+            points: g.target.points,
+            stamp: STAMPS.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
         }
     }
 
@@ -80,37 +89,27 @@ impl CalibModel {
     pub fn leg_point(&self, i: usize, length: f64, phi: [f64; 2]) -> LegPoint {
         use leg_offset::*;
         let leg = &self.legs[i];
-        let q1 = phi[0] + leg.theta[0];
-        let q2 = phi[1] + leg.theta[1];
-        let q3 = leg.gain * length + leg.l;
-        let (s2, c2) = q2.sin_cos();
-        let rxq = rx(q1);
-        let rzg = Matrix3::new(
-            leg.cos_g, -leg.sin_g, 0.0, leg.sin_g, leg.cos_g, 0.0, 0.0, 0.0, 1.0,
-        );
-        let m = rxq * rzg;
-        let w = Vector3::new(0.0, -q3 * s2, leg.d + q3 * c2);
-        let t = m * w;
-        let dt_q1 = Vector3::x().cross(&t);
-        let dt_g = rxq * Vector3::z().cross(&(rzg * w));
-        let dt_q2 = m * Vector3::new(0.0, -q3 * c2, -q3 * s2);
-        let dt_q3 = m * Vector3::new(0.0, -s2, c2);
-        let dt_d = m * Vector3::z();
+        let q = [
+            phi[0] + leg.theta[0],
+            phi[1] + leg.theta[1],
+            leg.q3_from_reading(length),
+        ];
+        let pd = leg.position_derivatives(&q);
         let ra = &leg.ra;
         let mut dparam = [Vector3::zeros(); LEG_PARAMS];
         for k in 0..3 {
             dparam[A + k][k] = 1.0;
-            dparam[RA + k] = self.dra[i][k] * t;
+            dparam[RA + k] = self.dra[i][k] * pd.t;
         }
-        let dq3 = ra * dt_q3;
+        let dq3 = ra * pd.dq[2];
         dparam[L] = dq3;
         dparam[GAIN] = dq3 * length;
-        dparam[THETA1] = ra * dt_q1;
-        dparam[THETA2] = ra * dt_q2;
-        dparam[BETA] = ra * dt_g;
-        dparam[D] = ra * dt_d;
+        dparam[THETA1] = ra * pd.dq[0];
+        dparam[THETA2] = ra * pd.dq[1];
+        dparam[BETA] = ra * pd.dbeta;
+        dparam[D] = ra * pd.dd;
         LegPoint {
-            p: leg.a + ra * t,
+            p: leg.a + ra * pd.t,
             dparam,
             dmeas: [dq3 * leg.gain, dparam[THETA1], dparam[THETA2]],
         }

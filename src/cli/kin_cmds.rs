@@ -6,9 +6,9 @@ use clap::{Args, ValueEnum};
 use hexcal::io::robot_file::robot_to_toml;
 use hexcal::io::table::{self, encoder_columns, joint_columns, leg_columns, Group};
 use hexcal::kinematics::{fk, Kinematics};
-use hexcal::params::{match_params, N_PARAMS};
 use hexcal::robot::Pose;
-use hexcal::sim::{self, NoiseModel};
+use hexcal::sensors::NoiseModel;
+use hexcal::sim;
 use std::path::PathBuf;
 
 /// `hexcal example-robot`
@@ -65,7 +65,7 @@ pub fn ik(a: IkArgs) -> Result<(), CliError> {
                 a.poses.display()
             ))
         })?;
-        let raw = hexcal::sensors::raw(&robot, &kin.readings(&j))
+        let raw = hexcal::sensors::raw(&robot.setup.sensors, &kin.readings(&j))
             .map_err(|e| CliError(format!("{}:{line}: {e}", a.poses.display())))?;
         let mut row = table::readings_row(&raw);
         for q in &j.q {
@@ -170,13 +170,14 @@ pub fn perturb(a: PerturbArgs) -> Result<(), CliError> {
         )));
     }
     let mut robot = load_robot(&a.robot)?;
-    let mut keep = [false; N_PARAMS];
-    for pat in &a.keep {
-        for k in match_params(pat).map_err(|e| CliError(format!("--keep: {e}")))? {
-            keep[k] = true;
-        }
-    }
-    let amp = sim::paper_amplitudes().map(|x| x * a.scale);
+    let space = robot.geometry.space();
+    let keep = super::param_set("--keep", &a.keep)?
+        .mask(&space)
+        .map_err(|e| CliError(format!("--keep: {e}")))?;
+    let amp: Vec<f64> = sim::amplitudes(&robot.geometry)
+        .iter()
+        .map(|x| x * a.scale)
+        .collect();
     robot.geometry = sim::perturb(&robot.geometry, &amp, &keep, &mut sim::rng(a.seed));
     robot.name = format!(
         "{} (perturbed: seed {}, scale {})",
@@ -282,7 +283,7 @@ pub fn simulate(a: SimulateArgs) -> Result<(), CliError> {
                 a.poses.display()
             ))
         })?;
-        let raw = hexcal::sensors::raw(&robot, &s.readings)
+        let raw = hexcal::sensors::raw(&robot.setup.sensors, &s.readings)
             .map_err(|e| CliError(format!("{}:{line}: {e}", a.poses.display())))?;
         rows.push(table::measurement_row(&raw, &s.device));
     }

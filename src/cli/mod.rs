@@ -74,14 +74,21 @@ pub struct SigmaArgs {
     /// Encoder standard deviation (deg), overriding the noise model's.
     #[arg(long)]
     sigma_encoder: Option<f64>,
-    /// Device standard deviation per target-point coordinate (mm), overriding the noise model's.
+    /// Pose device's standard deviation per target-point coordinate (mm), overriding the noise model's.
     #[arg(long)]
     sigma_device: Option<f64>,
+    /// Position-only device's standard deviation per point coordinate (mm; default 0.005).
+    #[arg(long)]
+    sigma_point: Option<f64>,
 }
 
 impl SigmaArgs {
     /// Apply the overrides; zero is accepted only when `allow_zero`.
-    pub fn apply(&self, n: &mut hexcal::sim::NoiseModel, allow_zero: bool) -> Result<(), CliError> {
+    pub fn apply(
+        &self,
+        n: &mut hexcal::sensors::NoiseModel,
+        allow_zero: bool,
+    ) -> Result<(), CliError> {
         for (name, v, slot, to_internal) in [
             ("--sigma-leg", self.sigma_leg, &mut n.leg, 1.0),
             (
@@ -96,6 +103,7 @@ impl SigmaArgs {
                 &mut n.device_point,
                 1.0,
             ),
+            ("--sigma-point", self.sigma_point, &mut n.point, 1.0),
         ] {
             if let Some(v) = v {
                 if !(v.is_finite() && (v > 0.0 || (allow_zero && v == 0.0))) {
@@ -159,7 +167,7 @@ pub fn load_data(
 ) -> Result<hexcal::io::table::Dataset, CliError> {
     let mut data = hexcal::io::table::read_dataset_with(path, &read_options(units))?;
     data.warnings.iter().for_each(|w| warn(w));
-    hexcal::sensors::correct(robot, &mut data);
+    data.apply_sensor_maps(&robot.setup.sensors);
     Ok(data)
 }
 
@@ -178,6 +186,41 @@ pub fn load_robot(path: &Path) -> Result<Robot, CliError> {
     Ok(robot_file::read_robot(path)?)
 }
 
+/// A `--method` value: a built-in name, or a method file.
+pub fn load_method(value: &str) -> Result<hexcal::method::MethodSpec, CliError> {
+    match value.parse::<hexcal::method::Method>() {
+        Ok(m) => Ok(m.spec()),
+        Err(_) if Path::new(value).exists() => {
+            Ok(hexcal::io::method_file::read_method(Path::new(value))?)
+        }
+        Err(e) => Err(CliError(format!(
+            "--method: {e} (no file '{value}' exists either)"
+        ))),
+    }
+}
+
+/// Parameter patterns of an option, parsed once.
+pub fn param_set(option: &str, patterns: &[String]) -> Result<hexcal::params::ParamSet, CliError> {
+    hexcal::params::ParamSet::parse(patterns).map_err(|e| CliError(format!("{option}: {e}")))
+}
+
+/// Print to stdout; a closed stdout (`hexcal ... | head`) is not an error.
+pub fn print(text: &str) -> Result<(), CliError> {
+    use std::io::Write;
+    let mut so = std::io::stdout().lock();
+    match so.write_all(text.as_bytes()).and_then(|_| so.flush()) {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        Err(source) => Err(CliError(
+            FileError::Write {
+                path: "<stdout>".into(),
+                source,
+            }
+            .to_string(),
+        )),
+    }
+}
+
 /// Write a command's output to `--out` (atomically, never over an input)
 /// or to stdout.
 pub fn emit(out: &Option<PathBuf>, inputs: &[(&str, &Path)], text: &str) -> Result<(), CliError> {
@@ -187,21 +230,7 @@ pub fn emit(out: &Option<PathBuf>, inputs: &[(&str, &Path)], text: &str) -> Resu
             atomic::write_atomic(path, text.as_bytes())?;
             Ok(())
         }
-        None => {
-            use std::io::Write;
-            let mut so = std::io::stdout().lock();
-            so.write_all(text.as_bytes())
-                .and_then(|_| so.flush())
-                .map_err(|source| {
-                    CliError(
-                        FileError::Write {
-                            path: "<stdout>".into(),
-                            source,
-                        }
-                        .to_string(),
-                    )
-                })
-        }
+        None => print(text),
     }
 }
 

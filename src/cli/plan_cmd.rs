@@ -1,12 +1,11 @@
 //! `hexcal plan`: optimal measurement poses by DETMAX.
 
-use super::calib_cmds::{MethodArg, WeightsArg};
-use super::{check_outputs, emit, load_robot, CliError};
+use super::calib_cmds::WeightsArg;
+use super::{check_outputs, emit, load_method, load_robot, CliError};
 use clap::Args;
 use hexcal::calib::CalibrationOptions;
 use hexcal::design::{plan, PlanOptions};
 use hexcal::io::table;
-use hexcal::sim::NoiseModel;
 use std::path::PathBuf;
 
 /// `hexcal plan`
@@ -15,9 +14,9 @@ pub struct PlanArgs {
     /// Robot file (nominal parameters, limits, workspace box).
     #[arg(long)]
     robot: PathBuf,
-    /// Calibration method the poses are for.
-    #[arg(long, value_enum)]
-    method: MethodArg,
+    /// Calibration method the poses are for: m1, m2, m2-distance, m3, or a method file.
+    #[arg(long, value_name = "m1|m2|m2-distance|m3|FILE")]
+    method: String,
     /// Number of poses to choose.
     #[arg(long)]
     count: usize,
@@ -33,6 +32,9 @@ pub struct PlanArgs {
     /// Weighting of the residuals (as for calibrate).
     #[arg(long, value_enum, default_value = "paper")]
     weights: WeightsArg,
+    /// Standard deviations of the weights.
+    #[command(flatten)]
+    sigma: super::SigmaArgs,
     /// Output pose file.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -42,12 +44,9 @@ pub fn plan_cmd(a: PlanArgs) -> Result<(), CliError> {
     let inputs = [("--robot", a.robot.as_path())];
     check_outputs(&[&a.out], &inputs)?;
     let robot = load_robot(&a.robot)?;
-    let mut calib = CalibrationOptions::new(a.method.into());
+    let mut calib = CalibrationOptions::for_spec(load_method(&a.method)?);
     calib.ujoint_defects = !a.no_ujoint_defects;
-    calib.weights = match a.weights {
-        WeightsArg::Paper => Some(NoiseModel::paper()),
-        WeightsArg::None => None,
-    };
+    calib.weights = a.weights.noise(&a.sigma)?;
     let mut o = PlanOptions::new(calib, a.count);
     o.candidates = a.candidates;
     o.seed = a.seed;
@@ -63,7 +62,7 @@ pub fn plan_cmd(a: PlanArgs) -> Result<(), CliError> {
     let mut rc: Vec<f64> = p.random.iter().map(|q| q.condition_number).collect();
     let mut rs: Vec<f64> = p.random.iter().map(|q| q.median_std).collect();
     let (rl, rc, rs) = (med(&mut rl), med(&mut rc), med(&mut rs));
-    let name = o.calib.method.paper_name();
+    let name = &o.calib.method.name;
     eprintln!("hexcal plan: {} poses for {name} ({} unknowns) chosen from {} candidates by DETMAX ({} exchanges{})", a.count, p.unknowns, p.candidates, p.exchanges, if p.converged { ", converged" } else { ", exchange limit reached" });
     eprintln!(
         "{:<34} {:>14} {:>20}",
@@ -94,7 +93,7 @@ pub fn plan_cmd(a: PlanArgs) -> Result<(), CliError> {
     );
     let text = format!(
         "# hexcal plan --method {} --count {} --candidates {} --seed {}: log det {:.6} (random median {:.6})\n{}",
-        o.calib.method.name(),
+        a.method,
         a.count,
         a.candidates,
         a.seed,

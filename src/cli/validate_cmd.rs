@@ -3,7 +3,6 @@
 use super::calib_cmds::WeightsArg;
 use super::{check_outputs, emit, load_robot, CliError};
 use clap::Args;
-use hexcal::sim::NoiseModel;
 use hexcal::validate::{compare, reidentify_targets, Comparison};
 use serde_json::json;
 use std::path::PathBuf;
@@ -31,6 +30,9 @@ pub struct ValidateArgs {
     /// Weighting used when re-identifying the targets.
     #[arg(long, value_enum, default_value = "paper")]
     weights: WeightsArg,
+    /// Standard deviations of the weights.
+    #[command(flatten)]
+    sigma: super::SigmaArgs,
     /// JSON report.
     #[arg(long)]
     report: Option<PathBuf>,
@@ -118,10 +120,7 @@ pub fn validate_cmd(a: ValidateArgs) -> Result<(), CliError> {
         "carried_over": to_json(&carried),
     });
     if a.reidentify_targets {
-        let w = match a.weights {
-            WeightsArg::Paper => Some(NoiseModel::paper()),
-            WeightsArg::None => None,
-        };
+        let w = a.weights.noise(&a.sigma)?;
         let n2 = reidentify_targets(&nominal, &data, w)?;
         let c2 = reidentify_targets(&calibrated, &data, w)?;
         let re = compare(&n2, &c2, &data)?;
@@ -134,7 +133,7 @@ pub fn validate_cmd(a: ValidateArgs) -> Result<(), CliError> {
         emit(
             &Some(rp.clone()),
             &inputs,
-            &(serde_json::to_string_pretty(&report).expect("json") + "\n"),
+            &hexcal::report::json_text(&report),
         )?;
     }
     if let Some(hp) = &a.html {

@@ -5,15 +5,14 @@
 
 use super::detmax::{detmax, log_det, CandidateSet};
 use crate::calib::analysis;
-use crate::calib::calibrate::{equations, unknowns, weighting};
-use crate::calib::equations::Block;
-use crate::calib::problem::Problem;
-use crate::calib::{CalibError, CalibrationOptions};
+use crate::calib::forms::EvalError;
+use crate::calib::setup::Setup;
+use crate::calib::{CalibError, CalibrationOptions, Method};
 use crate::kinematics::Kinematics;
 use crate::robot::{Pose, Robot};
 use crate::rotation::euler_angles;
-use crate::sim::{self, NoiseModel, NotEnoughPoses};
-use nalgebra::DMatrix;
+use crate::sensors::NoiseModel;
+use crate::sim::{self, NotEnoughPoses};
 use rand::seq::index::sample;
 
 /// Settings of a plan.
@@ -61,18 +60,13 @@ pub enum PlanError {
     #[error(transparent)]
     Calib(#[from] CalibError),
     /// A candidate's equations could not be evaluated.
-    #[error("candidate pose {pose}: {reason}")]
-    NotComputable {
-        /// Candidate index.
-        pose: usize,
-        /// Why.
-        reason: String,
-    },
+    #[error("candidate pose: {0}")]
+    NotComputable(#[from] EvalError),
     /// Fewer poses or candidates than needed.
     #[error("method {method} needs at least {min} poses; asked for {count} out of {candidates} candidates")]
     TooFew {
         /// Method name.
-        method: &'static str,
+        method: String,
         /// Minimum poses.
         min: usize,
         /// Asked.
@@ -167,55 +161,50 @@ pub fn on_boundary(kin: &Kinematics, robot: &Robot, pose: &Pose, frac: f64) -> b
     }) || j.sphere.iter().any(|s| *s > lim.sjoint * (1.0 - frac))
 }
 
-/// Choose `opts.count` poses for calibrating `robot` with `opts.calib`.
-pub fn plan(
-    robot: &Robot,
-    opts: &PlanOptions,
-    progress: &mut dyn FnMut(&str),
-) -> Result<Plan, PlanError> {
-    let method = opts.calib.method;
-    if opts.count < method.min_poses() || opts.candidates < opts.count {
-        return Err(PlanError::TooFew {
-            method: method.name(),
-            min: method.min_poses(),
-            count: opts.count,
-            candidates: opts.candidates,
-        });
-    }
-    let kin = Kinematics::new(robot);
-    // Half the candidates uniform in the box (the random designs compared
-    // with are drawn from these), half pushed to its faces.
+/// Draw `opts.candidates` reachable candidate poses: half uniform in the
+/// workspace box (the random designs compared with are drawn from these),
+/// half pushed to its faces.
+fn candidates(kin: &Kinematics, robot: &Robot, opts: &PlanOptions) -> Result<Vec<Pose>, PlanError> {
     let ws = &robot.workspace;
     let uniform = opts.candidates / 2;
-    let mut poses = sim::random_poses(&kin, ws, uniform, &mut sim::rng(opts.seed))?;
+    let mut poses = sim::random_poses(kin, ws, uniform, &mut sim::rng(opts.seed))?;
     poses.extend(sim::reachable_poses(
-        &kin,
+        kin,
         opts.candidates - uniform,
         &mut sim::rng(opts.seed.wrapping_add(3)),
         |rng| sim::random_boundary_pose(ws, opts.boundary_share, rng),
     )?);
-    progress(&format!("drew {} reachable candidate poses", poses.len()));
+    Ok(poses)
+}
+
+/// The column-scaled information factors of every candidate (each with
+/// its per-configuration unknowns eliminated), at the robot file's
+/// parameters.
+fn candidate_blocks(
+    robot: &Robot,
+    poses: &[Pose],
+    opts: &PlanOptions,
+) -> Result<CandidateSet, PlanError> {
+    let kin = Kinematics::new(robot);
     let mut rng = sim::rng(0);
     let samples: Vec<_> = poses
         .iter()
         .map(|p| sim::simulate_pose(&kin, p, &NoiseModel::none(), &mut rng).expect("reachable"))
         .collect();
     let data = sim::dataset(&samples, "candidates");
-    let param = unknowns(robot, &opts.calib)?;
-    let eqs = equations(method, &data, weighting(&opts.calib, &param));
-    let all: Vec<usize> = (0..param.coords.len()).collect();
-    let problem = Problem::new(eqs.as_ref(), &param, all);
-    let n = problem.active.len();
-    let m = eqs.residuals_per_pose();
+    let mut calib = opts.calib.clone();
+    calib.min_poses = Some(1);
+    let setup = Setup::new(robot, &data, &calib)?;
+    let problem = setup.problem(setup.all())?;
+    let n = problem.dim();
     let model = problem.model(&vec![0.0; n]);
-    let mut j = DMatrix::zeros(poses.len() * m, n);
-    let mut block = Block::new();
-    let mut rows = DMatrix::zeros(m, n);
-    for k in 0..poses.len() {
-        problem
-            .pose_rows(&model, k, &mut block, &mut rows)
-            .map_err(|reason| PlanError::NotComputable { pose: k, reason })?;
-        j.rows_mut(k * m, m).copy_from(&rows);
+    let first = problem.information_factor(&model, 0)?;
+    let m = first.nrows();
+    let mut j = nalgebra::DMatrix::zeros(poses.len() * m, n);
+    j.rows_mut(0, m).copy_from(&first);
+    for k in 1..poses.len() {
+        j.rows_mut(k * m, m)
+            .copy_from(&problem.information_factor(&model, k)?);
     }
     // Column scaling: unit mean square per candidate.
     let kf = poses.len() as f64;
@@ -225,9 +214,33 @@ pub fn plan(
             j.column_mut(c).scale_mut(kf.sqrt() / norm);
         }
     }
-    let cands = CandidateSet { j, m };
+    Ok(CandidateSet { j, m })
+}
+
+/// Choose `opts.count` poses for calibrating `robot` with `opts.calib`.
+pub fn plan(
+    robot: &Robot,
+    opts: &PlanOptions,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Plan, PlanError> {
+    let method = &opts.calib.method;
+    let min = method.builtin.map_or(1, Method::min_poses);
+    if opts.count < min || opts.candidates < opts.count {
+        return Err(PlanError::TooFew {
+            method: method.cli_name().to_string(),
+            min,
+            count: opts.count,
+            candidates: opts.candidates,
+        });
+    }
+    let kin = Kinematics::new(robot);
+    let poses = candidates(&kin, robot, opts)?;
+    progress(&format!("drew {} reachable candidate poses", poses.len()));
+    let cands = candidate_blocks(robot, &poses, opts)?;
+    let n = cands.j.ncols();
     progress(&format!(
-        "computed the {m} x {n} Jacobian block of every candidate"
+        "computed the {} x {n} Jacobian block of every candidate",
+        cands.m
     ));
     let mut srng = sim::rng(opts.seed.wrapping_add(1));
     let start: Vec<usize> = sample(&mut srng, cands.len(), opts.count).into_vec();
@@ -237,6 +250,7 @@ pub fn plan(
         report.exchanges,
         report.log_det_history.last().copied().unwrap_or(f64::NAN)
     ));
+    let uniform = opts.candidates / 2;
     let mut rrng = sim::rng(opts.seed.wrapping_add(2));
     let random: Vec<DesignQuality> = (0..opts.random_designs)
         .map(|_| {

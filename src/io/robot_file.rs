@@ -2,9 +2,8 @@
 //! `docs/formats.md`): reading with line-precise errors, and writing.
 
 use super::{line_column, FileError};
-use crate::params::Tolerance;
-use crate::params::{Geometry, Leg, Target};
-use crate::robot::{Limits, Robot, SensorMaps, Workspace};
+use crate::params::{Geometry, Leg, ParamSet, ParamSpace, Target, Tolerance, MAX_POINTS};
+use crate::robot::{CalibrationSetup, Limits, Robot, SensorMaps, Workspace};
 use nalgebra::Vector3;
 use serde::Deserialize;
 use std::fmt::Write as _;
@@ -58,6 +57,7 @@ struct RawTarget {
     ra0: Option<Spanned<[f64; 3]>>,
     b0: Option<Spanned<[f64; 3]>>,
     rb0: Option<Spanned<[f64; 3]>>,
+    points: Option<Spanned<Vec<[f64; 3]>>>,
 }
 
 #[derive(Deserialize)]
@@ -148,17 +148,31 @@ type RawPriors = Option<std::collections::BTreeMap<String, Spanned<RawTolerance>
 type RawBounds = Option<std::collections::BTreeMap<String, Spanned<[f64; 2]>>>;
 
 /// Priors and bounds, in the order of their (sorted) keys.
-pub type PriorsAndBounds = (Vec<(String, Tolerance)>, Vec<(String, [f64; 2])>);
+pub type PriorsAndBounds = (Vec<(ParamSet, Tolerance)>, Vec<(ParamSet, [f64; 2])>);
+
+/// A key of `[prior]` or `[bounds]` as a parameter set of `space`.
+fn key_set(
+    ck: &Checker,
+    table: &str,
+    pat: &str,
+    at: usize,
+    space: &ParamSpace,
+) -> Result<ParamSet, FileError> {
+    let set = ParamSet::parse([pat]).map_err(|e| ck.at(at, format!("[{table}]: {e}")))?;
+    set.resolve(space)
+        .map_err(|e| ck.at(at, format!("[{table}]: {e}")))?;
+    Ok(set)
+}
 
 fn convert_priors(
     ck: &Checker,
     prior: &RawPriors,
     bounds: &RawBounds,
+    space: &ParamSpace,
 ) -> Result<PriorsAndBounds, FileError> {
     let mut priors = Vec::new();
     for (pat, v) in prior.iter().flatten() {
-        crate::params::match_params(pat)
-            .map_err(|e| ck.at(v.span().start, format!("[prior]: {e}")))?;
+        let set = key_set(ck, "prior", pat, v.span().start, space)?;
         let bad = || {
             ck.at(v.span().start, format!("[prior] '{pat}': expected a positive tolerance in the parameter's unit (2.0) or a percentage (\"10%\")"))
         };
@@ -174,13 +188,12 @@ fn convert_priors(
             },
             _ => return Err(bad()),
         };
-        priors.push((pat.clone(), tol));
+        priors.push((set, tol));
     }
     let mut out_bounds = Vec::new();
     for (pat, v) in bounds.iter().flatten() {
-        crate::params::match_params(pat)
-            .map_err(|e| ck.at(v.span().start, format!("[bounds]: {e}")))?;
-        out_bounds.push((pat.clone(), ck.range(&format!("bounds.{pat}"), v)?));
+        let set = key_set(ck, "bounds", pat, v.span().start, space)?;
+        out_bounds.push((set, ck.range(&format!("bounds.{pat}"), v)?));
     }
     Ok((priors, out_bounds))
 }
@@ -193,8 +206,8 @@ struct RawPriorFile {
 }
 
 /// Read a prior file (`--prior FILE`): `[prior]` and `[bounds]` tables as in
-/// the robot file.
-pub fn read_priors(path: &Path) -> Result<PriorsAndBounds, FileError> {
+/// the robot file, for a robot with parameters `space`.
+pub fn read_priors(path: &Path, space: &ParamSpace) -> Result<PriorsAndBounds, FileError> {
     let label = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|source| FileError::Read {
         path: label.clone(),
@@ -211,7 +224,7 @@ pub fn read_priors(path: &Path) -> Result<PriorsAndBounds, FileError> {
             message: e.message().to_string(),
         },
     })?;
-    convert_priors(&ck, &raw.prior, &raw.bounds)
+    convert_priors(&ck, &raw.prior, &raw.bounds, space)
 }
 
 /// Read a robot file from disk.
@@ -311,6 +324,9 @@ pub fn parse_robot(text: &str, path: &str) -> Result<Robot, FileError> {
         if let Some(v) = &t.rb0 {
             target.rb0 = rad3(ck.finite("target.rb0", v)?);
         }
+        if let Some(v) = &t.points {
+            target.points = target_points(&ck, v)?;
+        }
     }
     let lim = &raw.limits;
     let stroke = ck.range("limits.stroke", &lim.stroke)?;
@@ -348,19 +364,49 @@ pub fn parse_robot(text: &str, path: &str) -> Result<Robot, FileError> {
     };
     let legs: [Leg; 6] = legs.try_into().expect("six legs checked above");
     let geometry = Geometry { legs, target };
-    if let Some(why) = crate::calib::gauge::degenerate(&geometry) {
-        return Err(ck.at(raw.leg.span().start, format!("[[leg]] tables: {why}")));
+    if let Err(why) = crate::params::degenerate(&geometry) {
+        let points = raw.target.as_ref().and_then(|t| t.points.as_ref());
+        let (at, place) = match (&why, points) {
+            (crate::params::GeometryError::CoincidentPoints { .. }, Some(p)) => {
+                (p.span().start, "[target] points")
+            }
+            _ => (raw.leg.span().start, "[[leg]] tables"),
+        };
+        return Err(ck.at(at, format!("{place}: {why}")));
     }
-    let (priors, bounds) = convert_priors(&ck, &raw.prior, &raw.bounds)?;
+    let (priors, bounds) = convert_priors(&ck, &raw.prior, &raw.bounds, &geometry.space())?;
     Ok(Robot {
         name: raw.name,
         geometry,
         limits,
         workspace,
-        priors,
-        bounds,
-        sensors,
+        setup: CalibrationSetup {
+            priors,
+            bounds,
+            sensors,
+        },
     })
+}
+
+/// The `[target] points` list: finite coordinates, at most [`MAX_POINTS`].
+fn target_points(ck: &Checker, v: &Spanned<Vec<[f64; 3]>>) -> Result<Vec<Vector3<f64>>, FileError> {
+    let pts = v.get_ref();
+    if pts.len() > MAX_POINTS {
+        return Err(ck.at(
+            v.span().start,
+            format!(
+                "key 'target.points': at most {MAX_POINTS} points, found {}",
+                pts.len()
+            ),
+        ));
+    }
+    if let Some(x) = pts.iter().flatten().find(|x| !x.is_finite()) {
+        return Err(ck.at(
+            v.span().start,
+            format!("key 'target.points': expected finite numbers, found {x}"),
+        ));
+    }
+    Ok(pts.iter().map(|p| vec3(*p)).collect())
 }
 
 fn num(x: f64) -> String {
@@ -396,7 +442,7 @@ pub fn robot_to_toml(robot: &Robot) -> String {
         let _ = writeln!(s, "theta2 = {}", num(leg.theta2.to_degrees()));
         let _ = writeln!(s, "beta = {}", num(leg.beta.to_degrees()));
         let _ = writeln!(s, "d = {}", num(leg.d));
-        let maps = &robot.sensors[i];
+        let maps = &robot.setup.sensors[i];
         for (k, c) in [
             ("poly_l", &maps.leg),
             ("poly_phi1", &maps.phi1),
@@ -413,6 +459,10 @@ pub fn robot_to_toml(robot: &Robot) -> String {
     let _ = writeln!(s, "ra0 = {}", arr(&deg3(&t.ra0)));
     let _ = writeln!(s, "b0 = {}", arr(t.b0.as_slice()));
     let _ = writeln!(s, "rb0 = {}", arr(&deg3(&t.rb0)));
+    if !t.points.is_empty() {
+        let pts: Vec<String> = t.points.iter().map(|p| arr(p.as_slice())).collect();
+        let _ = writeln!(s, "points = [{}]", pts.join(", "));
+    }
     let l = &robot.limits;
     let _ = writeln!(s, "\n[limits]");
     let _ = writeln!(s, "stroke = {}", arr(&l.stroke));
@@ -437,23 +487,25 @@ pub fn robot_to_toml(robot: &Robot) -> String {
             arr(&[r[0].to_degrees(), r[1].to_degrees()])
         );
     }
-    if !robot.priors.is_empty() {
+    let setup = &robot.setup;
+    if !setup.priors.is_empty() {
         let _ = writeln!(s, "\n[prior]");
-        for (pat, t) in &robot.priors {
+        for (set, t) in &setup.priors {
+            let pat = toml_string(&set.describe().join(","));
             match t {
                 Tolerance::Absolute(x) => {
-                    let _ = writeln!(s, "{} = {}", toml_string(pat), num(*x));
+                    let _ = writeln!(s, "{pat} = {}", num(*x));
                 }
                 Tolerance::Relative(r) => {
-                    let _ = writeln!(s, "{} = \"{}%\"", toml_string(pat), r * 100.0);
+                    let _ = writeln!(s, "{pat} = \"{}%\"", r * 100.0);
                 }
             }
         }
     }
-    if !robot.bounds.is_empty() {
+    if !setup.bounds.is_empty() {
         let _ = writeln!(s, "\n[bounds]");
-        for (pat, b) in &robot.bounds {
-            let _ = writeln!(s, "{} = {}", toml_string(pat), arr(b));
+        for (set, b) in &setup.bounds {
+            let _ = writeln!(s, "{} = {}", toml_string(&set.describe().join(",")), arr(b));
         }
     }
     s

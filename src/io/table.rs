@@ -4,7 +4,9 @@
 
 use super::FileError;
 use crate::kinematics::Readings;
-use crate::robot::Pose;
+use crate::method::{DeviceKind, JointStatus, MethodSpec};
+use crate::params::MAX_POINTS;
+use crate::robot::{Pose, SensorMaps};
 use std::collections::HashMap;
 use std::path::Path;
 
@@ -95,13 +97,54 @@ pub struct ReadOptions {
 /// Largest deviation of a quaternion's norm from 1 that is accepted.
 pub const QUATERNION_TOLERANCE: f64 = 1e-6;
 
-const N_SLOTS: usize = 31;
 const S_LEGS: usize = 0;
 const S_PHI: usize = 6;
 const S_POS: usize = 18;
 const S_EULER: usize = 21;
 const S_QUAT: usize = 24;
 const S_ROTVEC: usize = 28;
+const S_POINTS: usize = 31;
+const S_EXPERIMENT: usize = S_POINTS + 3 * MAX_POINTS;
+const N_SLOTS: usize = S_EXPERIMENT + 1;
+
+/// Column names of the device's target-point readings `p1.x, p1.y, p1.z,
+/// p2.x, ...` for `count` points.
+pub fn point_columns(count: usize) -> Vec<String> {
+    (1..=count)
+        .flat_map(|k| ["x", "y", "z"].map(|c| format!("p{k}.{c}")))
+        .collect()
+}
+
+/// The measurement columns a method needs for a robot with `points`
+/// target points (`rz, ry, rx` stand for any rotation representation).
+pub fn method_columns(spec: &MethodSpec, points: usize) -> Vec<String> {
+    let mut c = Vec::new();
+    for (i, leg) in spec.joints.iter().enumerate() {
+        if leg[2] == JointStatus::Measured {
+            c.push(format!("L{}", i + 1));
+        }
+    }
+    for (i, leg) in spec.joints.iter().enumerate() {
+        for j in 0..2 {
+            if leg[j] == JointStatus::Measured {
+                c.push(format!("phi{}.{}", i + 1, j + 1));
+            }
+        }
+    }
+    match spec.device {
+        DeviceKind::Pose => c.extend(POSE_COLUMNS.map(String::from)),
+        DeviceKind::Points => c.extend(point_columns(points)),
+        DeviceKind::None => {}
+    }
+    if spec.has_constraints() {
+        c.push(EXPERIMENT_COLUMN.to_string());
+    }
+    c
+}
+
+/// The column that numbers experiments (configurations sharing the values
+/// of constrained joints).
+pub const EXPERIMENT_COLUMN: &str = "experiment";
 
 fn slot_names() -> Vec<String> {
     let mut v = leg_columns();
@@ -113,6 +156,8 @@ fn slot_names() -> Vec<String> {
         .iter()
         .map(|s| s.to_string()),
     );
+    v.extend(point_columns(MAX_POINTS));
+    v.push(EXPERIMENT_COLUMN.to_string());
     v
 }
 
@@ -129,11 +174,18 @@ struct Header {
     rotation: Option<Rotation>,
     warnings: Vec<String>,
     unit: LengthUnit,
+    points: usize,
+    line: usize,
+    fields: Vec<String>,
 }
 
 impl Header {
     fn all(&self, range: std::ops::Range<usize>) -> bool {
         range.into_iter().all(|i| self.present[i])
+    }
+
+    fn any(&self, range: std::ops::Range<usize>) -> bool {
+        range.into_iter().any(|i| self.present[i])
     }
 
     fn has_pose(&self) -> bool {
@@ -243,6 +295,9 @@ fn stream<R: std::io::BufRead>(
         rotation: None,
         warnings: Vec::new(),
         unit,
+        points: 0,
+        line: header_line,
+        fields: header.iter().map(str::to_string).collect(),
     };
     let mut field_slot: Vec<Option<usize>> = Vec::with_capacity(header.len());
     let mut seen: HashMap<&str, usize> = HashMap::new();
@@ -309,6 +364,7 @@ fn stream<R: std::io::BufRead>(
         ));
     }
     h.rotation = reps.first().copied();
+    h.points = point_count(&h, label, header_line)?;
     let mut record = csv::StringRecord::new();
     let mut values = [f64::NAN; N_SLOTS];
     let mut rows = 0usize;
@@ -365,6 +421,43 @@ fn stream<R: std::io::BufRead>(
         });
     }
     Ok(h)
+}
+
+/// The number of target points with columns: `p1 .. pK` each complete.
+fn point_count(h: &Header, label: &str, header_line: usize) -> Result<usize, FileError> {
+    let names = slot_names();
+    let mut count = 0;
+    for k in 0..MAX_POINTS {
+        let r = S_POINTS + 3 * k..S_POINTS + 3 * k + 3;
+        if !h.any(r.clone()) {
+            continue;
+        }
+        let missing: Vec<&str> = r
+            .filter(|&i| !h.present[i])
+            .map(|i| names[i].as_str())
+            .collect();
+        if !missing.is_empty() {
+            return Err(at(
+                label,
+                header_line,
+                None,
+                format!(
+                    "incomplete target-point columns: {} missing",
+                    missing.join(",")
+                ),
+            ));
+        }
+        if count != k {
+            return Err(at(
+                label,
+                header_line,
+                None,
+                format!("target-point columns p{} are present but p{} are not: number the points from 1 without gaps", k + 1, count + 1),
+            ));
+        }
+        count = k + 1;
+    }
+    Ok(count)
 }
 
 /// The pose of a row (positions converted to mm).
@@ -480,24 +573,37 @@ pub fn parse_poses<R: std::io::BufRead>(
     })
 }
 
-/// A measurement file: per-pose sensor readings (internal units) and the
-/// external device's reading, each group present or not.
+/// A measurement file: per-configuration sensor readings (internal units)
+/// and the external device's readings, each group present or not.
 #[derive(Clone, Debug)]
 pub struct Dataset {
     /// File the data came from.
     pub path: String,
-    /// File line of each pose.
+    /// File line of each configuration.
     pub lines: Vec<usize>,
-    /// `L1..L6` per pose, if all six columns are present.
+    /// `L1..L6` per configuration, if any of the six columns is present
+    /// (an absent column holds NaN; see [`Dataset::columns`]).
     pub legs: Option<Vec<[f64; 6]>>,
-    /// `phi_i1, phi_i2` per leg and pose (rad), if all twelve are present.
+    /// `phi_i1, phi_i2` per leg and configuration (rad), if any encoder
+    /// column is present (absent ones hold NaN).
     pub encoders: Option<Vec<[[f64; 2]; 6]>>,
-    /// Device reading (`b0` relative to `a0`) per pose, if present.
+    /// Device pose reading (`b0` relative to `a0`) per configuration.
     pub device: Option<Vec<Pose>>,
+    /// Device target-point readings (mm, in frame `a0`): `point_count`
+    /// consecutive points per configuration.
+    pub points: Option<Vec<nalgebra::Vector3<f64>>>,
+    /// Number of target points per configuration in `points`.
+    pub point_count: usize,
+    /// Experiment number of each configuration (`experiment` column).
+    pub experiment: Option<Vec<i64>>,
     /// The recognised measurement columns present in the file.
     pub columns: Vec<String>,
     /// Warnings (unknown columns).
     pub warnings: Vec<String>,
+    /// Line of the header.
+    pub header_line: usize,
+    /// The header's field names in file order.
+    pub fields: Vec<String>,
 }
 
 /// A command needs columns the measurement file does not have.
@@ -515,12 +621,12 @@ pub struct MissingColumns {
 }
 
 impl Dataset {
-    /// Number of poses.
+    /// Number of configurations.
     pub fn len(&self) -> usize {
         self.lines.len()
     }
 
-    /// Whether there are no poses.
+    /// Whether there are no configurations.
     pub fn is_empty(&self) -> bool {
         self.lines.is_empty()
     }
@@ -528,39 +634,87 @@ impl Dataset {
     /// Check that every column of `groups` is present; the error names
     /// exactly the absent ones.
     pub fn require(&self, groups: &[Group], purpose: &str) -> Result<(), MissingColumns> {
-        let mut needed = Vec::new();
-        let mut lacking = Vec::new();
-        for g in groups {
-            for c in g.columns() {
-                if !self.columns.contains(&c) {
-                    lacking.push(c.clone());
-                }
-                needed.push(c);
-            }
-        }
+        let needed: Vec<String> = groups.iter().flat_map(|g| g.columns()).collect();
+        self.require_columns(&needed, purpose)
+    }
+
+    /// Check that every named column is present (`rz, ry, rx` stand for any
+    /// rotation representation of the device).
+    pub fn require_columns(&self, needed: &[String], purpose: &str) -> Result<(), MissingColumns> {
+        let lacking: Vec<String> = needed
+            .iter()
+            .filter(|c| !self.columns.contains(c))
+            .cloned()
+            .collect();
         if lacking.is_empty() {
             Ok(())
         } else {
             Err(MissingColumns {
                 path: self.path.clone(),
                 purpose: purpose.to_string(),
-                needed,
+                needed: needed.to_vec(),
                 lacking,
             })
         }
     }
 
-    /// Readings of pose `k` (requires legs and encoders).
+    /// Whether a column is present.
+    pub fn has(&self, column: &str) -> bool {
+        self.columns.iter().any(|c| c == column)
+    }
+
+    /// 1-based field number of a column in the header, if present.
+    pub fn field(&self, column: &str) -> Option<usize> {
+        self.fields.iter().position(|f| f == column).map(|k| k + 1)
+    }
+
+    /// Readings of configuration `k` (requires legs and encoders).
     pub fn readings(&self, k: usize) -> Option<Readings> {
         Some(Readings {
             legs: self.legs.as_ref()?[k],
             phi: self.encoders.as_ref()?[k],
         })
     }
+
+    /// The target-point readings of configuration `k`.
+    pub fn points_at(&self, k: usize) -> &[nalgebra::Vector3<f64>] {
+        match &self.points {
+            Some(p) => &p[k * self.point_count..(k + 1) * self.point_count],
+            None => &[],
+        }
+    }
+
+    /// Replace the raw leg and encoder readings by the values of the
+    /// robot's sensor maps (no-op without maps).
+    pub fn apply_sensor_maps(&mut self, maps: &[SensorMaps; 6]) {
+        use crate::sensors::poly;
+        if maps
+            .iter()
+            .all(|m| m.leg.is_empty() && m.phi1.is_empty() && m.phi2.is_empty())
+        {
+            return;
+        }
+        if let Some(legs) = &mut self.legs {
+            for row in legs.iter_mut() {
+                for (i, l) in row.iter_mut().enumerate() {
+                    *l = poly(&maps[i].leg, *l);
+                }
+            }
+        }
+        if let Some(enc) = &mut self.encoders {
+            for row in enc.iter_mut() {
+                for (i, p) in row.iter_mut().enumerate() {
+                    p[0] = poly(&maps[i].phi1, p[0].to_degrees()).to_radians();
+                    p[1] = poly(&maps[i].phi2, p[1].to_degrees()).to_radians();
+                }
+            }
+        }
+    }
 }
 
-/// Read a measurement file (any subset of `L1..L6`, `phi1.1..phi6.2`, and
-/// the device pose `x,y,z` with one rotation representation).
+/// Read a measurement file (any subset of `L1..L6`, `phi1.1..phi6.2`, the
+/// device pose `x,y,z` with one rotation representation, target points
+/// `p1.x..`, and `experiment`).
 pub fn read_dataset(path: &Path) -> Result<Dataset, FileError> {
     read_dataset_with(path, &ReadOptions::default())
 }
@@ -572,14 +726,91 @@ pub fn read_dataset_with(path: &Path, opts: &ReadOptions) -> Result<Dataset, Fil
 }
 
 /// Parse a measurement file from a reader; `label` names it in errors.
-/// Rows are converted to typed per-pose values as they are read, so the
-/// file's content is held once.
+/// Rows are converted to typed per-configuration values as they are read,
+/// so the file's content is held once.
 pub fn parse_dataset<R: std::io::BufRead>(
     reader: R,
     label: &str,
     opts: &ReadOptions,
 ) -> Result<Dataset, FileError> {
     parse_dataset_sized(reader, label, opts, None)
+}
+
+/// Typed per-configuration vectors filled while reading.
+#[derive(Default)]
+struct Columns {
+    legs: Vec<[f64; 6]>,
+    encoders: Vec<[[f64; 2]; 6]>,
+    device: Vec<Pose>,
+    points: Vec<nalgebra::Vector3<f64>>,
+    experiment: Vec<i64>,
+    lines: Vec<usize>,
+}
+
+impl Columns {
+    fn reserve(&mut self, h: &Header, est: usize) {
+        if h.any(S_LEGS..S_LEGS + 6) {
+            self.legs.reserve_exact(est);
+        }
+        if h.any(S_PHI..S_PHI + 12) {
+            self.encoders.reserve_exact(est);
+        }
+        if h.has_pose() {
+            self.device.reserve_exact(est);
+        }
+        self.points.reserve_exact(est * h.points);
+        if h.present[S_EXPERIMENT] {
+            self.experiment.reserve_exact(est);
+        }
+    }
+
+    fn push(
+        &mut self,
+        h: &Header,
+        line: usize,
+        v: &[f64; N_SLOTS],
+        label: &str,
+    ) -> Result<(), FileError> {
+        if h.any(S_LEGS..S_LEGS + 6) {
+            self.legs.push(std::array::from_fn(|i| v[S_LEGS + i]));
+        }
+        if h.any(S_PHI..S_PHI + 12) {
+            self.encoders.push(std::array::from_fn(|i| {
+                [
+                    v[S_PHI + 2 * i].to_radians(),
+                    v[S_PHI + 2 * i + 1].to_radians(),
+                ]
+            }));
+        }
+        if h.has_pose() {
+            self.device.push(row_pose(h, v, label, line)?);
+        }
+        let f = h.unit.to_mm();
+        for k in 0..h.points {
+            let o = S_POINTS + 3 * k;
+            self.points
+                .push(nalgebra::Vector3::new(v[o], v[o + 1], v[o + 2]) * f);
+        }
+        if h.present[S_EXPERIMENT] {
+            let e = v[S_EXPERIMENT];
+            if e.fract() != 0.0 || e.abs() > 1e15 {
+                let col = h
+                    .fields
+                    .iter()
+                    .position(|c| c == EXPERIMENT_COLUMN)
+                    .map(|c| c + 1);
+                return Err(at(
+                    label,
+                    line,
+                    col,
+                    format!("column 'experiment': expected a whole number, found {e}"),
+                ));
+            }
+            self.experiment.push(e as i64);
+        }
+        self.lines.push(line);
+        Ok(())
+    }
 }
 
 fn parse_dataset_sized<R: std::io::BufRead>(
@@ -591,40 +822,15 @@ fn parse_dataset_sized<R: std::io::BufRead>(
     // Reserve once from the file size, so a large file is not held in
     // vectors grown by doubling.
     let est = estimate_rows(&mut reader, size);
-    let mut legs = Vec::new();
-    let mut encoders = Vec::new();
-    let mut device = Vec::new();
-    let mut lines = Vec::with_capacity(est);
+    let mut cols = Columns::default();
+    cols.lines.reserve_exact(est);
     let mut reserved = est == 0;
     let h = stream(reader, label, opts, |h, line, v| {
         if !reserved {
             reserved = true;
-            if h.all(S_LEGS..S_LEGS + 6) {
-                legs.reserve_exact(est);
-            }
-            if h.all(S_PHI..S_PHI + 12) {
-                encoders.reserve_exact(est);
-            }
-            if h.has_pose() {
-                device.reserve_exact(est);
-            }
+            cols.reserve(h, est);
         }
-        if h.all(S_LEGS..S_LEGS + 6) {
-            legs.push(std::array::from_fn(|i| v[S_LEGS + i]));
-        }
-        if h.all(S_PHI..S_PHI + 12) {
-            encoders.push(std::array::from_fn(|i| {
-                [
-                    v[S_PHI + 2 * i].to_radians(),
-                    v[S_PHI + 2 * i + 1].to_radians(),
-                ]
-            }));
-        }
-        if h.has_pose() {
-            device.push(row_pose(h, v, label, line)?);
-        }
-        lines.push(line);
-        Ok(())
+        cols.push(h, line, v, label)
     })?;
     let names = slot_names();
     let mut columns: Vec<String> = (0..S_POS)
@@ -640,14 +846,23 @@ fn parse_dataset_sized<R: std::io::BufRead>(
         // Any rotation representation provides the canonical device columns.
         columns.extend(["rz", "ry", "rx"].iter().map(|s| s.to_string()));
     }
+    columns.extend(point_columns(h.points));
+    if h.present[S_EXPERIMENT] {
+        columns.push(EXPERIMENT_COLUMN.to_string());
+    }
     Ok(Dataset {
         path: label.to_string(),
-        legs: h.all(S_LEGS..S_LEGS + 6).then_some(legs),
-        encoders: h.all(S_PHI..S_PHI + 12).then_some(encoders),
-        device: h.has_pose().then_some(device),
-        lines,
+        legs: h.any(S_LEGS..S_LEGS + 6).then_some(cols.legs),
+        encoders: h.any(S_PHI..S_PHI + 12).then_some(cols.encoders),
+        device: h.has_pose().then_some(cols.device),
+        points: (h.points > 0).then_some(cols.points),
+        point_count: h.points,
+        experiment: h.present[S_EXPERIMENT].then_some(cols.experiment),
+        lines: cols.lines,
         columns,
         warnings: h.warnings,
+        header_line: h.line,
+        fields: h.fields,
     })
 }
 

@@ -112,7 +112,7 @@ pub fn newton(
     if legs.iter().any(|x| !x.is_finite()) {
         return Err(FkError::NonFinite);
     }
-    let targets: [f64; 6] = std::array::from_fn(|i| kin.legs[i].gain * legs[i] + kin.legs[i].l);
+    let targets: [f64; 6] = std::array::from_fn(|i| kin.legs[i].q3_from_reading(legs[i]));
     let mut pose = *start;
     let mut jac = Matrix6::zeros();
     let mut r = leg_residuals(kin, &targets, &pose, Some(&mut jac)).map_err(FkError::Start)?;

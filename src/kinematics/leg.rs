@@ -17,6 +17,35 @@ pub enum LegInverseError {
     /// A non-finite value reached the leg inverse.
     #[error("non-finite input")]
     NonFinite,
+    /// The joint values do not depend smoothly on the point (a leg
+    /// singularity: zero length or a leg along the first U-joint axis).
+    #[error("the leg is at a singular configuration")]
+    Singular,
+}
+
+/// `T_i` and its derivatives (leg frame).
+#[derive(Clone, Copy, Debug)]
+pub struct PositionDerivatives {
+    /// `T_i`.
+    pub t: Vector3<f64>,
+    /// `dT / dq_1`, `dT / dq_2`, `dT / dq_3`.
+    pub dq: [Vector3<f64>; 3],
+    /// `dT / dbeta`.
+    pub dbeta: Vector3<f64>,
+    /// `dT / dd`.
+    pub dd: Vector3<f64>,
+}
+
+/// Derivatives of the joint values `q_1, q_2, q_3` of the leg inverse.
+#[derive(Clone, Copy, Debug)]
+pub struct JointDerivatives {
+    /// `dq / dv`: row `j` is the gradient of `q_j` with respect to the
+    /// point in the leg frame.
+    pub dv: Matrix3<f64>,
+    /// `dq / dbeta` at fixed `v`.
+    pub dbeta: Vector3<f64>,
+    /// `dq / dd` at fixed `v`.
+    pub dd: Vector3<f64>,
 }
 
 /// The constant part of one leg's chain, precomputed from its parameters.
@@ -70,6 +99,71 @@ impl LegModel {
         let (xg, yg) = (-y * self.sin_g, y * self.cos_g);
         let (s1, c1) = q[0].sin_cos();
         Vector3::new(xg, c1 * yg - s1 * z, s1 * yg + c1 * z)
+    }
+
+    /// `q_i3` for a leg-sensor reading: `gain * L + l`.
+    #[inline]
+    pub fn q3_from_reading(&self, reading: f64) -> f64 {
+        self.gain * reading + self.l
+    }
+
+    /// The leg-sensor reading for a prismatic joint value: `(q3 - l) / gain`.
+    #[inline]
+    pub fn reading_from_q3(&self, q3: f64) -> f64 {
+        (q3 - self.l) / self.gain
+    }
+
+    /// `T_i` and its derivatives with respect to the joint values, to
+    /// `beta` and to `d` (all in the leg frame).
+    pub fn position_derivatives(&self, q: &LegJoints) -> PositionDerivatives {
+        let (s2, c2) = q[1].sin_cos();
+        let q3 = q[2];
+        let rxq = rx(q[0]);
+        let rzg = Matrix3::new(
+            self.cos_g,
+            -self.sin_g,
+            0.0,
+            self.sin_g,
+            self.cos_g,
+            0.0,
+            0.0,
+            0.0,
+            1.0,
+        );
+        let m = rxq * rzg;
+        let w = Vector3::new(0.0, -q3 * s2, self.d + q3 * c2);
+        let t = m * w;
+        PositionDerivatives {
+            t,
+            dq: [
+                Vector3::x().cross(&t),
+                m * Vector3::new(0.0, -q3 * c2, -q3 * s2),
+                m * Vector3::new(0.0, -s2, c2),
+            ],
+            dbeta: rxq * Vector3::z().cross(&(rzg * w)),
+            dd: m * Vector3::z(),
+        }
+    }
+
+    /// The closed-form inverse at `v` (leg frame) with the derivatives of
+    /// the joint values with respect to `v`, `beta` and `d`, from the
+    /// implicit function theorem on `T_i(q) = v`.
+    pub fn inverse_derivatives(
+        &self,
+        v: &Vector3<f64>,
+    ) -> Result<(LegJoints, JointDerivatives), LegInverseError> {
+        let q = self.inverse(v)?;
+        let pd = self.position_derivatives(&q);
+        let a = Matrix3::from_columns(&pd.dq);
+        let dv = a.try_inverse().ok_or(LegInverseError::Singular)?;
+        Ok((
+            q,
+            JointDerivatives {
+                dv,
+                dbeta: -(dv * pd.dbeta),
+                dd: -(dv * pd.dd),
+            },
+        ))
     }
 
     /// `B_i` in `o` for joint values `q`: `a_i + Ra_i T_i`.
@@ -257,6 +351,54 @@ mod tests {
             (fd_b - db).abs() < 1e-6 * fd_b.abs().max(1.0),
             "{fd_b} vs {db}"
         );
+    }
+
+    #[test]
+    fn joint_derivatives_match_finite_differences() {
+        let m = leg();
+        let v = m.position(&[0.2, -0.3, 640.0]);
+        let (_, jd) = m.inverse_derivatives(&v).unwrap();
+        for k in 0..3 {
+            let h = 1e-4;
+            let (mut vp, mut vm) = (v, v);
+            vp[k] += h;
+            vm[k] -= h;
+            let (qp, qm) = (m.inverse(&vp).unwrap(), m.inverse(&vm).unwrap());
+            for j in 0..3 {
+                let fd = (qp[j] - qm[j]) / (2.0 * h);
+                assert!((fd - jd.dv[(j, k)]).abs() < 1e-8, "q{} v{k}", j + 1);
+            }
+        }
+        let base = Leg {
+            a: Vector3::zeros(),
+            ra: Vector3::zeros(),
+            b: Vector3::zeros(),
+            l: 0.0,
+            gain: 1.0,
+            theta1: 0.0,
+            theta2: 0.0,
+            beta: 0.01,
+            d: 2.0,
+        };
+        let at = |f: &dyn Fn(&mut Leg)| {
+            let mut l = base.clone();
+            f(&mut l);
+            LegModel::new(&l).inverse(&v).unwrap()
+        };
+        let (_, jd) = LegModel::new(&base).inverse_derivatives(&v).unwrap();
+        let h = 1e-6;
+        let (bp, bm) = (at(&|l| l.beta += h), at(&|l| l.beta -= h));
+        let (dp, dm) = (at(&|l| l.d += h), at(&|l| l.d -= h));
+        for j in 0..3 {
+            let fb = (bp[j] - bm[j]) / (2.0 * h);
+            let fd = (dp[j] - dm[j]) / (2.0 * h);
+            assert!(
+                (fb - jd.dbeta[j]).abs() < 1e-6 * fb.abs().max(1.0),
+                "beta q{}",
+                j + 1
+            );
+            assert!((fd - jd.dd[j]).abs() < 1e-7, "d q{}", j + 1);
+        }
     }
 
     #[test]

@@ -73,6 +73,8 @@ pub struct Kinematics {
     pub limits: Limits,
     /// Home pose (start of Newton's forward kinematics by default).
     pub home: Pose,
+    /// Target points `t_k` in the platform frame.
+    pub points: Vec<Vector3<f64>>,
 }
 
 impl Kinematics {
@@ -104,6 +106,7 @@ impl Kinematics {
             sphere_axes: [Vector3::z(); 6],
             limits,
             home,
+            points: t.points.clone(),
         };
         for i in 0..6 {
             if let Ok(q) = k.leg_inverse(i, &home) {
@@ -193,7 +196,7 @@ impl Kinematics {
         };
         for i in 0..6 {
             let leg = &self.legs[i];
-            r.legs[i] = (j.q[i][2] - leg.l) / leg.gain;
+            r.legs[i] = leg.reading_from_q3(j.q[i][2]);
             r.phi[i] = [j.q[i][0] - leg.theta[0], j.q[i][1] - leg.theta[1]];
         }
         r
@@ -205,7 +208,7 @@ impl Kinematics {
         [
             phi[0] + leg.theta[0],
             phi[1] + leg.theta[1],
-            leg.gain * length + leg.l,
+            leg.q3_from_reading(length),
         ]
     }
 
@@ -213,6 +216,15 @@ impl Kinematics {
     /// of target `b0` relative to target `a0`.
     pub fn device_reading(&self, pose: &Pose) -> Pose {
         self.a0.inverse().compose(pose).compose(&self.b0)
+    }
+
+    /// A position-only device's readings at a platform pose: each target
+    /// point `t_k` in frame `a0`, `Ra0^T (p + R t_k - a0)`.
+    pub fn device_points(&self, pose: &Pose) -> Vec<Vector3<f64>> {
+        self.points
+            .iter()
+            .map(|t| self.a0.r.transpose() * (pose.p + pose.r * t - self.a0.p))
+            .collect()
     }
 
     /// The platform pose implied by a device reading (inverse of

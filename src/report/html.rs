@@ -3,7 +3,7 @@
 //! observability, and the plots of [`super::plots`].
 
 use super::plots;
-use crate::calib::Calibration;
+use crate::calib::summary::{CalibrationSummary, WeightsReport};
 use crate::robot::Robot;
 use crate::validate::Comparison;
 use std::fmt::Write as _;
@@ -14,6 +14,38 @@ pub fn esc(s: &str) -> String {
         .replace('<', "&lt;")
         .replace('>', "&gt;")
         .replace('"', "&quot;")
+}
+
+/// One table cell: text, possibly marked as a flag.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Cell {
+    /// The text (escaped when written).
+    pub text: String,
+    /// Whether it is a warning.
+    pub flag: bool,
+}
+
+impl Cell {
+    /// A plain cell.
+    pub fn text(t: &str) -> Cell {
+        Cell {
+            text: t.to_string(),
+            flag: false,
+        }
+    }
+
+    /// A flag cell.
+    pub fn flag(t: &str) -> Cell {
+        Cell {
+            text: t.to_string(),
+            flag: true,
+        }
+    }
+
+    /// A row of plain cells.
+    pub fn row<S: AsRef<str>>(cells: &[S]) -> Vec<Cell> {
+        cells.iter().map(|c| Cell::text(c.as_ref())).collect()
+    }
 }
 
 /// An HTML page under construction.
@@ -58,9 +90,9 @@ impl Page {
         let _ = writeln!(self.body, "<pre>{}</pre>", esc(text));
     }
 
-    /// A table; the first column is left-aligned. Cells are escaped; a
-    /// cell starting with `!` is marked as a flag.
-    pub fn table(&mut self, header: &[&str], rows: &[Vec<String>]) {
+    /// A table; the first column is left-aligned. Cells are escaped; flag
+    /// cells are marked.
+    pub fn table(&mut self, header: &[&str], rows: &[Vec<Cell>]) {
         self.body.push_str("<table><tr>");
         for (i, h) in header.iter().enumerate() {
             let _ = write!(
@@ -74,11 +106,12 @@ impl Page {
         for r in rows {
             self.body.push_str("<tr>");
             for (i, c) in r.iter().enumerate() {
-                let (class, text) = match c.strip_prefix('!') {
-                    Some(t) => (" class=\"flag\"", t),
-                    None => (if i == 0 { " class=\"l\"" } else { "" }, c.as_str()),
+                let class = match (c.flag, i) {
+                    (true, _) => " class=\"flag\"",
+                    (false, 0) => " class=\"l\"",
+                    _ => "",
                 };
-                let _ = write!(self.body, "<td{class}>{}</td>", esc(text));
+                let _ = write!(self.body, "<td{class}>{}</td>", esc(&c.text));
             }
             self.body.push_str("</tr>\n");
         }
@@ -133,58 +166,82 @@ fn fmt(x: f64) -> String {
 }
 
 /// One calibration: summary, observability, parameters, residual plot.
-pub fn calibration_section(page: &mut Page, name: &str, cal: &Calibration) {
+pub fn calibration_section(page: &mut Page, name: &str, cal: &CalibrationSummary) {
     page.h(2, &format!("Calibration {name}"));
+    let weights = match &cal.weights {
+        WeightsReport::None(_) => "none (mm)".to_string(),
+        WeightsReport::Noise {
+            leg_mm,
+            encoder_deg,
+            device_point_mm,
+            ..
+        } => format!(
+            "leg {leg_mm} mm, encoder {encoder_deg:.4} deg, device {device_point_mm} mm per point"
+        ),
+    };
     page.p(&format!(
-        "{} poses, {} residuals; solver: {:?} after {} iterations, cost {:.6e}, RMS residual {:.6} mm, s^2 = {:.4}. Weights: {}.",
-        cal.residuals.len(),
+        "{} poses, {} residuals; solver: {:?} after {} iterations, cost {:.6e}, RMS residual {:.6} mm, s^2 = {:.4}. Weights: {weights}.",
+        cal.poses,
         cal.residual_count,
-        cal.lm.termination,
-        cal.lm.iterations,
-        cal.lm.cost,
-        cal.rms_mm,
+        cal.termination,
+        cal.iterations,
+        cal.cost,
+        cal.rms_residual_mm,
         cal.s2,
-        cal.weights.map_or("none (mm)".to_string(), |n| format!("leg {} mm, encoder {:.4} deg, device {} mm per point", n.leg, n.encoder.to_degrees(), n.device_point))
     ));
     let o = &cal.observability;
     page.p(&format!(
         "Observability: rank {} of {} unknowns; condition number {:.3e}; Borm-Menq O1 {:.3e}; noise amplification O4 {:.3e}.",
         o.rank, o.parameters, o.condition_number, o.borm_menq_o1, o.noise_amplification_o4
     ));
-    if !cal.start_dependent.is_empty() {
-        let rows: Vec<Vec<String>> = cal
-            .start_dependent
+    if !cal.not_identifiable_at_start.is_empty() {
+        let rows: Vec<Vec<Cell>> = cal
+            .not_identifiable_at_start
             .iter()
             .map(|d| {
                 vec![
-                    cal.coordinates[d.coordinate].clone(),
-                    d.tied_to
-                        .iter()
-                        .map(|(c, w)| format!("{} ({w:+.3})", cal.coordinates[*c]))
-                        .collect::<Vec<_>>()
-                        .join(", "),
+                    Cell::text(&d.parameter),
+                    Cell::text(
+                        &d.tied_to
+                            .iter()
+                            .map(|t| format!("{} ({:+.3})", t.parameter, t.coefficient))
+                            .collect::<Vec<_>>()
+                            .join(", "),
+                    ),
                 ]
             })
             .collect();
         page.p("Not identifiable from this data (held at their file values):");
         page.table(&["parameter", "tied to"], &rows);
     }
-    let rows: Vec<Vec<String>> = cal
-        .parameters
-        .iter()
-        .filter(|p| p.identified())
+    parameter_table(page, cal);
+    outlier_table(page, cal);
+    prior_table(page, cal);
+    page.plot(
+        &plots::residuals(
+            &format!("{name}: residuals per pose and leg"),
+            cal.residuals_mm,
+            cal.rows_per_leg(),
+            "mm",
+        ),
+        &format!("{name}: unweighted residuals at the solution, coloured by leg."),
+    );
+}
+
+fn parameter_table(page: &mut Page, cal: &CalibrationSummary) {
+    let rows: Vec<Vec<Cell>> = cal
+        .identified_parameters()
         .map(|p| {
             vec![
-                p.name.clone(),
-                p.unit.to_string(),
-                fmt(p.nominal),
-                fmt(p.value),
-                fmt(p.value - p.nominal),
-                fmt(p.std),
-                if p.flagged {
-                    "!std > |change|".into()
-                } else {
-                    String::new()
+                Cell::text(&p.name),
+                Cell::text(p.unit),
+                Cell::text(&fmt(p.nominal)),
+                Cell::text(&fmt(p.value)),
+                Cell::text(&fmt(p.value - p.nominal)),
+                Cell::text(&fmt(p.std)),
+                match p.flag_kind {
+                    Some(f) => Cell::flag(f.short()),
+                    None => Cell::text(""),
                 },
             ]
         })
@@ -201,21 +258,22 @@ pub fn calibration_section(page: &mut Page, name: &str, cal: &Calibration) {
         ],
         &rows,
     );
-    let flagged_poses: Vec<Vec<String>> = cal
-        .poses
-        .iter()
-        .filter(|p| p.status != crate::calib::calibrate::PoseStatus::Used)
+}
+
+fn outlier_table(page: &mut Page, cal: &CalibrationSummary) {
+    let rows: Vec<Vec<Cell>> = cal
+        .outlying()
         .map(|p| {
             vec![
-                p.index.to_string(),
-                p.line.to_string(),
-                format!("{:?}", p.status).to_lowercase(),
-                format!("{:.4}", p.weight),
-                format!("{:.2}", p.normalised_residual),
+                Cell::text(&p.index.to_string()),
+                Cell::text(&p.line.to_string()),
+                Cell::text(p.status),
+                Cell::text(&format!("{:.4}", p.weight)),
+                Cell::text(&format!("{:.2}", p.normalised_residual)),
             ]
         })
         .collect();
-    if !flagged_poses.is_empty() {
+    if !rows.is_empty() {
         page.p("Configurations rejected or down-weighted as outliers:");
         page.table(
             &[
@@ -225,51 +283,40 @@ pub fn calibration_section(page: &mut Page, name: &str, cal: &Calibration) {
                 "weight",
                 "normalised residual",
             ],
-            &flagged_poses,
+            &rows,
         );
     }
-    if !cal.priors.is_empty() {
-        let rows: Vec<Vec<String>> = cal
-            .priors
-            .iter()
-            .map(|p| {
-                vec![
-                    p.name.clone(),
-                    fmt(p.sigma),
-                    format!("{:+.2}", p.pull_sigmas),
-                    format!("{:.2}", p.prior_share),
-                    if p.decided_by_prior {
-                        "!decided by the prior".into()
-                    } else {
-                        String::new()
-                    },
-                ]
-            })
-            .collect();
-        page.p("Priors: pull in prior standard deviations, and share (posterior/prior variance; near 1 when the data do not identify the parameter).");
-        page.table(&["parameter", "prior std", "pull", "share", ""], &rows);
+}
+
+fn prior_table(page: &mut Page, cal: &CalibrationSummary) {
+    if cal.priors.is_empty() {
+        return;
     }
-    let per_leg = match cal.residuals.first().map_or(0, |r| r.len()) {
-        18 => 3,
-        _ => 1,
-    };
-    page.plot(
-        &plots::residuals(
-            &format!("{name}: residuals per pose and leg"),
-            &cal.residuals,
-            per_leg,
-            "mm",
-        ),
-        &format!("{name}: unweighted residuals at the solution, coloured by leg."),
-    );
+    let rows: Vec<Vec<Cell>> = cal
+        .priors
+        .iter()
+        .map(|p| {
+            vec![
+                Cell::text(&p.name),
+                Cell::text(&fmt(p.sigma)),
+                Cell::text(&format!("{:+.2}", p.pull_sigmas)),
+                Cell::text(&format!("{:.2}", p.prior_share)),
+                if p.decided_by_prior {
+                    Cell::flag("decided by the prior")
+                } else {
+                    Cell::text("")
+                },
+            ]
+        })
+        .collect();
+    page.p("Priors: pull in prior standard deviations, and share (posterior/prior variance; near 1 when the data do not identify the parameter).");
+    page.table(&["parameter", "prior std", "pull", "share", ""], &rows);
 }
 
 /// Cost histories of several calibrations on one plot.
-pub fn cost_plot(page: &mut Page, runs: &[(String, &Calibration)]) {
-    let series: Vec<(String, Vec<f64>)> = runs
-        .iter()
-        .map(|(n, c)| (n.clone(), c.lm.cost_history.clone()))
-        .collect();
+pub fn cost_plot(page: &mut Page, runs: &[(String, &[f64])]) {
+    let series: Vec<(String, Vec<f64>)> =
+        runs.iter().map(|(n, c)| (n.clone(), c.to_vec())).collect();
     page.plot(&plots::cost_history(&series), "Cost (weighted sum of squares) at the start and after every accepted Levenberg-Marquardt step.");
 }
 
@@ -331,13 +378,13 @@ pub fn validation_section(page: &mut Page, name: &str, c: &Comparison) {
         ),
         "Orientation error.",
     );
-    let rows: Vec<Vec<String>> = c
+    let rows: Vec<Vec<Cell>> = c
         .poses
         .iter()
         .zip(c.improvements())
         .enumerate()
         .map(|(k, ((b, a), (ip, io)))| {
-            vec![
+            Cell::row(&[
                 format!("{}", k + 1),
                 format!("{:.5}", b.pose.position),
                 format!("{:.5}", a.pose.position),
@@ -345,7 +392,7 @@ pub fn validation_section(page: &mut Page, name: &str, c: &Comparison) {
                 format!("{:.6}", a.pose.orientation.to_degrees()),
                 format!("{ip:.2} %"),
                 format!("{io:.2} %"),
-            ]
+            ])
         })
         .collect();
     page.table(

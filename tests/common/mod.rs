@@ -19,13 +19,19 @@ pub fn keep(patterns: &[&str]) -> [bool; N_PARAMS] {
     k
 }
 
-/// `nominal` perturbed with the paper's amplitudes, keeping `keep_exact`.
+/// `nominal` perturbed with the paper's amplitudes (5 mm on target
+/// points), keeping `keep_exact`.
 pub fn actual(nominal: &Robot, seed: u64, keep_exact: &[&str]) -> Robot {
     let mut r = nominal.clone();
+    let space = nominal.geometry.space();
+    let keep = hexcal::params::ParamSet::parse(keep_exact)
+        .unwrap()
+        .mask(&space)
+        .unwrap();
     r.geometry = sim::perturb(
         &nominal.geometry,
-        &sim::paper_amplitudes(),
-        &keep(keep_exact),
+        &sim::amplitudes(&nominal.geometry),
+        &keep,
         &mut sim::rng(seed),
     );
     r

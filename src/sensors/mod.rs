@@ -1,10 +1,14 @@
-//! Sensor maps: polynomials from raw sensor readings to the values the
-//! model uses ([`crate::robot::SensorMaps`]), applied to measurement data
-//! when it is read and inverted when readings are simulated.
+//! The sensors: their noise model ([`noise`]) and their maps, polynomials
+//! from raw sensor readings to the values the model uses
+//! ([`crate::robot::SensorMaps`]), applied to measurement data when it is
+//! read and inverted when readings are simulated.
 
-use crate::io::table::Dataset;
+pub mod noise;
+
+pub use noise::{DevicePoseNoise, NoiseModel};
+
 use crate::kinematics::Readings;
-use crate::robot::Robot;
+use crate::robot::SensorMaps;
 
 /// `sum_k c_k x^k` (Horner); the identity for no coefficients.
 pub fn poly(c: &[f64], x: f64) -> f64 {
@@ -61,38 +65,11 @@ pub struct MapError {
     pub value: f64,
 }
 
-/// Replace the raw readings of `data` by the mapped ones (no-op without maps).
-pub fn correct(robot: &Robot, data: &mut Dataset) {
-    if robot
-        .sensors
-        .iter()
-        .all(|m| m.leg.is_empty() && m.phi1.is_empty() && m.phi2.is_empty())
-    {
-        return;
-    }
-    if let Some(legs) = &mut data.legs {
-        for row in legs.iter_mut() {
-            for (i, l) in row.iter_mut().enumerate() {
-                *l = poly(&robot.sensors[i].leg, *l);
-            }
-        }
-    }
-    if let Some(enc) = &mut data.encoders {
-        for row in enc.iter_mut() {
-            for (i, p) in row.iter_mut().enumerate() {
-                let m = &robot.sensors[i];
-                p[0] = poly(&m.phi1, p[0].to_degrees()).to_radians();
-                p[1] = poly(&m.phi2, p[1].to_degrees()).to_radians();
-            }
-        }
-    }
-}
-
 /// The raw readings a sensor with these maps reports for model readings `r`.
-pub fn raw(robot: &Robot, r: &Readings) -> Result<Readings, MapError> {
+pub fn raw(maps: &[SensorMaps; 6], r: &Readings) -> Result<Readings, MapError> {
     let mut out = *r;
     for i in 0..6 {
-        let m = &robot.sensors[i];
+        let m = &maps[i];
         let inv = |c: &[f64], v: f64, sensor| {
             poly_inverse(c, v).ok_or(MapError {
                 leg: i + 1,

@@ -1,0 +1,308 @@
+//! The inner fit of the general formulation: with the parameters held, the
+//! platform pose of every configuration (and the lock values of every
+//! experiment) that best explain the readings, by damped Gauss-Newton.
+//! The result is cached per unit with the stamp of the parameters, so a
+//! pass over the data solves each unit once, warm-started from the
+//! previous parameters' solution.
+
+use super::{General, UnitState};
+use crate::calib::blocks::{ConfigWork, Eval};
+use crate::calib::forms::EvalFailure;
+use crate::calib::model::CalibModel;
+use crate::method::DeviceKind;
+use crate::robot::Pose;
+use crate::rotation::{exp_so3, kabsch};
+use nalgebra::{DMatrix, DVector, Matrix6, Vector3, Vector6};
+
+/// Gauss-Newton iterations of one pose or experiment fit at most.
+const MAX_ITERATIONS: usize = 100;
+
+/// The pose update `(p + dp, exp(dw) R)`.
+fn retract(x: &Pose, d: &Vector6<f64>) -> Pose {
+    Pose {
+        r: exp_so3(&Vector3::new(d[3], d[4], d[5])) * x.r,
+        p: x.p + Vector3::new(d[0], d[1], d[2]),
+    }
+}
+
+/// Whether a step no longer changes the pose beyond rounding.
+fn negligible(d: &Vector6<f64>, x: &Pose) -> bool {
+    let dp = Vector3::new(d[0], d[1], d[2]).norm();
+    let dw = Vector3::new(d[3], d[4], d[5]).norm();
+    dp <= 1e-13 * (1.0 + x.p.norm()) && dw <= 1e-14
+}
+
+/// `U^T U` and `U^T r` of a configuration's rows.
+fn normal6(work: &ConfigWork) -> (Matrix6<f64>, Vector6<f64>) {
+    let mut h = Matrix6::zeros();
+    let mut g = Vector6::zeros();
+    for row in 0..work.m() {
+        let u = Vector6::from_column_slice(&work.jz[row * 6..(row + 1) * 6]);
+        h += u * u.transpose();
+        g += u * work.r[row];
+    }
+    (h, g)
+}
+
+/// `-(H + mu diag(H))^-1 g`, or `None` when singular.
+fn damped(h: &Matrix6<f64>, g: &Vector6<f64>, mu: f64) -> Option<Vector6<f64>> {
+    let mut a = *h;
+    for i in 0..6 {
+        a[(i, i)] *= 1.0 + mu;
+    }
+    a.cholesky().map(|c| -c.solve(g))
+}
+
+impl General<'_> {
+    /// The fitted pose of configuration `k` and its experiment's lock
+    /// values at the parameters of `model`.
+    pub(super) fn solved(
+        &self,
+        model: &CalibModel,
+        k: usize,
+        work: &mut ConfigWork,
+    ) -> Result<(Pose, Vec<f64>), EvalFailure> {
+        let (u, pos) = self.unit_of[k];
+        let mut st = self.cache[u]
+            .lock()
+            .expect("no thread panics while holding a pose cache");
+        if st.stamp != model.stamp {
+            self.solve_unit(model, u, &mut st, work)?;
+            st.stamp = model.stamp;
+        }
+        Ok((st.poses[pos], st.locks.clone()))
+    }
+
+    fn solve_unit(
+        &self,
+        model: &CalibModel,
+        u: usize,
+        st: &mut UnitState,
+        work: &mut ConfigWork,
+    ) -> Result<(), EvalFailure> {
+        let configs: Vec<usize> = match &self.experiments {
+            Some(e) => e.groups[u].clone(),
+            None => vec![u],
+        };
+        if st.poses.len() != configs.len() {
+            st.poses = configs
+                .iter()
+                .map(|&k| self.initial_pose(model, k))
+                .collect();
+        }
+        match &self.experiments {
+            None => {
+                st.poses[0] = self.fit_config(model, configs[0], st.poses[0], work)?;
+            }
+            Some(e) => {
+                if st.locks.len() != e.slots {
+                    st.locks = self.initial_locks(model, &configs, &st.poses)?;
+                }
+                self.fit_experiment(model, &configs, st, work)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// A first guess of configuration `k`'s pose from its readings: through
+    /// the device's pose, a fit to three or more target points, or the
+    /// home pose.
+    fn initial_pose(&self, model: &CalibModel, k: usize) -> Pose {
+        match self.device_kind {
+            DeviceKind::Pose => {
+                let a0 = Pose {
+                    r: model.ra0,
+                    p: model.a0,
+                };
+                let b0 = Pose {
+                    r: model.rb0,
+                    p: model.b0,
+                };
+                a0.compose(&self.device[k]).compose(&b0.inverse())
+            }
+            DeviceKind::Points if self.point_count >= 3 => {
+                let seen: Vec<Vector3<f64>> = self.points
+                    [k * self.point_count..(k + 1) * self.point_count]
+                    .iter()
+                    .map(|p| model.a0 + model.ra0 * p)
+                    .collect();
+                kabsch(&model.points[..self.point_count], &seen)
+                    .map_or(self.home, |(r, p)| Pose { r, p })
+            }
+            _ => self.home,
+        }
+    }
+
+    /// Damped Gauss-Newton on one configuration's pose.
+    fn fit_config(
+        &self,
+        model: &CalibModel,
+        k: usize,
+        x0: Pose,
+        work: &mut ConfigWork,
+    ) -> Result<Pose, EvalFailure> {
+        let mut x = x0;
+        self.rows(model, k, &x, &[], work, Eval::Residuals)?;
+        let mut cost = work.sum_squares();
+        let mut mu = 0.0;
+        for _ in 0..MAX_ITERATIONS {
+            let (h, g) = normal6(work);
+            let d = damped(&h, &g, mu).ok_or(EvalFailure::SingularPoseFit)?;
+            if negligible(&d, &x) {
+                return Ok(retract(&x, &d));
+            }
+            let xt = retract(&x, &d);
+            let better = self.rows(model, k, &xt, &[], work, Eval::Residuals).is_ok()
+                && work.sum_squares() <= cost;
+            if better {
+                x = xt;
+                cost = work.sum_squares();
+                mu = if mu < 1e-9 { 0.0 } else { mu / 10.0 };
+            } else {
+                self.rows(model, k, &x, &[], work, Eval::Residuals)?;
+                mu = (mu * 10.0).max(1e-6);
+                if mu > 1e12 {
+                    return Ok(x); // no step lowers the cost: the minimum
+                }
+            }
+        }
+        Err(EvalFailure::PoseFitDiverged)
+    }
+
+    /// The lock values at the first guesses: the mean of each constrained
+    /// joint over the experiment's configurations.
+    fn initial_locks(
+        &self,
+        model: &CalibModel,
+        configs: &[usize],
+        poses: &[Pose],
+    ) -> Result<Vec<f64>, EvalFailure> {
+        let locked: Vec<(usize, usize)> = self
+            .kinds
+            .iter()
+            .filter_map(|k| match *k {
+                super::RowKind::Lock { leg, joint, .. } => Some((leg, joint)),
+                _ => None,
+            })
+            .collect();
+        let mut sums = vec![0.0; locked.len()];
+        for (pos, _) in configs.iter().enumerate() {
+            for (s, &(leg, joint)) in locked.iter().enumerate() {
+                sums[s] += super::rows::LegState::at(model, leg, &poses[pos])?.q[joint];
+            }
+        }
+        Ok(sums.iter().map(|s| s / configs.len() as f64).collect())
+    }
+
+    /// Damped Gauss-Newton on an experiment's poses and lock values (the
+    /// poses eliminated by a Schur complement at every step).
+    fn fit_experiment(
+        &self,
+        model: &CalibModel,
+        configs: &[usize],
+        st: &mut UnitState,
+        work: &mut ConfigWork,
+    ) -> Result<(), EvalFailure> {
+        let mut cost = self.experiment_cost(model, configs, &st.poses, &st.locks, work)?;
+        let mut mu = 0.0;
+        for _ in 0..MAX_ITERATIONS {
+            let (dx, dc) = self.experiment_step(model, configs, st, mu, work)?;
+            let small = dx.iter().zip(&st.poses).all(|(d, x)| negligible(d, x))
+                && dc.iter().all(|d| d.abs() <= 1e-14 * (1.0 + d.abs()));
+            let poses: Vec<Pose> = st
+                .poses
+                .iter()
+                .zip(&dx)
+                .map(|(x, d)| retract(x, d))
+                .collect();
+            let locks: Vec<f64> = st.locks.iter().zip(dc.iter()).map(|(c, d)| c + d).collect();
+            if small {
+                st.poses = poses;
+                st.locks = locks;
+                return Ok(());
+            }
+            match self.experiment_cost(model, configs, &poses, &locks, work) {
+                Ok(c) if c <= cost => {
+                    (st.poses, st.locks, cost) = (poses, locks, c);
+                    mu = if mu < 1e-9 { 0.0 } else { mu / 10.0 };
+                }
+                _ => {
+                    mu = (mu * 10.0).max(1e-6);
+                    if mu > 1e12 {
+                        return Ok(());
+                    }
+                }
+            }
+        }
+        Err(EvalFailure::PoseFitDiverged)
+    }
+
+    fn experiment_cost(
+        &self,
+        model: &CalibModel,
+        configs: &[usize],
+        poses: &[Pose],
+        locks: &[f64],
+        work: &mut ConfigWork,
+    ) -> Result<f64, EvalFailure> {
+        let mut cost = 0.0;
+        for (pos, &k) in configs.iter().enumerate() {
+            self.rows(model, k, &poses[pos], locks, work, Eval::Residuals)?;
+            cost += work.sum_squares();
+        }
+        Ok(cost)
+    }
+
+    /// One damped Gauss-Newton step of an experiment's poses and locks.
+    fn experiment_step(
+        &self,
+        model: &CalibModel,
+        configs: &[usize],
+        st: &UnitState,
+        mu: f64,
+        work: &mut ConfigWork,
+    ) -> Result<(Vec<Vector6<f64>>, DVector<f64>), EvalFailure> {
+        let s = st.locks.len();
+        let mut reduced = DMatrix::zeros(s, s);
+        let mut rhs = DVector::zeros(s);
+        let mut blocks = Vec::with_capacity(configs.len());
+        for (pos, &k) in configs.iter().enumerate() {
+            self.rows(model, k, &st.poses[pos], &st.locks, work, Eval::Residuals)?;
+            let (mut h, g) = normal6(work);
+            for i in 0..6 {
+                h[(i, i)] *= 1.0 + mu;
+            }
+            let hinv = h.try_inverse().ok_or(EvalFailure::SingularPoseFit)?;
+            let mut y = DMatrix::<f64>::zeros(6, s);
+            let mut cc = DMatrix::<f64>::zeros(s, s);
+            let mut gc = DVector::<f64>::zeros(s);
+            for &(row, slot, d) in &work.locks {
+                for z in 0..6 {
+                    y[(z, slot)] += work.jz[row * 6 + z] * d;
+                }
+                cc[(slot, slot)] += d * d;
+                gc[slot] += d * work.r[row];
+            }
+            let hy = DMatrix::from_iterator(6, 6, hinv.iter().copied()) * &y;
+            reduced += cc - y.transpose() * &hy;
+            let g_dyn = DVector::from_column_slice(g.as_slice());
+            rhs += gc - hy.transpose() * &g_dyn;
+            blocks.push((hinv, y, g));
+        }
+        for i in 0..s {
+            reduced[(i, i)] *= 1.0 + mu;
+        }
+        let dc = reduced
+            .cholesky()
+            .ok_or(EvalFailure::SingularLocks)?
+            .solve(&(-rhs));
+        let dx = blocks
+            .iter()
+            .map(|(hinv, y, g)| {
+                let ydc = y * &dc;
+                -(hinv * (g + Vector6::from_column_slice(ydc.as_slice())))
+            })
+            .collect();
+        Ok((dx, dc))
+    }
+}

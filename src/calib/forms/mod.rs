@@ -1,0 +1,202 @@
+//! Formulations: per configuration, the residual blocks of one method
+//! ([`crate::calib::blocks::ConfigWork`]) with analytic Jacobian pieces
+//! (checked against finite differences in `tests/jacobians.rs`).
+//!
+//! The closed forms eliminate the free joint variables of the paper's
+//! tables: `m1` (inverse-kinematics residuals), `m2` (Procrustes
+//! elimination of the platform pose), `m2_distance` (the paper's pairwise
+//! distances), `m3` (loop closure through the measurement chain). The
+//! general formulation (`general`) handles any measured / constrained /
+//! free table with the platform pose of each configuration as a latent
+//! unknown.
+//!
+//! Residuals are weighted by the sensor-noise model when one is given. The
+//! weights are evaluated at fixed reference parameters, so that the cost
+//! function does not change during a fit and the analytic Jacobian stays
+//! exact. Sensor noise that is independent per row group is whitened in
+//! the group; the device's noise, shared by all legs of a configuration, is
+//! a latent with a prior, eliminated with the pose (the Woodbury identity:
+//! the same cost as whitening by the full covariance).
+
+pub mod general;
+pub mod m1;
+pub mod m2;
+pub mod m2_distance;
+pub mod m3;
+
+use super::blocks::{ConfigWork, Eval, MAX_LATENT};
+use super::model::CalibModel;
+use crate::kinematics::leg::LegInverseError;
+use crate::robot::Pose;
+use crate::sensors::{DevicePoseNoise, NoiseModel};
+use nalgebra::{Matrix3, Vector3};
+
+/// Why a configuration's residuals cannot be evaluated.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum EvalFailure {
+    /// A leg's inverse failed.
+    #[error("leg {leg}: {source}")]
+    Leg {
+        /// Leg 1..6.
+        leg: usize,
+        /// Why.
+        source: LegInverseError,
+    },
+    /// The same at the reference parameters of the weights.
+    #[error("leg {leg} at the reference parameters of the weights: {source}")]
+    LegAtReference {
+        /// Leg 1..6.
+        leg: usize,
+        /// Why.
+        source: LegInverseError,
+    },
+    /// No pose can be fitted to collinear points.
+    #[error("platform or leg points are degenerate (collinear): no pose can be fitted")]
+    DegeneratePoints,
+    /// The pose fit's normal matrix is singular.
+    #[error("the pose fit is singular at these parameters")]
+    SingularPoseFit,
+    /// A covariance from the noise model is singular.
+    #[error("the residual covariance from the noise model is singular (a sensor the method uses has zero noise); give it a standard deviation")]
+    SingularCovariance,
+    /// A residual is not finite.
+    #[error("a residual is not finite")]
+    NonFinite,
+    /// The pose fit with the parameters held does not converge.
+    #[error("the platform pose cannot be fitted to the readings at these parameters")]
+    PoseFitDiverged,
+    /// An experiment's lock values are not determined by its data.
+    #[error("the lock values of this configuration's experiment are not determined by its data (give every experiment at least two configurations that differ)")]
+    SingularLocks,
+}
+
+/// A configuration whose residuals cannot be evaluated.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("configuration {config}: {failure}")]
+pub struct EvalError {
+    /// 0-based configuration index.
+    pub config: usize,
+    /// What failed.
+    #[source]
+    pub failure: EvalFailure,
+}
+
+impl EvalFailure {
+    /// This failure at configuration `config`.
+    pub fn at(self, config: usize) -> EvalError {
+        EvalError {
+            config,
+            failure: self,
+        }
+    }
+}
+
+/// Configurations sharing per-experiment lock unknowns: `groups[e]` lists
+/// the configurations of experiment `e`, each with `slots` lock values.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Experiments {
+    /// The experiment numbers as in the data, in group order.
+    pub ids: Vec<i64>,
+    /// Configurations of each experiment.
+    pub groups: Vec<Vec<usize>>,
+    /// Lock values per experiment.
+    pub slots: usize,
+}
+
+/// What a formulation's rows are, for reports.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct RowInfo {
+    /// Short label (`leg 1`, `L3`, `phi2.1`, `x`, `p1.y`, ...).
+    pub label: String,
+    /// Leg 1..6 the row belongs to, if any.
+    pub leg: Option<usize>,
+    /// Unit of the unweighted residual.
+    pub unit: &'static str,
+}
+
+/// The residuals of one method over a data set.
+pub trait Formulation: Sync {
+    /// Number of configurations.
+    fn configs(&self) -> usize;
+    /// The rows of every configuration, for reports.
+    fn rows(&self) -> Vec<RowInfo>;
+    /// Degrees of freedom each configuration's residuals lose to
+    /// eliminated unknowns (6 for a fitted platform pose), so that the
+    /// residual variance `s^2 = cost / dof` uses the right count.
+    fn eliminated_per_config(&self) -> usize {
+        0
+    }
+    /// Experiments with lock unknowns, if the method constrains joints.
+    fn experiments(&self) -> Option<&Experiments> {
+        None
+    }
+    /// Write configuration `k`'s residual blocks at the parameters of
+    /// `model`.
+    fn eval(
+        &self,
+        model: &CalibModel,
+        k: usize,
+        work: &mut ConfigWork,
+        mode: Eval,
+    ) -> Result<(), EvalError>;
+}
+
+/// Weighting of the residuals: the noise model and the reference
+/// parameters at which measurement Jacobians (and so the weights) are
+/// evaluated.
+pub struct Weighting {
+    /// Sensor standard deviations.
+    pub noise: NoiseModel,
+    /// Covariance of a device pose reading.
+    pub device: DevicePoseNoise,
+    /// Parameters of the weights.
+    pub reference: CalibModel,
+}
+
+impl Weighting {
+    /// Weights from a noise model at reference parameters `reference`.
+    pub fn new(noise: NoiseModel, reference: &[f64]) -> Weighting {
+        Weighting {
+            noise,
+            device: noise.device_pose(),
+            reference: CalibModel::new(reference),
+        }
+    }
+
+    /// Set the prior of a device-noise latent (position in `a0`, small
+    /// rotation `R0 <- exp(w) R0`) for a reading with rotation `r0`: the
+    /// inverse of its covariance.
+    pub fn device_prior(&self, r0: &Matrix3<f64>, work: &mut ConfigWork) {
+        let pos = 1.0 / self.device.position;
+        let inv = Vector3::from(self.device.rotation).map(|v| 1.0 / v);
+        let rot = r0 * Matrix3::from_diagonal(&inv) * r0.transpose();
+        let q = MAX_LATENT;
+        for a in 0..3 {
+            work.prior[a * q + a] = pos;
+            for b in 0..3 {
+                work.prior[(3 + a) * q + 3 + b] = rot[(a, b)];
+            }
+        }
+    }
+}
+
+/// The lower Cholesky factor's inverse of a 3x3 covariance, row-major, or
+/// `None` if it is not positive definite.
+pub fn inverse_cholesky3(c: &Matrix3<f64>) -> Option<[f64; 9]> {
+    let l = c.cholesky()?.l();
+    let inv = l.try_inverse()?;
+    let mut out = [0.0; 9];
+    for a in 0..3 {
+        for b in 0..3 {
+            out[a * 3 + b] = inv[(a, b)];
+        }
+    }
+    Some(out)
+}
+
+/// The device reading of configuration `k` (the data were checked to
+/// have one).
+pub fn device_at(device: Option<&[Pose]>, k: usize) -> &Pose {
+    &device.expect("device readings checked when the formulation was built")[k]
+}

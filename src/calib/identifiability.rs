@@ -1,0 +1,55 @@
+//! Stage 1, identifiability: the rank of the column-scaled identification
+//! Jacobian at the start parameters, and the unknowns held because the data
+//! cannot identify them (with the groups they are tied to). Columns that
+//! the elimination of the per-configuration unknowns empties are held
+//! first (docs/model.md, the third trap).
+
+use super::analysis::{self, Dependency};
+use super::blocks::Eval;
+use super::calibrate::CalibError;
+use super::normal::NormalEquations;
+use super::setup::Setup;
+
+/// What the data identify at the start.
+#[derive(Clone, Debug)]
+pub struct Identifiability {
+    /// The normal equations of every unknown at the start.
+    pub normal: NormalEquations,
+    /// The unknowns solved for (sorted).
+    pub active: Vec<usize>,
+    /// Unknowns held at their file values, with their groups.
+    pub held: Vec<Dependency>,
+    /// Unknowns whose columns the elimination emptied.
+    pub lost: Vec<usize>,
+}
+
+impl Identifiability {
+    /// Number of unknowns solved for.
+    pub fn rank(&self) -> usize {
+        self.active.len()
+    }
+
+    /// The start's normal equations restricted to the active unknowns.
+    pub fn start(&self) -> NormalEquations {
+        self.normal.restrict(&self.active)
+    }
+}
+
+/// Rank-revealing analysis of every unknown at the start parameters.
+pub fn assess(setup: &Setup) -> Result<Identifiability, CalibError> {
+    let all = setup.all();
+    let problem = setup.problem(all)?;
+    let normal = problem
+        .normal(&vec![0.0; problem.dim()], Eval::WithJacobian)
+        .map_err(CalibError::StartNotComputable)?;
+    let lost = analysis::lost_columns(&normal.jtj, &normal.diag_before);
+    let jtj = analysis::without_columns(&normal.jtj, &lost);
+    let (mut active, held) = analysis::rank_revealing(&jtj, &setup.priority);
+    active.sort_unstable();
+    Ok(Identifiability {
+        normal,
+        active,
+        held,
+        lost,
+    })
+}

@@ -1,0 +1,161 @@
+//! Stage 2, solve: Levenberg-Marquardt over the identifiable unknowns,
+//! wrapped by an [`OutlierPolicy`]: none, rejection of the worst
+//! configuration one at a time while its normalised residual exceeds `k`
+//! sigma, or a robust loss by iteratively reweighted least squares.
+
+use super::lm::{self, LmOptions, LmReport, Observer};
+use super::normal::{NormalEquations, PoseStatus, Problem};
+use super::robust::{median, Loss};
+use nalgebra::DVector;
+
+/// How outlying configurations are treated.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OutlierPolicy {
+    /// Ordinary least squares.
+    None,
+    /// Reject, one at a time, the configuration with the largest
+    /// normalised residual while it exceeds this many sigma.
+    Reject(f64),
+    /// Down-weight every configuration by a robust loss (IRLS).
+    Robust(Loss),
+}
+
+/// What the solve stage gives.
+pub struct Solved {
+    /// The last solver report.
+    pub report: LmReport,
+    /// Every configuration's status in the final fit.
+    pub status: Vec<PoseStatus>,
+    /// Every configuration's normalised residual at the solution.
+    pub normalised: Vec<f64>,
+    /// Every configuration's unweighted residuals at the solution.
+    pub residuals: Vec<Vec<f64>>,
+}
+
+/// How normalised residuals are computed.
+#[derive(Clone, Copy, Debug)]
+pub struct Normalisation {
+    /// Degrees of freedom of one configuration's residuals.
+    pub dof_per_config: usize,
+    /// Whether the residuals are whitened by a noise model (then in sigma;
+    /// otherwise divided by the median configuration's).
+    pub weighted: bool,
+}
+
+/// Normalised residual of every configuration, and its residuals in mm.
+fn normalised(
+    problem: &Problem,
+    x: &DVector<f64>,
+    norm: Normalisation,
+) -> (Vec<f64>, Vec<Vec<f64>>) {
+    let res = problem.config_residuals(x.as_slice());
+    let dof = norm.dof_per_config.max(1) as f64;
+    let rms: Vec<f64> = res
+        .iter()
+        .map(|r| {
+            r.as_ref()
+                .map_or(f64::INFINITY, |r| (r.sum_squares / dof).sqrt())
+        })
+        .collect();
+    let raw = res
+        .into_iter()
+        .map(|r| r.map(|r| r.raw).unwrap_or_default())
+        .collect();
+    let scale = if norm.weighted {
+        1.0
+    } else {
+        let status = problem.statuses();
+        median(
+            (0..rms.len())
+                .filter(|&k| status[k].weight() > 0.0 && rms[k].is_finite())
+                .map(|k| rms[k])
+                .collect(),
+        )
+        .max(1e-300)
+    };
+    (rms.iter().map(|r| r / scale).collect(), raw)
+}
+
+/// Solve from zero (the file values), using the start's normal equations,
+/// then apply the outlier policy. `min_configs` bounds the rejections.
+pub fn solve(
+    problem: Problem,
+    start: NormalEquations,
+    policy: OutlierPolicy,
+    lm_opts: &LmOptions,
+    norm: Normalisation,
+    min_configs: usize,
+    observer: &mut dyn Observer,
+) -> Solved {
+    let n = problem.dim();
+    let report = lm::minimize_from(&problem, DVector::zeros(n), Some(start), lm_opts, observer);
+    let (problem, report) = match policy {
+        OutlierPolicy::None => (problem, report),
+        OutlierPolicy::Reject(k) => reject(problem, report, k, lm_opts, norm, min_configs),
+        OutlierPolicy::Robust(loss) => robust(problem, report, loss, lm_opts, norm),
+    };
+    let (normalised, residuals) = normalised(&problem, &report.x, norm);
+    Solved {
+        report,
+        status: problem.statuses(),
+        normalised,
+        residuals,
+    }
+}
+
+/// Rejection one configuration at a time, refitting each time.
+fn reject<'a>(
+    mut problem: Problem<'a>,
+    mut report: LmReport,
+    k_sigma: f64,
+    lm_opts: &LmOptions,
+    norm: Normalisation,
+    min_configs: usize,
+) -> (Problem<'a>, LmReport) {
+    loop {
+        let (z, _) = normalised(&problem, &report.x, norm);
+        let mut status = problem.statuses();
+        let used = status.iter().filter(|s| s.weight() > 0.0).count();
+        let worst = (0..z.len())
+            .filter(|&k| status[k].weight() > 0.0)
+            .max_by(|&a, &b| z[a].total_cmp(&z[b]));
+        match worst {
+            Some(k) if z[k] > k_sigma && used > min_configs => {
+                status[k] = PoseStatus::Rejected;
+                problem = problem.reweighted(status);
+                report = lm::minimize(&problem, report.x.clone(), lm_opts);
+            }
+            _ => return (problem, report),
+        }
+    }
+}
+
+/// Iteratively reweighted least squares with a robust loss.
+fn robust<'a>(
+    mut problem: Problem<'a>,
+    mut report: LmReport,
+    loss: Loss,
+    lm_opts: &LmOptions,
+    norm: Normalisation,
+) -> (Problem<'a>, LmReport) {
+    for _ in 0..50 {
+        let (z, _) = normalised(&problem, &report.x, norm);
+        let old = problem.statuses();
+        let status: Vec<PoseStatus> = z
+            .iter()
+            .map(|&zk| PoseStatus::from_weight(loss.weight(zk)))
+            .collect();
+        let change = old
+            .iter()
+            .zip(&status)
+            .map(|(a, b)| (a.weight() - b.weight()).abs())
+            .fold(0.0f64, f64::max);
+        problem = problem.reweighted(status);
+        report = lm::minimize(&problem, report.x.clone(), lm_opts);
+        if change < 1e-6 {
+            break;
+        }
+    }
+    (problem, report)
+}

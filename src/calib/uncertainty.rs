@@ -1,0 +1,178 @@
+//! Stage 3, uncertainty: observability at the solution, the residual
+//! variance factor `s^2`, the covariance `s^2 (J^T J)^-1` mapped to every
+//! named parameter, the most correlated pairs, and what each prior did.
+
+use super::analysis::{self, Observability};
+use super::blocks::Eval;
+use super::calibrate::CalibError;
+use super::identifiability::Identifiability;
+use super::setup::Setup;
+use super::solve::Solved;
+use crate::params::{param_name, param_unit};
+use nalgebra::DMatrix;
+
+/// What a prior did to a parameter.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct PriorReport {
+    /// Parameter name.
+    pub name: String,
+    /// Prior standard deviation (file units).
+    pub sigma: f64,
+    /// Change from the file value in prior standard deviations.
+    pub pull_sigmas: f64,
+    /// `(posterior std / prior std)^2`: near 1 when the prior alone
+    /// determines the parameter, near 0 when the data do.
+    pub prior_share: f64,
+    /// `prior_share > 0.5`: the data do not identify this parameter; the
+    /// prior decided it.
+    pub decided_by_prior: bool,
+}
+
+/// The uncertainty of a solution.
+pub struct Uncertainty {
+    /// Observability of every unknown at the solution.
+    pub observability: Observability,
+    /// Residual count (configurations in use and priors).
+    pub residuals: usize,
+    /// Residual degrees of freedom.
+    pub dof: i64,
+    /// `s^2 = cost / dof` (NaN without degrees of freedom).
+    pub s2: f64,
+    /// `(J^T J)^-1` of the active unknowns, if regular.
+    pub inverse: Option<DMatrix<f64>>,
+    /// Per named parameter: variance from the noise model alone
+    /// (internal units; NaN when `(J^T J)^-1` is singular), `None` when it
+    /// does not move.
+    pub variance: Vec<Option<f64>>,
+    /// Most correlated pairs of active unknowns (labels, coefficient).
+    pub correlations: Vec<(String, String, f64)>,
+    /// What each prior did.
+    pub priors: Vec<PriorReport>,
+}
+
+/// Components `(active index, weight)` of every named parameter.
+fn components(setup: &Setup, active: &[usize]) -> Vec<Vec<(usize, f64)>> {
+    let mut comps = vec![vec![]; setup.space.len()];
+    for (a, &c) in active.iter().enumerate() {
+        for &(i, w) in &setup.param.coords[c].components {
+            comps[i].push((a, w));
+        }
+    }
+    comps
+}
+
+/// Everything at the solution of `solved`.
+pub fn assess(
+    setup: &Setup,
+    ident: &Identifiability,
+    solved: &Solved,
+) -> Result<Uncertainty, CalibError> {
+    let report = &solved.report;
+    let normal = report
+        .normal
+        .as_ref()
+        .ok_or_else(|| CalibError::SolveNotStarted(report.termination.clone()))?;
+    let active = &ident.active;
+    let z = setup.problem(active.clone())?.full(report.x.as_slice());
+    let full = if active.len() == setup.param.coords.len() {
+        normal.clone()
+    } else {
+        setup
+            .problem(setup.all())?
+            .with_status(solved.status.clone())
+            .normal(&z, Eval::WithJacobian)
+            .map_err(CalibError::StartNotComputable)?
+    };
+    let m = normal.residuals;
+    let lost = analysis::lost_columns(&full.jtj, &full.diag_before);
+    let observability = analysis::observability(
+        &analysis::without_columns(&full.jtj, &lost),
+        m,
+        &setup.priority,
+    );
+    let used = solved.status.iter().filter(|s| s.weight() > 0.0).count();
+    let locks = setup
+        .form
+        .experiments()
+        .map_or(0, |e| e.slots * e.groups.len());
+    let dof = m as i64
+        - active.len() as i64
+        - (setup.eliminated_per_config() * used) as i64
+        - locks as i64;
+    let s2 = if dof > 0 {
+        report.cost / dof as f64
+    } else {
+        f64::NAN
+    };
+    let inverse = analysis::inverse_normal(&normal.jtj);
+    let comps = components(setup, active);
+    let variance = comps
+        .iter()
+        .map(|c| (!c.is_empty()).then(|| combined_variance(c, inverse.as_ref())))
+        .collect::<Vec<_>>();
+    let labels = setup.labels();
+    Ok(Uncertainty {
+        correlations: correlations(inverse.as_ref(), active, &labels),
+        priors: prior_reports(setup, &variance, &z),
+        observability,
+        residuals: m,
+        dof,
+        s2,
+        inverse,
+        variance,
+    })
+}
+
+/// `Var(P_i) = S_i Cov S_i^T` for `P = base + S z` (noise-model variance).
+fn combined_variance(comps: &[(usize, f64)], inv: Option<&DMatrix<f64>>) -> f64 {
+    match inv {
+        Some(inv) => comps
+            .iter()
+            .flat_map(|&(a, wa)| comps.iter().map(move |&(b, wb)| wa * wb * inv[(a, b)]))
+            .sum::<f64>()
+            .max(0.0),
+        None => f64::NAN,
+    }
+}
+
+/// The ten most correlated pairs of active unknowns.
+fn correlations(
+    inv: Option<&DMatrix<f64>>,
+    active: &[usize],
+    labels: &[String],
+) -> Vec<(String, String, f64)> {
+    let Some(inv) = inv else { return vec![] };
+    let n = active.len();
+    let mut out = Vec::new();
+    for a in 0..n {
+        for b in a + 1..n {
+            let c = inv[(a, b)] / (inv[(a, a)] * inv[(b, b)]).sqrt();
+            out.push((labels[active[a]].clone(), labels[active[b]].clone(), c));
+        }
+    }
+    out.sort_by(|x, y| y.2.abs().total_cmp(&x.2.abs()));
+    out.truncate(10);
+    out
+}
+
+/// What each prior on a moving parameter did.
+fn prior_reports(setup: &Setup, variance: &[Option<f64>], z: &[f64]) -> Vec<PriorReport> {
+    let pv = setup.param.params(z);
+    let nominal = &setup.param.base;
+    setup
+        .priors
+        .iter()
+        .filter_map(|p| {
+            let var = variance[p.param]?;
+            let f = param_unit(p.param).to_file();
+            let share = var / (p.sigma * p.sigma);
+            Some(PriorReport {
+                name: param_name(p.param).to_string(),
+                sigma: p.sigma * f,
+                pull_sigmas: (pv[p.param] - nominal[p.param]) / p.sigma,
+                prior_share: share,
+                decided_by_prior: share > 0.5,
+            })
+        })
+        .collect()
+}

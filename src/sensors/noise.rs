@@ -1,0 +1,119 @@
+//! The sensor-noise model: independent Gaussian errors whose standard
+//! deviations are the stated sensor accuracies, and the covariance of the
+//! external device's pose reading implied by the target points it
+//! measures. Simulation draws from it; calibration weights by it.
+
+use nalgebra::{Matrix3, Vector3};
+
+/// Standard deviations of every sensor (internal units: mm, rad).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct NoiseModel {
+    /// Leg-sensor standard deviation (sensor units; mm for gain 1).
+    pub leg: f64,
+    /// Encoder standard deviation (rad).
+    pub encoder: f64,
+    /// Standard deviation of each coordinate of each target point the
+    /// pose-measuring device sees (mm).
+    pub device_point: f64,
+    /// Radius of the device's three-point target around `b0` (mm).
+    pub device_radius: f64,
+    /// Standard deviation of each coordinate of a position-only device's
+    /// point reading (laser tracker, `p1.x ...`), mm.
+    pub point: f64,
+}
+
+/// Covariance of a device pose reading `(T0, R0)`: isotropic position and
+/// a rotation covariance diagonal in the `b0` axes (rotation errors
+/// `R0 <- exp(R0 w) R0`, `w` about the `b0` axes).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DevicePoseNoise {
+    /// Variance of each position coordinate (mm^2).
+    pub position: f64,
+    /// Rotation variances about the `b0` axes x, y, z (rad^2).
+    pub rotation: [f64; 3],
+}
+
+impl DevicePoseNoise {
+    /// The rotation covariance in the `a0` frame for a reading `R0`.
+    pub fn rotation_in_a0(&self, r0: &Matrix3<f64>) -> Matrix3<f64> {
+        r0 * Matrix3::from_diagonal(&Vector3::from(self.rotation)) * r0.transpose()
+    }
+}
+
+impl NoiseModel {
+    /// The paper's cell: leg sensors 4 um, encoders 0.001 deg, coordinate
+    /// measuring machine 5 um per point (three points at 100 mm from
+    /// `b0`); a laser tracker's points also at 5 um.
+    pub fn paper() -> NoiseModel {
+        NoiseModel {
+            leg: 0.004,
+            encoder: 0.001f64.to_radians(),
+            device_point: 0.005,
+            device_radius: 100.0,
+            point: 0.005,
+        }
+    }
+
+    /// No noise at all.
+    pub fn none() -> NoiseModel {
+        NoiseModel {
+            leg: 0.0,
+            encoder: 0.0,
+            device_point: 0.0,
+            device_radius: 100.0,
+            point: 0.0,
+        }
+    }
+
+    /// Whether every standard deviation is zero.
+    pub fn is_none(&self) -> bool {
+        self.leg == 0.0 && self.encoder == 0.0 && self.device_point == 0.0 && self.point == 0.0
+    }
+
+    /// The three target points the pose-measuring device sees, in the `b0`
+    /// frame: a circle of radius `device_radius` in its xy plane.
+    pub fn device_target(&self) -> [Vector3<f64>; 3] {
+        let r = self.device_radius;
+        std::array::from_fn(|j| {
+            let t = 2.0 * std::f64::consts::PI * j as f64 / 3.0;
+            Vector3::new(r * t.cos(), r * t.sin(), 0.0)
+        })
+    }
+
+    /// The covariance of the pose fitted to the device's target points,
+    /// each coordinate with variance `s^2`: the centroid has `s^2 / N` per
+    /// axis and the rotation `s^2 (sum_j |x_j|^2 I - x_j x_j^T)^-1` (points
+    /// about their centroid). For the three-point circle that is
+    /// `s^2/(1.5 r^2)` about x and y and `s^2/(3 r^2)` about z.
+    pub fn device_pose(&self) -> DevicePoseNoise {
+        let pts = self.device_target();
+        let c = pts.iter().sum::<Vector3<f64>>() / 3.0;
+        let mut m = Matrix3::zeros();
+        for x in &pts {
+            let d = x - c;
+            m += Matrix3::identity() * d.norm_squared() - d * d.transpose();
+        }
+        let s2 = self.device_point * self.device_point;
+        // The three points lie in the xy plane of b0, so m is diagonal.
+        DevicePoseNoise {
+            position: s2 / 3.0,
+            rotation: [s2 / m[(0, 0)], s2 / m[(1, 1)], s2 / m[(2, 2)]],
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn three_point_target_covariance() {
+        let n = NoiseModel::paper();
+        let d = n.device_pose();
+        let (s2, r2) = (0.005f64 * 0.005, 100.0f64 * 100.0);
+        assert!((d.position - s2 / 3.0).abs() < 1e-18);
+        assert!((d.rotation[0] - s2 / (1.5 * r2)).abs() < 1e-20);
+        assert!((d.rotation[1] - s2 / (1.5 * r2)).abs() < 1e-20);
+        assert!((d.rotation[2] - s2 / (3.0 * r2)).abs() < 1e-20);
+    }
+}
