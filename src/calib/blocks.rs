@@ -127,6 +127,10 @@ pub struct ConfigWork {
     /// Information (inverse covariance) of the latent's prior, `latent x
     /// latent` row-major; zero for a free latent such as the platform pose.
     pub prior: [f64; MAX_LATENT * MAX_LATENT],
+    /// The prior's covariance, when the formulation knows it (then a
+    /// configuration with no more rows than its latent is whitened by its
+    /// full covariance `I + U Sigma U^T` instead).
+    pub prior_cov: Option<[f64; MAX_LATENT * MAX_LATENT]>,
     /// Derivatives with respect to per-experiment lock values: `(row, lock
     /// slot, derivative)` (whitened).
     pub locks: Vec<(usize, usize, f64)>,
@@ -143,6 +147,7 @@ impl Default for ConfigWork {
             latent: 0,
             jz: Vec::new(),
             prior: [0.0; MAX_LATENT * MAX_LATENT],
+            prior_cov: None,
             locks: Vec::new(),
         }
     }
@@ -161,6 +166,7 @@ impl ConfigWork {
         self.locks.clear();
         self.latent = latent;
         self.prior = [0.0; MAX_LATENT * MAX_LATENT];
+        self.prior_cov = None;
     }
 
     /// Number of residuals.
@@ -168,10 +174,14 @@ impl ConfigWork {
         self.r.len()
     }
 
-    /// Open a group of `rows` residual rows (zeroed) touching `blocks`;
-    /// returns the group's index. With `jac`, the pieces are allocated
-    /// (zeroed) too.
+    /// Open a group of `rows` residual rows (zeroed) touching `blocks` (in
+    /// increasing [`ParamBlock::id`] order); returns the group's index. With
+    /// `jac`, the pieces are allocated (zeroed) too.
     pub fn group(&mut self, rows: usize, blocks: &[ParamBlock], jac: bool) -> usize {
+        debug_assert!(
+            blocks.windows(2).all(|w| w[0].id() < w[1].id()),
+            "blocks in increasing id order"
+        );
         let start = self.r.len();
         self.r.resize(start + rows, 0.0);
         self.raw.resize(start + rows, 0.0);

@@ -86,7 +86,10 @@ impl CalibrationOptions {
             fix: ParamSet::new(),
             free: ParamSet::new(),
             weights: Some(NoiseModel::paper()),
-            lm: LmOptions::default(),
+            lm: LmOptions {
+                zero_cost_per_residual: lm::ZERO_COST_PER_RESIDUAL,
+                ..LmOptions::default()
+            },
             restarts: 0,
             seed: 1,
             min_poses: None,

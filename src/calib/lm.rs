@@ -50,6 +50,9 @@ pub struct LmOptions {
     pub gtol: f64,
     /// Initial damping relative to the largest diagonal of `J^T J`.
     pub initial_damping: f64,
+    /// Stop with a zero residual when the cost is at most this many times
+    /// the residual count (0: only an exactly zero cost).
+    pub zero_cost_per_residual: f64,
 }
 
 impl Default for LmOptions {
@@ -60,15 +63,21 @@ impl Default for LmOptions {
             xtol: 1e-13,
             gtol: 1e-13,
             initial_damping: 1e-9,
+            zero_cost_per_residual: 0.0,
         }
     }
 }
+
+/// For calibrations: a cost at most this many times the residual count is
+/// zero: the RMS residual is below 1e-9 of the noise (of a millimetre when
+/// unweighted), where rounding, not the data, decides further steps.
+pub const ZERO_COST_PER_RESIDUAL: f64 = 1e-18;
 
 /// Why the solver stopped.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Termination {
-    /// The residual is exactly zero.
+    /// The residual is zero (to within 1e-9 of the noise per residual).
     ZeroResidual,
     /// The relative cost reduction fell below `ftol`.
     CostConverged,
@@ -246,7 +255,9 @@ impl<'p, P: LeastSquares + ?Sized> LevenbergMarquardt<'p, P> {
 
     /// Iterate until a termination.
     pub fn run(mut self, observer: &mut dyn Observer) -> LmReport {
-        let termination = if self.x.is_empty() || self.normal.cost == 0.0 {
+        let zero =
+            self.normal.cost <= self.opts.zero_cost_per_residual * self.normal.residuals as f64;
+        let termination = if self.x.is_empty() || zero {
             Termination::ZeroResidual
         } else {
             loop {
@@ -376,7 +387,7 @@ impl<'p, P: LeastSquares + ?Sized> LevenbergMarquardt<'p, P> {
         }
         self.mu *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
         self.nu = 2.0;
-        if self.normal.cost == 0.0 {
+        if self.normal.cost <= self.opts.zero_cost_per_residual * self.normal.residuals as f64 {
             Some(Termination::ZeroResidual)
         } else if rel <= self.opts.ftol {
             Some(Termination::CostConverged)

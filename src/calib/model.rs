@@ -63,7 +63,92 @@ pub struct DevicePoint {
     pub dmeas: [Vector3<f64>; 6],
 }
 
+/// The measurement chain at one device reading `(R0, T0)`, prepared once
+/// for the six legs: `D_i = base + db b_i` with `db = Ra0 R0 Rb0^T` and
+/// `base = a0 + Ra0 T0 - db b0`.
+pub struct DeviceFrame {
+    /// `a0 + Ra0 T0 - db b0`.
+    pub base: Vector3<f64>,
+    /// `Ra0 R0 Rb0^T`: `dD_i / db_i`.
+    pub db: Matrix3<f64>,
+    /// `R0 Rb0^T` (for the derivative in the device rotation).
+    r0rb0t: Matrix3<f64>,
+}
+
+/// The matrices of the target Jacobian of a [`DeviceFrame`].
+pub struct DeviceJacobian {
+    /// `dRa0_k Ra0^T`: `dD_i / dra0_k = N_k (D_i - a0)`.
+    n: [Matrix3<f64>; 3],
+    /// `Ra0 R0 dRb0_k^T`: `dD_i / drb0_k = M_k (b_i - b0)`.
+    m: [Matrix3<f64>; 3],
+}
+
+impl DeviceJacobian {
+    /// `dD_i / d(a0, ra0, b0, rb0)` (12 columns, target order) at
+    /// `D_i = d` for the platform point `b`.
+    pub fn target(
+        &self,
+        model: &CalibModel,
+        frame: &DeviceFrame,
+        b: &Vector3<f64>,
+        d: &Vector3<f64>,
+    ) -> [Vector3<f64>; 12] {
+        let rel = b - model.b0;
+        let da = d - model.a0;
+        let mut out = [Vector3::zeros(); 12];
+        for k in 0..3 {
+            out[k][k] = 1.0;
+            out[3 + k] = self.n[k] * da;
+            out[6 + k] = -frame.db.column(k).into_owned();
+            out[9 + k] = self.m[k] * rel;
+        }
+        out
+    }
+}
+
+impl DeviceFrame {
+    /// `D_i` for the platform point `b` (in `c`).
+    #[inline]
+    pub fn point(&self, b: &Vector3<f64>) -> Vector3<f64> {
+        self.base + self.db * b
+    }
+
+    /// `g^T dD_i / d(T0, w0)` for a gradient `g` (in `o`): the device
+    /// position `T0` and small rotation `R0 <- exp(w0) R0`.
+    pub fn measurement_row(
+        &self,
+        model: &CalibModel,
+        b: &Vector3<f64>,
+        g: &Vector3<f64>,
+    ) -> [f64; 6] {
+        let t = model.ra0.transpose() * g;
+        let r0w = self.r0rb0t * (b - model.b0);
+        let c = r0w.cross(&t);
+        [t[0], t[1], t[2], c[0], c[1], c[2]]
+    }
+}
+
 impl CalibModel {
+    /// The measurement chain prepared for device reading `m`.
+    pub fn device_frame(&self, m: &Pose) -> DeviceFrame {
+        let r0rb0t = m.r * self.rb0.transpose();
+        let db = self.ra0 * r0rb0t;
+        DeviceFrame {
+            base: self.a0 + self.ra0 * m.p - db * self.b0,
+            db,
+            r0rb0t,
+        }
+    }
+
+    /// The target-Jacobian matrices for device reading `m`.
+    pub fn device_jacobian(&self, m: &Pose) -> DeviceJacobian {
+        let ra0r0 = self.ra0 * m.r;
+        DeviceJacobian {
+            n: std::array::from_fn(|k| self.dra0[k] * self.ra0.transpose()),
+            m: std::array::from_fn(|k| ra0r0 * self.drb0[k].transpose()),
+        }
+    }
+
     /// Prepare a parameter vector.
     pub fn new(v: &[f64]) -> CalibModel {
         let g = Geometry::from_vector(v);

@@ -25,8 +25,6 @@ use nalgebra::{DMatrix, DVector};
 const CHUNK: usize = 2048;
 /// Rows gathered before one batched `B^T B` product.
 const BATCH_ROWS: usize = 192;
-/// Groups touching more unknowns than this go through the batched products.
-const DENSE_WIDTH: usize = 40;
 
 /// How a configuration takes part in the fit.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
@@ -153,6 +151,39 @@ struct BlockMap {
     cols: Vec<usize>,
     /// Per unknown: `(offset in the block, weight)` of its components.
     comps: Vec<Vec<(usize, f64)>>,
+    /// When every unknown is one parameter with weight 1 (no gauge
+    /// direction): its offset in the block, so mapping is a gather.
+    gather: Option<Vec<usize>>,
+}
+
+impl BlockMap {
+    fn finish(&mut self) {
+        self.gather = self
+            .comps
+            .iter()
+            .map(|c| match c.as_slice() {
+                [(off, w)] if *w == 1.0 => Some(*off),
+                _ => None,
+            })
+            .collect();
+    }
+
+    /// Row `src` (the block's parameters) in the block's unknowns.
+    #[inline]
+    fn map_row(&self, src: &[f64], out: &mut [f64]) {
+        match &self.gather {
+            Some(offs) => {
+                for (o, &off) in out.iter_mut().zip(offs) {
+                    *o = src[off];
+                }
+            }
+            None => {
+                for (o, comps) in out.iter_mut().zip(&self.comps) {
+                    *o = comps.iter().map(|&(off, w)| w * src[off]).sum();
+                }
+            }
+        }
+    }
 }
 
 /// One configuration's residuals in mm (unweighted) and its whitened sum of
@@ -198,6 +229,7 @@ impl<'a> Problem<'a> {
                     .collect(),
             );
         }
+        maps.iter_mut().for_each(BlockMap::finish);
         Problem {
             form,
             param,
@@ -356,16 +388,24 @@ impl<'a> Problem<'a> {
     /// configurations show too.
     pub fn config_residuals(&self, x: &[f64]) -> Vec<Result<ConfigResiduals, EvalError>> {
         let model = self.model(x);
-        let mut work = ConfigWork::default();
-        (0..self.form.configs())
-            .map(|k| {
-                self.form.eval(&model, k, &mut work, Eval::Residuals)?;
-                Ok(ConfigResiduals {
-                    sum_squares: reduced_sum_squares(&work).map_err(|f| f.at(k))?,
-                    raw: work.raw.clone(),
+        let n = self.form.configs();
+        let chunks: Vec<_> = (0..n.div_ceil(CHUNK))
+            .map(|c| c * CHUNK..((c + 1) * CHUNK).min(n))
+            .collect();
+        let parts = run_chunks(&chunks, |range| {
+            let mut work = ConfigWork::default();
+            Ok(range
+                .map(|k| {
+                    self.form.eval(&model, k, &mut work, Eval::Residuals)?;
+                    Ok(ConfigResiduals {
+                        sum_squares: reduced_sum_squares(&work).map_err(|f| f.at(k))?,
+                        raw: work.raw.clone(),
+                    })
                 })
-            })
-            .collect()
+                .collect::<Vec<_>>())
+        })
+        .expect("per-configuration errors are kept per configuration");
+        parts.into_iter().flatten().collect()
     }
 
     /// Factor `B_k` (rows x unknowns) of configuration `k`'s information
@@ -397,9 +437,9 @@ impl<'a> Problem<'a> {
         latent_factor(&work, j).map_err(|f| f.at(k))
     }
 
-    /// Number of active unknowns of a parameter block.
-    pub(crate) fn block_width(&self, block: super::blocks::ParamBlock) -> usize {
-        self.maps[block.id()].cols.len()
+    /// The active columns of the parameter block with id `id`.
+    pub(crate) fn block_cols(&self, id: usize) -> &[usize] {
+        &self.maps[id].cols
     }
 
     /// Map piece `p` (rows x block) of `work` to its active columns: the
@@ -415,13 +455,14 @@ impl<'a> Problem<'a> {
         let map = &self.maps[piece.block.id()];
         let len = piece.block.len();
         let src = &work.jac[piece.at..piece.at + rows * len];
+        let w = map.cols.len();
         out.clear();
-        out.resize(rows * map.cols.len(), 0.0);
+        out.resize(rows * w, 0.0);
         for row in 0..rows {
-            for (a, comps) in map.comps.iter().enumerate() {
-                out[row * map.cols.len() + a] =
-                    comps.iter().map(|&(off, w)| w * src[row * len + off]).sum();
-            }
+            map.map_row(
+                &src[row * len..(row + 1) * len],
+                &mut out[row * w..(row + 1) * w],
+            );
         }
         &map.cols
     }
@@ -463,88 +504,50 @@ fn reduced_sum_squares(work: &ConfigWork) -> Result<f64, EvalFailure> {
         return Ok(ss);
     }
     let lat = Latent::of(work)?;
-    Ok(ss - lat.y.iter().map(|v| v * v).sum::<f64>())
+    Ok(ss - lat.reduction())
 }
 
 /// The latent's normal block `P = U^T U + Lambda`, its Cholesky factor and
-/// `y = L^-1 U^T r`.
+/// `y = L^-1 U^T r` (the latent is always 6 coordinates: the pose, or the
+/// device's noise).
 struct Latent {
-    l: [[f64; MAX_LATENT]; MAX_LATENT],
-    y: [f64; MAX_LATENT],
-    q: usize,
+    l: nalgebra::Matrix6<f64>,
+    y: nalgebra::Vector6<f64>,
 }
 
 impl Latent {
     fn of(work: &ConfigWork) -> Result<Latent, EvalFailure> {
-        let (m, q) = (work.m(), work.latent);
-        let mut p = [[0.0; MAX_LATENT]; MAX_LATENT];
-        let mut gz = [0.0; MAX_LATENT];
-        for a in 0..q {
-            for b in 0..q {
-                p[a][b] = work.prior[a * q + b];
-            }
+        use nalgebra::{Matrix6, Vector6};
+        debug_assert_eq!(work.latent, MAX_LATENT);
+        let mut p = Matrix6::from_row_slice(&work.prior);
+        let mut gz = Vector6::zeros();
+        for (row, &r) in work.r.iter().enumerate() {
+            let u = Vector6::from_column_slice(&work.jz[row * 6..(row + 1) * 6]);
+            p.ger(1.0, &u, &u, 1.0);
+            gz.axpy(r, &u, 1.0);
         }
-        for row in 0..m {
-            let u = &work.jz[row * q..(row + 1) * q];
-            for a in 0..q {
-                gz[a] += u[a] * work.r[row];
-                for b in 0..=a {
-                    p[a][b] += u[a] * u[b];
-                }
-            }
+        let scale = p.diagonal().max();
+        let l = p.cholesky().ok_or(EvalFailure::SingularPoseFit)?.unpack();
+        if !(l.diagonal().min() > 1e-7 * scale.sqrt()) {
+            return Err(EvalFailure::SingularPoseFit);
         }
-        let l = cholesky(&p, q).ok_or(EvalFailure::SingularPoseFit)?;
-        let y = forward(&l, &gz, q);
-        Ok(Latent { l, y, q })
+        let y = l
+            .solve_lower_triangular(&gz)
+            .ok_or(EvalFailure::SingularPoseFit)?;
+        Ok(Latent { l, y })
     }
 
-    /// `L^-1 v` for a latent-space vector.
-    fn solve(&self, v: &[f64; MAX_LATENT]) -> [f64; MAX_LATENT] {
-        forward(&self.l, v, self.q)
+    /// `L^-1 u` for a latent-space vector.
+    fn solve(&self, u: &[f64]) -> nalgebra::Vector6<f64> {
+        let mut v = nalgebra::Vector6::from_column_slice(u);
+        self.l.solve_lower_triangular_mut(&mut v);
+        v
     }
-}
 
-/// Lower Cholesky factor of the leading `q x q` block (lower triangle used).
-fn cholesky(
-    a: &[[f64; MAX_LATENT]; MAX_LATENT],
-    q: usize,
-) -> Option<[[f64; MAX_LATENT]; MAX_LATENT]> {
-    let mut l = [[0.0; MAX_LATENT]; MAX_LATENT];
-    let scale = (0..q).map(|i| a[i][i]).fold(0.0, f64::max);
-    for j in 0..q {
-        let mut d = a[j][j];
-        for k in 0..j {
-            d -= l[j][k] * l[j][k];
-        }
-        if !(d > 1e-14 * scale) {
-            return None;
-        }
-        l[j][j] = d.sqrt();
-        for i in j + 1..q {
-            let mut s = a[i][j];
-            for k in 0..j {
-                s -= l[i][k] * l[j][k];
-            }
-            l[i][j] = s / l[j][j];
-        }
+    /// `y^T y`.
+    fn reduction(&self) -> f64 {
+        self.y.norm_squared()
     }
-    Some(l)
-}
-
-fn forward(
-    l: &[[f64; MAX_LATENT]; MAX_LATENT],
-    b: &[f64; MAX_LATENT],
-    q: usize,
-) -> [f64; MAX_LATENT] {
-    let mut y = [0.0; MAX_LATENT];
-    for i in 0..q {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= l[i][k] * y[k];
-        }
-        y[i] = s / l[i][i];
-    }
-    y
 }
 
 /// The units of elimination: single configurations, or the experiments
@@ -644,4 +647,5 @@ fn run_chunks<T: Send>(
 }
 
 mod accumulate;
+mod gram;
 use accumulate::Accumulator;

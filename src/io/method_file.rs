@@ -13,7 +13,7 @@
 //! q3 = "measured"
 //! ```
 
-use super::{line_column, FileError};
+use super::{Checker, FileError};
 use crate::method::{DeviceKind, JointStatus, MethodSpec};
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -39,24 +39,7 @@ struct RawDevice {
     kind: Spanned<String>,
 }
 
-struct Ck<'a> {
-    path: &'a str,
-    text: &'a str,
-}
-
-impl Ck<'_> {
-    fn at(&self, offset: usize, message: String) -> FileError {
-        let (line, column) = line_column(self.text, offset);
-        FileError::At {
-            path: self.path.to_string(),
-            line,
-            column: Some(column),
-            message,
-        }
-    }
-}
-
-fn status(ck: &Ck, key: &str, v: &Spanned<String>) -> Result<JointStatus, FileError> {
+fn status(ck: &Checker, key: &str, v: &Spanned<String>) -> Result<JointStatus, FileError> {
     match v.get_ref().as_str() {
         "measured" => Ok(JointStatus::Measured),
         "constrained" => Ok(JointStatus::Constrained),
@@ -85,7 +68,7 @@ fn joint_key(key: &str) -> Option<(Option<usize>, usize)> {
 /// Apply the `[joints]` table: the per-joint entries, then the per-leg
 /// overrides.
 fn joints(
-    ck: &Ck,
+    ck: &Checker,
     table: &Spanned<BTreeMap<String, Spanned<String>>>,
 ) -> Result<[[JointStatus; 3]; 6], FileError> {
     let mut all: [Option<JointStatus>; 3] = [None; 3];
@@ -132,23 +115,9 @@ fn joints(
 
 /// Parse the text of a method file; `path` labels the errors.
 pub fn parse_method(text: &str, path: &str) -> Result<MethodSpec, FileError> {
-    let ck = Ck { path, text };
-    let raw: RawMethod = toml::from_str(text).map_err(|e| match e.span() {
-        Some(s) => ck.at(s.start, e.message().to_string()),
-        None => FileError::Content {
-            path: path.to_string(),
-            message: e.message().to_string(),
-        },
-    })?;
-    if raw.format.get_ref() != FORMAT {
-        return Err(ck.at(
-            raw.format.span().start,
-            format!(
-                "key 'format': expected \"{FORMAT}\", found \"{}\"",
-                raw.format.get_ref()
-            ),
-        ));
-    }
+    let ck = Checker { path, text };
+    let raw: RawMethod = ck.parse()?;
+    ck.format_tag(&raw.format, FORMAT)?;
     let device = match raw.device.kind.get_ref().as_str() {
         "pose" => DeviceKind::Pose,
         "points" => DeviceKind::Points,

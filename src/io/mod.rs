@@ -64,3 +64,92 @@ pub fn line_column(text: &str, offset: usize) -> (usize, usize) {
     let col = before.rsplit('\n').next().map_or(0, |s| s.chars().count()) + 1;
     (line, col)
 }
+
+/// A TOML file's text and label: byte offsets become `file:line:col`
+/// errors, and values are checked with the key they belong to.
+pub(crate) struct Checker<'a> {
+    /// The file's label in messages.
+    pub path: &'a str,
+    /// Its text.
+    pub text: &'a str,
+}
+
+impl Checker<'_> {
+    /// An error at byte `offset`.
+    pub fn at(&self, offset: usize, message: String) -> FileError {
+        let (line, column) = line_column(self.text, offset);
+        FileError::At {
+            path: self.path.to_string(),
+            line,
+            column: Some(column),
+            message,
+        }
+    }
+
+    /// Finite numbers under `key`.
+    pub fn finite<const N: usize>(
+        &self,
+        key: &str,
+        v: &toml::Spanned<[f64; N]>,
+    ) -> Result<[f64; N], FileError> {
+        if let Some(x) = v.get_ref().iter().find(|x| !x.is_finite()) {
+            return Err(self.at(
+                v.span().start,
+                format!("key '{key}': expected finite numbers, found {x}"),
+            ));
+        }
+        Ok(*v.get_ref())
+    }
+
+    /// A finite number under `key`.
+    pub fn scalar(&self, key: &str, v: &toml::Spanned<f64>) -> Result<f64, FileError> {
+        let x = *v.get_ref();
+        if !x.is_finite() {
+            return Err(self.at(
+                v.span().start,
+                format!("key '{key}': expected a finite number, found {x}"),
+            ));
+        }
+        Ok(x)
+    }
+
+    /// `[min, max]` with `min <= max` under `key`.
+    pub fn range(&self, key: &str, v: &toml::Spanned<[f64; 2]>) -> Result<[f64; 2], FileError> {
+        let r = self.finite(key, v)?;
+        if r[0] > r[1] {
+            return Err(self.at(
+                v.span().start,
+                format!(
+                    "key '{key}': expected [min, max] with min <= max, found [{}, {}]",
+                    r[0], r[1]
+                ),
+            ));
+        }
+        Ok(r)
+    }
+
+    /// Deserialize the text; syntax and type errors name line and column.
+    pub fn parse<T: serde::de::DeserializeOwned>(&self) -> Result<T, FileError> {
+        toml::from_str(self.text).map_err(|e| match e.span() {
+            Some(s) => self.at(s.start, e.message().to_string()),
+            None => FileError::Content {
+                path: self.path.to_string(),
+                message: e.message().to_string(),
+            },
+        })
+    }
+
+    /// The `format` key must be `expected`.
+    pub fn format_tag(&self, tag: &toml::Spanned<String>, expected: &str) -> Result<(), FileError> {
+        if tag.get_ref() == expected {
+            return Ok(());
+        }
+        Err(self.at(
+            tag.span().start,
+            format!(
+                "key 'format': expected \"{expected}\", found \"{}\"",
+                tag.get_ref()
+            ),
+        ))
+    }
+}

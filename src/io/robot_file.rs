@@ -1,7 +1,7 @@
 //! The robot file (`format = "hexcal-robot/1"`, TOML; documented in
 //! `docs/formats.md`): reading with line-precise errors, and writing.
 
-use super::{line_column, FileError};
+use super::{Checker, FileError};
 use crate::params::{Geometry, Leg, ParamSet, ParamSpace, Target, Tolerance, MAX_POINTS};
 use crate::robot::{CalibrationSetup, Limits, Robot, SensorMaps, Workspace};
 use nalgebra::Vector3;
@@ -78,62 +78,6 @@ struct RawWorkspace {
     rz: Spanned<[f64; 2]>,
     ry: Spanned<[f64; 2]>,
     rx: Spanned<[f64; 2]>,
-}
-
-struct Checker<'a> {
-    path: &'a str,
-    text: &'a str,
-}
-
-impl Checker<'_> {
-    fn at(&self, offset: usize, message: String) -> FileError {
-        let (line, column) = line_column(self.text, offset);
-        FileError::At {
-            path: self.path.to_string(),
-            line,
-            column: Some(column),
-            message,
-        }
-    }
-
-    fn finite<const N: usize>(
-        &self,
-        key: &str,
-        v: &Spanned<[f64; N]>,
-    ) -> Result<[f64; N], FileError> {
-        if let Some(x) = v.get_ref().iter().find(|x| !x.is_finite()) {
-            return Err(self.at(
-                v.span().start,
-                format!("key '{key}': expected finite numbers, found {x}"),
-            ));
-        }
-        Ok(*v.get_ref())
-    }
-
-    fn scalar(&self, key: &str, v: &Spanned<f64>) -> Result<f64, FileError> {
-        let x = *v.get_ref();
-        if !x.is_finite() {
-            return Err(self.at(
-                v.span().start,
-                format!("key '{key}': expected a finite number, found {x}"),
-            ));
-        }
-        Ok(x)
-    }
-
-    fn range(&self, key: &str, v: &Spanned<[f64; 2]>) -> Result<[f64; 2], FileError> {
-        let r = self.finite(key, v)?;
-        if r[0] > r[1] {
-            return Err(self.at(
-                v.span().start,
-                format!(
-                    "key '{key}': expected [min, max] with min <= max, found [{}, {}]",
-                    r[0], r[1]
-                ),
-            ));
-        }
-        Ok(r)
-    }
 }
 
 fn vec3(v: [f64; 3]) -> Vector3<f64> {
@@ -217,13 +161,7 @@ pub fn read_priors(path: &Path, space: &ParamSpace) -> Result<PriorsAndBounds, F
         path: &label,
         text: &text,
     };
-    let raw: RawPriorFile = toml::from_str(&text).map_err(|e| match e.span() {
-        Some(s) => ck.at(s.start, e.message().to_string()),
-        None => FileError::Content {
-            path: label.clone(),
-            message: e.message().to_string(),
-        },
-    })?;
+    let raw: RawPriorFile = ck.parse()?;
     convert_priors(&ck, &raw.prior, &raw.bounds, space)
 }
 
@@ -240,25 +178,8 @@ pub fn read_robot(path: &Path) -> Result<Robot, FileError> {
 /// Parse the text of a robot file; `path` labels the errors.
 pub fn parse_robot(text: &str, path: &str) -> Result<Robot, FileError> {
     let ck = Checker { path, text };
-    let raw: RawRobot = toml::from_str(text).map_err(|e| {
-        let msg = e.message().to_string();
-        match e.span() {
-            Some(s) => ck.at(s.start, msg),
-            None => FileError::Content {
-                path: path.to_string(),
-                message: msg,
-            },
-        }
-    })?;
-    if raw.format.get_ref() != FORMAT {
-        return Err(ck.at(
-            raw.format.span().start,
-            format!(
-                "key 'format': expected \"{FORMAT}\", found \"{}\"",
-                raw.format.get_ref()
-            ),
-        ));
-    }
+    let raw: RawRobot = ck.parse()?;
+    ck.format_tag(&raw.format, FORMAT)?;
     let legs_raw = raw.leg.get_ref();
     if legs_raw.len() != 6 {
         return Err(ck.at(
@@ -272,96 +193,16 @@ pub fn parse_robot(text: &str, path: &str) -> Result<Robot, FileError> {
     let mut legs = Vec::with_capacity(6);
     let mut sensors: [SensorMaps; 6] = Default::default();
     for (i, sl) in legs_raw.iter().enumerate() {
-        let n = i + 1;
-        let rl = sl.get_ref();
-        let key = |k: &str| format!("leg {n}: {k}");
-        let gain = match &rl.gain {
-            Some(g) => ck.scalar(&key("gain"), g)?,
-            None => 1.0,
-        };
-        if gain == 0.0 {
-            return Err(ck.at(
-                rl.gain.as_ref().map_or(sl.span().start, |g| g.span().start),
-                format!("key 'leg {n}: gain': expected a non-zero gain"),
-            ));
-        }
-        let poly = |k: &str, v: &Option<Spanned<Vec<f64>>>| -> Result<Vec<f64>, FileError> {
-            let Some(v) = v else { return Ok(Vec::new()) };
-            let c = v.get_ref();
-            if c.len() < 2 || c.len() > 10 || c.iter().any(|x| !x.is_finite()) {
-                return Err(ck.at(v.span().start, format!("key 'leg {n}: {k}': expected 2 to 10 finite polynomial coefficients [c0, c1, ...]")));
-            }
-            Ok(c.clone())
-        };
-        sensors[i] = SensorMaps {
-            leg: poly("poly_l", &rl.poly_l)?,
-            phi1: poly("poly_phi1", &rl.poly_phi1)?,
-            phi2: poly("poly_phi2", &rl.poly_phi2)?,
-        };
-        legs.push(Leg {
-            a: vec3(ck.finite(&key("a"), &rl.a)?),
-            ra: rad3(ck.finite(&key("ra"), &rl.ra)?),
-            b: vec3(ck.finite(&key("b"), &rl.b)?),
-            l: ck.scalar(&key("l"), &rl.l)?,
-            gain,
-            theta1: ck.scalar(&key("theta1"), &rl.theta1)?.to_radians(),
-            theta2: ck.scalar(&key("theta2"), &rl.theta2)?.to_radians(),
-            beta: ck.scalar(&key("beta"), &rl.beta)?.to_radians(),
-            d: ck.scalar(&key("d"), &rl.d)?,
-        });
+        let (leg, maps) = convert_leg(&ck, i + 1, sl)?;
+        legs.push(leg);
+        sensors[i] = maps;
     }
-    let mut target = Target::default();
-    if let Some(t) = &raw.target {
-        if let Some(v) = &t.a0 {
-            target.a0 = vec3(ck.finite("target.a0", v)?);
-        }
-        if let Some(v) = &t.ra0 {
-            target.ra0 = rad3(ck.finite("target.ra0", v)?);
-        }
-        if let Some(v) = &t.b0 {
-            target.b0 = vec3(ck.finite("target.b0", v)?);
-        }
-        if let Some(v) = &t.rb0 {
-            target.rb0 = rad3(ck.finite("target.rb0", v)?);
-        }
-        if let Some(v) = &t.points {
-            target.points = target_points(&ck, v)?;
-        }
-    }
-    let lim = &raw.limits;
-    let stroke = ck.range("limits.stroke", &lim.stroke)?;
-    let angle_limit = |key: &str, v: &Spanned<f64>| -> Result<f64, FileError> {
-        let x = ck.scalar(key, v)?;
-        if !(x > 0.0 && x <= 90.0) {
-            return Err(ck.at(
-                v.span().start,
-                format!("key '{key}': expected an angle in (0, 90] deg, found {x}"),
-            ));
-        }
-        Ok(x.to_radians())
+    let target = match &raw.target {
+        Some(t) => convert_target(&ck, t)?,
+        None => Target::default(),
     };
-    let limits = Limits {
-        stroke,
-        ujoint: angle_limit("limits.ujoint", &lim.ujoint)?,
-        sjoint: angle_limit("limits.sjoint", &lim.sjoint)?,
-    };
-    let ws = &raw.workspace;
-    let home = ck.finite("workspace.home", &ws.home)?;
-    let deg2 = |r: [f64; 2]| [r[0].to_radians(), r[1].to_radians()];
-    let workspace = Workspace {
-        home_p: Vector3::new(home[0], home[1], home[2]),
-        home_angles: Vector3::new(home[3], home[4], home[5]).map(f64::to_radians),
-        xyz: [
-            ck.range("workspace.x", &ws.x)?,
-            ck.range("workspace.y", &ws.y)?,
-            ck.range("workspace.z", &ws.z)?,
-        ],
-        angles: [
-            deg2(ck.range("workspace.rz", &ws.rz)?),
-            deg2(ck.range("workspace.ry", &ws.ry)?),
-            deg2(ck.range("workspace.rx", &ws.rx)?),
-        ],
-    };
+    let limits = convert_limits(&ck, &raw.limits)?;
+    let workspace = convert_workspace(&ck, &raw.workspace)?;
     let legs: [Leg; 6] = legs.try_into().expect("six legs checked above");
     let geometry = Geometry { legs, target };
     if let Err(why) = crate::params::degenerate(&geometry) {
@@ -385,6 +226,110 @@ pub fn parse_robot(text: &str, path: &str) -> Result<Robot, FileError> {
             bounds,
             sensors,
         },
+    })
+}
+
+/// One `[[leg]]` table: the leg's parameters and its sensor maps.
+fn convert_leg(
+    ck: &Checker,
+    n: usize,
+    sl: &Spanned<RawLeg>,
+) -> Result<(Leg, SensorMaps), FileError> {
+    let rl = sl.get_ref();
+    let key = |k: &str| format!("leg {n}: {k}");
+    let gain = match &rl.gain {
+        Some(g) => ck.scalar(&key("gain"), g)?,
+        None => 1.0,
+    };
+    if gain == 0.0 {
+        return Err(ck.at(
+            rl.gain.as_ref().map_or(sl.span().start, |g| g.span().start),
+            format!("key 'leg {n}: gain': expected a non-zero gain"),
+        ));
+    }
+    let poly = |k: &str, v: &Option<Spanned<Vec<f64>>>| -> Result<Vec<f64>, FileError> {
+        let Some(v) = v else { return Ok(Vec::new()) };
+        let c = v.get_ref();
+        if c.len() < 2 || c.len() > 10 || c.iter().any(|x| !x.is_finite()) {
+            return Err(ck.at(v.span().start, format!("key 'leg {n}: {k}': expected 2 to 10 finite polynomial coefficients [c0, c1, ...]")));
+        }
+        Ok(c.clone())
+    };
+    let maps = SensorMaps {
+        leg: poly("poly_l", &rl.poly_l)?,
+        phi1: poly("poly_phi1", &rl.poly_phi1)?,
+        phi2: poly("poly_phi2", &rl.poly_phi2)?,
+    };
+    let leg = Leg {
+        a: vec3(ck.finite(&key("a"), &rl.a)?),
+        ra: rad3(ck.finite(&key("ra"), &rl.ra)?),
+        b: vec3(ck.finite(&key("b"), &rl.b)?),
+        l: ck.scalar(&key("l"), &rl.l)?,
+        gain,
+        theta1: ck.scalar(&key("theta1"), &rl.theta1)?.to_radians(),
+        theta2: ck.scalar(&key("theta2"), &rl.theta2)?.to_radians(),
+        beta: ck.scalar(&key("beta"), &rl.beta)?.to_radians(),
+        d: ck.scalar(&key("d"), &rl.d)?,
+    };
+    Ok((leg, maps))
+}
+
+/// The `[target]` table (each key defaults to zero / identity / no points).
+fn convert_target(ck: &Checker, t: &RawTarget) -> Result<Target, FileError> {
+    let mut target = Target::default();
+    if let Some(v) = &t.a0 {
+        target.a0 = vec3(ck.finite("target.a0", v)?);
+    }
+    if let Some(v) = &t.ra0 {
+        target.ra0 = rad3(ck.finite("target.ra0", v)?);
+    }
+    if let Some(v) = &t.b0 {
+        target.b0 = vec3(ck.finite("target.b0", v)?);
+    }
+    if let Some(v) = &t.rb0 {
+        target.rb0 = rad3(ck.finite("target.rb0", v)?);
+    }
+    if let Some(v) = &t.points {
+        target.points = target_points(ck, v)?;
+    }
+    Ok(target)
+}
+
+fn convert_limits(ck: &Checker, lim: &RawLimits) -> Result<Limits, FileError> {
+    let stroke = ck.range("limits.stroke", &lim.stroke)?;
+    let angle_limit = |key: &str, v: &Spanned<f64>| -> Result<f64, FileError> {
+        let x = ck.scalar(key, v)?;
+        if !(x > 0.0 && x <= 90.0) {
+            return Err(ck.at(
+                v.span().start,
+                format!("key '{key}': expected an angle in (0, 90] deg, found {x}"),
+            ));
+        }
+        Ok(x.to_radians())
+    };
+    Ok(Limits {
+        stroke,
+        ujoint: angle_limit("limits.ujoint", &lim.ujoint)?,
+        sjoint: angle_limit("limits.sjoint", &lim.sjoint)?,
+    })
+}
+
+fn convert_workspace(ck: &Checker, ws: &RawWorkspace) -> Result<Workspace, FileError> {
+    let home = ck.finite("workspace.home", &ws.home)?;
+    let deg2 = |r: [f64; 2]| [r[0].to_radians(), r[1].to_radians()];
+    Ok(Workspace {
+        home_p: Vector3::new(home[0], home[1], home[2]),
+        home_angles: Vector3::new(home[3], home[4], home[5]).map(f64::to_radians),
+        xyz: [
+            ck.range("workspace.x", &ws.x)?,
+            ck.range("workspace.y", &ws.y)?,
+            ck.range("workspace.z", &ws.z)?,
+        ],
+        angles: [
+            deg2(ck.range("workspace.rz", &ws.rz)?),
+            deg2(ck.range("workspace.ry", &ws.ry)?),
+            deg2(ck.range("workspace.rx", &ws.rx)?),
+        ],
     })
 }
 

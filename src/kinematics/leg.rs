@@ -208,6 +208,13 @@ impl LegModel {
         Ok([q1, q2, q3])
     }
 
+    /// `q_i3` alone at `v` (leg frame).
+    pub fn q3(&self, v: &Vector3<f64>) -> Result<f64, LegInverseError> {
+        let (s, _, r) = self.solve_s_r(v)?;
+        let c = r - self.d;
+        Ok((s * s + c * c).sqrt())
+    }
+
     /// `q_i3` and its gradient with respect to `v` (leg frame) in one pass,
     /// without the angles (the inner loop of Newton forward kinematics).
     pub fn q3_with_gradient(
@@ -234,7 +241,8 @@ impl LegModel {
     ) -> Result<(f64, Vector3<f64>, f64, f64), LegInverseError> {
         let (q3, grad) = self.q3_with_gradient(v)?;
         let (sg, cg) = (self.sin_g, self.cos_g);
-        let (s, _, r) = self.solve_s_r(v)?;
+        let s = v[0] / sg;
+        let r = (v[1] * v[1] + v[2] * v[2] - (s * cg).powi(2)).sqrt();
         let c = r - self.d;
         let ds = -v[0] * cg / (sg * sg);
         let dsc2 = 2.0 * s * ds * cg * cg - 2.0 * s * s * cg * sg;

@@ -11,7 +11,7 @@
 
 use super::{device_at, EvalError, EvalFailure, Formulation, RowInfo, Weighting};
 use crate::calib::blocks::{ConfigWork, Eval, ParamBlock, MAX_LATENT};
-use crate::calib::model::CalibModel;
+use crate::calib::model::{CalibModel, DeviceFrame};
 use crate::params::leg_offset;
 use crate::robot::Pose;
 
@@ -32,25 +32,28 @@ impl<'a> M1<'a> {
         }
     }
 
-    /// The weights' row scale and latent row of leg `i`.
+    /// The weights' row scale and latent row of leg `i`, at the reference
+    /// parameters' device frame `frame`.
     fn weight_row(
         &self,
         w: &Weighting,
+        frame: &DeviceFrame,
         i: usize,
-        dev: &Pose,
     ) -> Result<(f64, [f64; 6]), EvalFailure> {
-        let rl = &w.reference.legs[i];
-        let rp = w.reference.device_point(i, dev);
-        let rv = rl.ra.transpose() * (rp.p - rl.a);
+        let model = &w.reference;
+        let rl = &model.legs[i];
+        let rv = rl.ra.transpose() * (frame.point(&rl.b) - rl.a);
         let (_, rg) = rl
             .q3_with_gradient(&rv)
             .map_err(|source| EvalFailure::LegAtReference { leg: i + 1, source })?;
-        let rn = rl.ra * rg;
         let sigma = w.noise.leg * rl.gain.abs();
         if !(sigma > 0.0) {
             return Err(EvalFailure::SingularCovariance);
         }
-        Ok((1.0 / sigma, std::array::from_fn(|c| rn.dot(&rp.dmeas[c]))))
+        Ok((
+            1.0 / sigma,
+            frame.measurement_row(model, &rl.b, &(rl.ra * rg)),
+        ))
     }
 }
 
@@ -84,35 +87,52 @@ impl Formulation for M1<'_> {
         } else {
             0
         });
+        let frame = model.device_frame(dev);
+        let dj = jac.then(|| model.device_jacobian(dev));
+        let reference = self
+            .weights
+            .as_ref()
+            .map(|w| (w, w.reference.device_frame(dev)));
         for i in 0..6 {
             let g = work.group(1, &[ParamBlock::Leg(i), ParamBlock::Target], jac);
-            let dp = model.device_point(i, dev);
             let leg = &model.legs[i];
-            let rel = dp.p - leg.a;
+            let d = frame.point(&leg.b);
+            let rel = d - leg.a;
             let v = leg.ra.transpose() * rel;
-            let (q3, grad, dq_dd, dq_dbeta) = leg
-                .q3_derivatives(&v)
-                .map_err(|source| EvalFailure::Leg { leg: i + 1, source }.at(k))?;
+            let failed = |source| EvalFailure::Leg { leg: i + 1, source }.at(k);
+            let Some(dj) = &dj else {
+                let q3 = leg.q3(&v).map_err(failed)?;
+                work.set_residual(i, q3 - leg.q3_from_reading(legs[i]));
+                if let Some((w, rf)) = &reference {
+                    let (scale, u) = self.weight_row(w, rf, i).map_err(|f| f.at(k))?;
+                    work.jz_row_mut(i).copy_from_slice(&u);
+                    work.whiten_group(g, &[scale]);
+                }
+                continue;
+            };
+            let (q3, grad, dq_dd, dq_dbeta) = leg.q3_derivatives(&v).map_err(failed)?;
             work.set_residual(i, q3 - leg.q3_from_reading(legs[i]));
-            if jac {
+            {
                 let n = leg.ra * grad; // d q3 / d D_i in o
                 let row = work.piece_mut(g, 0);
+                let dbn = frame.db.transpose() * n;
                 for c in 0..3 {
                     row[leg_offset::A + c] = -n[c];
-                    row[leg_offset::B + c] = n.dot(&dp.db.column(c));
+                    row[leg_offset::B + c] = dbn[c];
                     row[leg_offset::RA + c] = grad.dot(&(model.dra[i][c].transpose() * rel));
                 }
                 row[leg_offset::L] = -1.0;
                 row[leg_offset::GAIN] = -legs[i];
                 row[leg_offset::D] = dq_dd;
                 row[leg_offset::BETA] = dq_dbeta;
+                let dt = dj.target(model, &frame, &leg.b, &d);
                 let row = work.piece_mut(g, 1);
-                for (c, d) in dp.dtarget.iter().enumerate() {
-                    row[c] = n.dot(d);
+                for (c, dtc) in dt.iter().enumerate() {
+                    row[c] = n.dot(dtc);
                 }
             }
-            if let Some(w) = &self.weights {
-                let (scale, u) = self.weight_row(w, i, dev).map_err(|f| f.at(k))?;
+            if let Some((w, rf)) = &reference {
+                let (scale, u) = self.weight_row(w, rf, i).map_err(|f| f.at(k))?;
                 work.jz_row_mut(i).copy_from_slice(&u);
                 work.whiten_group(g, &[scale]);
             }

@@ -66,15 +66,7 @@ impl Formulation for M3<'_> {
     }
 
     fn rows(&self) -> Vec<RowInfo> {
-        (1..=6)
-            .flat_map(|i| {
-                ["x", "y", "z"].map(|c| RowInfo {
-                    label: format!("leg {i} {c}"),
-                    leg: Some(i),
-                    unit: "mm",
-                })
-            })
-            .collect()
+        super::leg_point_rows()
     }
 
     fn eval(

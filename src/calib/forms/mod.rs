@@ -115,6 +115,20 @@ pub struct RowInfo {
     pub unit: &'static str,
 }
 
+/// Three rows per leg (`leg i x`, `y`, `z`), in mm: the point residuals of
+/// M-II and M-III.
+pub fn leg_point_rows() -> Vec<RowInfo> {
+    (1..=6)
+        .flat_map(|i| {
+            ["x", "y", "z"].map(|c| RowInfo {
+                label: format!("leg {i} {c}"),
+                leg: Some(i),
+                unit: "mm",
+            })
+        })
+        .collect()
+}
+
 /// The residuals of one method over a data set.
 pub trait Formulation: Sync {
     /// Number of configurations.
@@ -168,16 +182,20 @@ impl Weighting {
     /// rotation `R0 <- exp(w) R0`) for a reading with rotation `r0`: the
     /// inverse of its covariance.
     pub fn device_prior(&self, r0: &Matrix3<f64>, work: &mut ConfigWork) {
-        let pos = 1.0 / self.device.position;
-        let inv = Vector3::from(self.device.rotation).map(|v| 1.0 / v);
-        let rot = r0 * Matrix3::from_diagonal(&inv) * r0.transpose();
         let q = MAX_LATENT;
+        let mut cov = [0.0; MAX_LATENT * MAX_LATENT];
+        let rot = self.device.rotation_in_a0(r0);
+        let inv = Vector3::from(self.device.rotation).map(|v| 1.0 / v);
+        let rot_inv = r0 * Matrix3::from_diagonal(&inv) * r0.transpose();
         for a in 0..3 {
-            work.prior[a * q + a] = pos;
+            work.prior[a * q + a] = 1.0 / self.device.position;
+            cov[a * q + a] = self.device.position;
             for b in 0..3 {
-                work.prior[(3 + a) * q + 3 + b] = rot[(a, b)];
+                work.prior[(3 + a) * q + 3 + b] = rot_inv[(a, b)];
+                cov[(3 + a) * q + 3 + b] = rot[(a, b)];
             }
         }
+        work.prior_cov = Some(cov);
     }
 }
 

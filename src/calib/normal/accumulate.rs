@@ -1,78 +1,32 @@
-//! The per-chunk accumulation of the normal equations: one configuration's
-//! residual blocks mapped to the active unknowns, added by scatter or
-//! batched products, its latent eliminated (Schur complement on the 6x6
-//! block), and an experiment's lock values eliminated at its end.
+//! The per-chunk accumulation of the normal equations (arrowhead
+//! structure). A configuration's latent is eliminated through the reduced
+//! row space `M = I - V V^T` (`V = U L^-T`, `L L^T = U^T U + Lambda`):
+//!
+//! * `J^T J` of each row group is added through a batch per block
+//!   signature (the blocks the group touches, such as `[Leg i, Target]`):
+//!   one matrix product per batch into a small local matrix, scattered
+//!   into the chunk's `J^T J` once, at the end;
+//! * the latent's `F F^T` (`F = J^T V`, `q` dense rows per configuration)
+//!   goes through one more batch, subtracted;
+//! * the gradient is `J^T M r`: the groups' rows carry `M r` instead of `r`;
+//! * an experiment's lock values (`J_c`) are eliminated at its end.
 
-use super::{cholesky, Latent, NormalEquations, Problem, Units, BATCH_ROWS, DENSE_WIDTH};
-use crate::calib::blocks::{ConfigWork, Eval, MAX_LATENT};
+use super::gram::Batch;
+use super::{Latent, NormalEquations, Problem, Units, BATCH_ROWS};
+use crate::calib::blocks::{ConfigWork, Eval, MAX_BLOCKS, MAX_LATENT};
 use crate::calib::forms::{EvalError, EvalFailure};
 use crate::calib::model::CalibModel;
 use nalgebra::{DMatrix, DVector};
 
-/// Rows gathered for one `H += s B^T B` product (and `g += B^T r` for
-/// rows that carry their residual).
-struct Batch {
-    rows: DMatrix<f64>,
-    rows_t: DMatrix<f64>,
-    r: DVector<f64>,
-    used: usize,
-}
-
-impl Batch {
-    fn new(n: usize) -> Batch {
-        Batch {
-            rows: DMatrix::zeros(BATCH_ROWS, n),
-            rows_t: DMatrix::zeros(n, BATCH_ROWS),
-            r: DVector::zeros(BATCH_ROWS),
-            used: 0,
-        }
-    }
-
-    /// A zeroed row to fill (room was reserved).
-    fn row(&mut self) -> usize {
-        assert!(
-            self.used < BATCH_ROWS,
-            "room is reserved before rows are added"
-        );
-        let r = self.used;
-        self.rows.row_mut(r).fill(0.0);
-        self.r[r] = 0.0;
-        self.used += 1;
-        r
-    }
-
-    /// Make room for `rows` consecutive rows.
-    fn reserve(&mut self, rows: usize, h: &mut DMatrix<f64>, sign: f64) {
-        if self.used + rows > BATCH_ROWS {
-            self.flush(h, sign);
-        }
-    }
-
-    /// Make room for `rows` consecutive rows that carry residuals.
-    fn reserve_with(&mut self, rows: usize, h: &mut DMatrix<f64>, g: &mut DVector<f64>) {
-        if self.used + rows > BATCH_ROWS {
-            self.flush_with(h, Some(g), 1.0);
-        }
-    }
-
-    fn flush(&mut self, h: &mut DMatrix<f64>, sign: f64) {
-        self.flush_with(h, None, sign);
-    }
-
-    /// Flush, adding `B^T r` to `g` too when given.
-    fn flush_with(&mut self, h: &mut DMatrix<f64>, g: Option<&mut DVector<f64>>, sign: f64) {
-        if self.used == 0 {
-            return;
-        }
-        self.rows.transpose_to(&mut self.rows_t);
-        let b = self.rows.rows(0, self.used);
-        let bt = self.rows_t.columns(0, self.used);
-        h.gemm(sign, &bt, &b, 1.0);
-        if let Some(g) = g {
-            g.gemv(1.0, &bt, &self.r.rows(0, self.used), 1.0);
-        }
-        self.used = 0;
-    }
+/// The rows of one block signature: their batch and local normal matrix.
+struct Signature {
+    /// The set of blocks (bit `id`), the key.
+    mask: u32,
+    /// Active columns of the concatenated blocks, in batch-column order.
+    cols: Vec<usize>,
+    batch: Batch,
+    h: DMatrix<f64>,
+    g: Vec<f64>,
 }
 
 /// The lock values of the experiment being accumulated.
@@ -93,14 +47,19 @@ pub(super) struct Accumulator<'p, 'a> {
     n: usize,
     out: NormalEquations,
     work: ConfigWork,
-    /// Mapped piece values of the current group and `(cols, offset)` of each.
-    mapped: Vec<f64>,
-    segs: Vec<(&'p [usize], usize)>,
+    signatures: Vec<Signature>,
     scratch: Vec<f64>,
-    /// `E = J^T U` (n x latent, row-major) of the current configuration.
-    e: Vec<f64>,
-    pos: Batch,
+    /// Mapped rows of the current configuration and their segments.
+    mapped: Vec<f64>,
+    segs: Vec<(usize, &'p [usize], usize)>,
+    /// `V = U L^-T` (m x latent, row-major) of the current configuration.
+    v: Vec<f64>,
+    /// `M r` of the current configuration.
+    reduced_r: Vec<f64>,
     neg: Batch,
+    /// Fully whitened rows of configurations with no more rows than their
+    /// latent (M-I): added as dense rows.
+    dense: Batch,
     locks: Option<LockBlock>,
     lock_diag: DVector<f64>,
 }
@@ -115,12 +74,14 @@ impl<'p, 'a> Accumulator<'p, 'a> {
             n,
             out: NormalEquations::zeros(n),
             work: ConfigWork::default(),
+            signatures: Vec::new(),
+            scratch: Vec::new(),
             mapped: Vec::new(),
             segs: Vec::new(),
-            scratch: Vec::new(),
-            e: vec![0.0; n * MAX_LATENT],
-            pos: Batch::new(if n > DENSE_WIDTH { n } else { 0 }),
-            neg: Batch::new(n),
+            v: Vec::new(),
+            reduced_r: Vec::new(),
+            neg: Batch::new(n, BATCH_ROWS),
+            dense: Batch::new(n, BATCH_ROWS),
             locks: (slots > 0).then(|| LockBlock {
                 slots,
                 hc: vec![0.0; n * slots],
@@ -152,13 +113,24 @@ impl<'p, 'a> Accumulator<'p, 'a> {
     }
 
     pub(super) fn finish(mut self) -> Result<NormalEquations, EvalError> {
-        if self.mode.jacobian() {
-            self.pos
-                .flush_with(&mut self.out.jtj, Some(&mut self.out.jtr), 1.0);
-            self.neg.flush(&mut self.out.jtj, -1.0);
-            for c in 0..self.n {
-                self.out.diag_after_latent[c] = self.out.jtj[(c, c)] + self.lock_diag[c];
+        if !self.mode.jacobian() {
+            return Ok(self.out);
+        }
+        for sig in &mut self.signatures {
+            sig.batch.flush(&mut sig.h, Some(&mut sig.g), 1.0);
+            for (a, &ca) in sig.cols.iter().enumerate() {
+                self.out.jtr[ca] += sig.g[a];
+                self.out.diag_before[ca] += sig.h[(a, a)];
+                for (b, &cb) in sig.cols.iter().enumerate() {
+                    self.out.jtj[(ca, cb)] += sig.h[(a, b)];
+                }
             }
+        }
+        self.neg.flush(&mut self.out.jtj, None, -1.0);
+        self.dense
+            .flush(&mut self.out.jtj, Some(self.out.jtr.as_mut_slice()), 1.0);
+        for c in 0..self.n {
+            self.out.diag_after_latent[c] = self.out.jtj[(c, c)] + self.lock_diag[c];
         }
         Ok(self.out)
     }
@@ -174,205 +146,261 @@ impl<'p, 'a> Accumulator<'p, 'a> {
         if !self.work.r.iter().all(|r| r.is_finite()) {
             return Err(EvalFailure::NonFinite.at(k));
         }
-        self.out.residuals += self.work.m();
+        let m = self.work.m();
+        self.out.residuals += m;
         let sw = w.sqrt();
+        if let (true, Some(cov), None) = (
+            self.work.latent > 0 && m <= MAX_LATENT,
+            self.work.prior_cov,
+            &self.locks,
+        ) {
+            return self.whitened_config(sw, &cov).map_err(|f| f.at(k));
+        }
         for r in &self.work.r {
             let r = r * sw;
             self.out.cost += r * r;
         }
-        self.lock_rhs(w);
-        if self.mode.jacobian() {
-            self.e.iter_mut().for_each(|v| *v = 0.0);
-            self.reserve_dense();
-            for g in 0..self.work.groups.len() {
-                self.group(g, w);
-            }
-        }
+        self.reduced_r.clear();
+        self.reduced_r.extend_from_slice(&self.work.r);
         if self.work.latent > 0 {
             let lat = Latent::of(&self.work).map_err(|f| f.at(k))?;
-            self.eliminate_latent(&lat, w);
+            self.out.cost -= w * lat.reduction();
+            if self.mode.jacobian() || self.locks.is_some() {
+                self.latent_rows(&lat);
+            }
+        }
+        self.lock_terms(w);
+        if self.mode.jacobian() {
+            self.groups(sw);
         }
         Ok(())
     }
 
-    /// Keep a configuration's wide rows in one batch (the summation order
-    /// then does not depend on where batches end).
-    fn reserve_dense(&mut self) {
-        let rows: usize = self
-            .work
-            .groups
-            .iter()
-            .filter(|g| self.width(g) > DENSE_WIDTH)
-            .map(|g| g.rows)
-            .sum();
-        if rows > 0 {
-            self.pos
-                .reserve_with(rows, &mut self.out.jtj, &mut self.out.jtr);
-        }
-    }
-
-    /// Number of active unknowns a group touches.
-    fn width(&self, g: &crate::calib::blocks::RowGroup) -> usize {
-        g.pieces
-            .clone()
-            .map(|p| self.problem.block_width(self.work.pieces[p].block))
-            .sum()
-    }
-
-    /// Map group `g`'s pieces and add its products.
-    fn group(&mut self, g: usize, w: f64) {
-        let grp = self.work.groups[g].clone();
-        self.mapped.clear();
-        self.segs.clear();
-        for p in grp.pieces.clone() {
-            let cols = self
-                .problem
-                .map_piece(&self.work, grp.rows, p, &mut self.scratch);
-            if cols.is_empty() {
-                continue;
+    /// A configuration with no more rows than its latent whose prior
+    /// covariance `Sigma` is known (M-I's device noise): whitened by the
+    /// Cholesky factor `L` of its rows' covariance `I + U Sigma U^T`; its
+    /// rows `L^-1 J` are added as dense rows (one product, no separate
+    /// elimination) and its cost is `|L^-1 r|^2`.
+    fn whitened_config(&mut self, sw: f64, cov: &[f64; 36]) -> Result<(), EvalFailure> {
+        use nalgebra::{Matrix6, Vector6};
+        let (m, q) = (self.work.m(), MAX_LATENT);
+        let sigma = Matrix6::from_row_slice(cov);
+        // Rows past m are padding: zero in U, identity in the covariance.
+        let mut u = Matrix6::zeros();
+        for row in 0..m {
+            for z in 0..q {
+                u[(row, z)] = self.work.jz[row * q + z];
             }
-            self.segs.push((cols, self.mapped.len()));
-            self.mapped.extend_from_slice(&self.scratch);
         }
-        let width: usize = self.segs.iter().map(|s| s.0.len()).sum();
-        let dense = width > DENSE_WIDTH;
-        for row in 0..grp.rows {
-            self.row_terms(grp.start, row, w, !dense);
+        let c = Matrix6::identity() + u * sigma * u.transpose();
+        let l = c
+            .cholesky()
+            .ok_or(EvalFailure::SingularCovariance)?
+            .unpack();
+        let mut r = Vector6::zeros();
+        r.rows_mut(0, m).copy_from_slice(&self.work.r);
+        l.solve_lower_triangular_mut(&mut r);
+        self.out.cost += sw * sw * r.rows(0, m).norm_squared();
+        if !self.mode.jacobian() {
+            return Ok(());
         }
-        if dense {
-            self.dense_rows(grp.start, grp.rows, w);
-        } else {
-            self.scatter(grp.rows, w);
+        self.segments(sw);
+        if !self.dense.fits(m) {
+            self.dense
+                .flush(&mut self.out.jtj, Some(self.out.jtr.as_mut_slice()), 1.0);
         }
-    }
-
-    /// Gradient (when `gradient`), diagonal, latent and lock terms of one
-    /// row of the group.
-    fn row_terms(&mut self, start: usize, row: usize, w: f64, gradient: bool) {
-        let abs = start + row;
-        let r = self.work.r[abs];
-        let q = self.work.latent;
-        for &(cols, off) in &self.segs {
-            let vals = &self.mapped[off + row * cols.len()..off + (row + 1) * cols.len()];
-            for (a, &c) in cols.iter().enumerate() {
-                let v = vals[a];
-                if gradient {
-                    self.out.jtr[c] += w * v * r;
-                }
-                self.out.diag_before[c] += w * v * v;
-                for z in 0..q {
-                    self.e[c * MAX_LATENT + z] += v * self.work.jz[abs * q + z];
-                }
-            }
-            if let Some(lb) = &mut self.locks {
-                for &(_, slot, d) in self.work.locks.iter().filter(|l| l.0 == abs) {
-                    for (a, &c) in cols.iter().enumerate() {
-                        lb.hc[c * lb.slots + slot] += w * vals[a] * d;
+        let base = self.dense.push_zeroed(m);
+        // Forward substitution on sparse rows: B_a = (J_a - sum_b L_ab B_b) / L_aa
+        // as B = L^-1 J = sum_b (L^-1)_ab J_b.
+        let li = l.try_inverse().ok_or(EvalFailure::SingularCovariance)?;
+        for a in 0..m {
+            let dst = self.dense.row_mut(base + a);
+            for &(row, cols, off) in &self.segs {
+                let f = li[(a, row)];
+                if f != 0.0 {
+                    for (&c, v) in cols.iter().zip(&self.mapped[off..off + cols.len()]) {
+                        dst[c] += f * v;
                     }
                 }
             }
+            self.dense.r[base + a] = sw * r[a];
+        }
+        Ok(())
+    }
+
+    /// Every group's rows mapped to the active unknowns, scaled by
+    /// `sqrt(w)`: `(row, columns, offset in mapped)` per piece row, and
+    /// the diagonal before elimination.
+    fn segments(&mut self, sw: f64) {
+        self.segs.clear();
+        self.mapped.clear();
+        for g in 0..self.work.groups.len() {
+            let grp = self.work.groups[g].clone();
+            for p in grp.pieces.clone() {
+                let cols = self
+                    .problem
+                    .map_piece(&self.work, grp.rows, p, &mut self.scratch);
+                for row in 0..grp.rows {
+                    let off = self.mapped.len();
+                    for (&c, v) in cols.iter().zip(&self.scratch[row * cols.len()..]) {
+                        let x = sw * v;
+                        self.mapped.push(x);
+                        self.out.diag_before[c] += x * x;
+                    }
+                    self.segs.push((grp.start + row, cols, off));
+                }
+            }
         }
     }
 
-    /// `H += w J_g^T J_g` by scatter over the group's pieces.
-    fn scatter(&mut self, rows: usize, w: f64) {
-        let h = &mut self.out.jtj;
-        for &(c1, o1) in &self.segs {
-            for &(c2, o2) in &self.segs {
-                for row in 0..rows {
-                    let v1 = &self.mapped[o1 + row * c1.len()..o1 + (row + 1) * c1.len()];
-                    let v2 = &self.mapped[o2 + row * c2.len()..o2 + (row + 1) * c2.len()];
-                    for (a, &ca) in c1.iter().enumerate() {
-                        let x = w * v1[a];
-                        for (b, &cb) in c2.iter().enumerate() {
-                            h[(ca, cb)] += x * v2[b];
+    /// `V = U L^-T` and `M r = r - V y` of the current configuration.
+    fn latent_rows(&mut self, lat: &Latent) {
+        let (m, q) = (self.work.m(), MAX_LATENT);
+        self.v.resize(m * q, 0.0);
+        for row in 0..m {
+            let vr = lat.solve(&self.work.jz[row * q..(row + 1) * q]);
+            self.v[row * q..(row + 1) * q].copy_from_slice(vr.as_slice());
+            self.reduced_r[row] -= vr.dot(&lat.y);
+        }
+    }
+
+    /// The signature of a group (created on first use).
+    fn signature(&mut self, g: usize) -> usize {
+        let grp = &self.work.groups[g];
+        let mask = grp
+            .pieces
+            .clone()
+            .fold(0u32, |m, p| m | 1 << self.work.pieces[p].block.id());
+        if let Some(i) = self.signatures.iter().position(|s| s.mask == mask) {
+            return i;
+        }
+        let cols: Vec<usize> = (0..MAX_BLOCKS as u32)
+            .filter(|b| mask & (1 << b) != 0)
+            .flat_map(|b| self.problem.block_cols(b as usize).iter().copied())
+            .collect();
+        let w = cols.len();
+        self.signatures.push(Signature {
+            mask,
+            cols,
+            batch: Batch::new(w, BATCH_ROWS),
+            h: DMatrix::zeros(w, w),
+            g: vec![0.0; w],
+        });
+        self.signatures.len() - 1
+    }
+
+    /// Every group's rows, scaled by `sqrt(w)`, into its signature's batch
+    /// (with `M r`), and with a latent the `q` rows `sqrt(w) V^T J` of `F^T`
+    /// into the subtracted batch.
+    fn groups(&mut self, sw: f64) {
+        let q = self.work.latent;
+        if q > 0 && !self.neg.fits(q) {
+            self.neg.flush(&mut self.out.jtj, None, -1.0);
+        }
+        let neg_base = if q > 0 { self.neg.push_zeroed(q) } else { 0 };
+        self.reserve_signatures();
+        for g in 0..self.work.groups.len() {
+            let s = self.signature(g);
+            let grp = self.work.groups[g].clone();
+            let sig = &mut self.signatures[s];
+            let base = sig.batch.push_zeroed(grp.rows);
+            for row in 0..grp.rows {
+                sig.batch.r[base + row] = self.reduced_r[grp.start + row] * sw;
+            }
+            let mut col0 = 0;
+            for p in grp.pieces.clone() {
+                let cols = self
+                    .problem
+                    .map_piece(&self.work, grp.rows, p, &mut self.scratch);
+                let width = cols.len();
+                let sig = &mut self.signatures[s];
+                for row in 0..grp.rows {
+                    let vals = &self.scratch[row * width..(row + 1) * width];
+                    let dst = &mut sig.batch.row_mut(base + row)[col0..col0 + width];
+                    for (d, v) in dst.iter_mut().zip(vals) {
+                        *d = sw * v;
+                    }
+                    if q > 0 {
+                        let vr = &self.v[(grp.start + row) * q..(grp.start + row + 1) * q];
+                        for z in 0..q {
+                            let f = sw * vr[z];
+                            let neg = self.neg.row_mut(neg_base + z);
+                            for (&c, v) in cols.iter().zip(vals) {
+                                neg[c] += f * v;
+                            }
                         }
                     }
                 }
+                col0 += width;
             }
         }
     }
 
-    /// `H += w J_g^T J_g` and `g += w J_g^T r` through the batched
-    /// products (wide groups).
-    fn dense_rows(&mut self, start: usize, rows: usize, w: f64) {
-        let sw = w.sqrt();
-        for row in 0..rows {
-            let b = self.pos.row();
-            self.pos.r[b] = self.work.r[start + row] * sw;
-            for &(cols, off) in &self.segs {
-                let vals = &self.mapped[off + row * cols.len()..off + (row + 1) * cols.len()];
-                for (a, &c) in cols.iter().enumerate() {
-                    self.pos.rows[(b, c)] += sw * vals[a];
-                }
+    /// Make room in every signature's batch for all of the configuration's
+    /// rows of that signature (batches then end at configuration
+    /// boundaries, and the summation order does not depend on group sizes).
+    fn reserve_signatures(&mut self) {
+        let mut need: Vec<(usize, usize)> = Vec::new();
+        for g in 0..self.work.groups.len() {
+            let s = self.signature(g);
+            let rows = self.work.groups[g].rows;
+            match need.iter_mut().find(|(t, _)| *t == s) {
+                Some(e) => e.1 += rows,
+                None => need.push((s, rows)),
+            }
+        }
+        for (s, rows) in need {
+            let sig = &mut self.signatures[s];
+            if !sig.batch.fits(rows) {
+                sig.batch.flush(&mut sig.h, Some(&mut sig.g), 1.0);
             }
         }
     }
 
-    /// The configuration's latent: `H -= w F F^T`, `g -= w F y`, `cost -= w
-    /// y^T y` with `F = E L^-T`; lock couplings likewise.
-    fn eliminate_latent(&mut self, lat: &Latent, w: f64) {
-        let q = lat.q;
-        let y = lat.y;
-        self.out.cost -= w * y[..q].iter().map(|v| v * v).sum::<f64>();
-        let yl = self.lock_latent(lat);
-        if let (Some(lb), Some(yl)) = (&mut self.locks, &yl) {
-            for a in 0..lb.slots {
-                lb.gc[a] -= w * (0..q).map(|z| yl[a][z] * y[z]).sum::<f64>();
-                for b in 0..lb.slots {
-                    lb.hcc[(a, b)] -= w * (0..q).map(|z| yl[a][z] * yl[b][z]).sum::<f64>();
-                }
+    /// Lock couplings of the configuration: `H_theta,c += J^T M J_c`,
+    /// `H_cc += J_c^T M J_c`, `g_c += J_c^T M r`.
+    fn lock_terms(&mut self, w: f64) {
+        let Some(lb) = &mut self.locks else { return };
+        let (m, q, s) = (self.work.m(), self.work.latent, lb.slots);
+        // M J_c = J_c - V (V^T J_c), m x s.
+        let mut mjc = vec![0.0; m * s];
+        let mut vtjc = vec![0.0; q * s];
+        for &(row, slot, d) in &self.work.locks {
+            mjc[row * s + slot] += d;
+            for z in 0..q {
+                vtjc[z * s + slot] += self.v[row * q + z] * d;
+            }
+        }
+        for row in 0..m {
+            for slot in 0..s {
+                mjc[row * s + slot] -= (0..q)
+                    .map(|z| self.v[row * q + z] * vtjc[z * s + slot])
+                    .sum::<f64>();
+            }
+        }
+        for &(row, s1, d) in &self.work.locks {
+            for s2 in 0..s {
+                lb.hcc[(s1, s2)] += w * d * mjc[row * s + s2];
+            }
+        }
+        for row in 0..m {
+            for slot in 0..s {
+                lb.gc[slot] += w * mjc[row * s + slot] * self.work.r[row];
             }
         }
         if !self.mode.jacobian() {
             return;
         }
-        let sw = w.sqrt();
-        self.neg.reserve(q, &mut self.out.jtj, -1.0);
-        let rows: Vec<usize> = (0..q).map(|_| self.neg.row()).collect();
-        for c in 0..self.n {
-            let mut ec = [0.0; MAX_LATENT];
-            ec[..q].copy_from_slice(&self.e[c * MAX_LATENT..c * MAX_LATENT + q]);
-            if ec[..q].iter().all(|v| *v == 0.0) {
-                continue;
-            }
-            let f = lat.solve(&ec);
-            self.out.jtr[c] -= w * (0..q).map(|z| f[z] * y[z]).sum::<f64>();
-            for z in 0..q {
-                self.neg.rows[(rows[z], c)] = sw * f[z];
-            }
-            if let (Some(lb), Some(yl)) = (&mut self.locks, &yl) {
-                for s in 0..lb.slots {
-                    lb.hc[c * lb.slots + s] -= w * (0..q).map(|z| f[z] * yl[s][z]).sum::<f64>();
-                }
-            }
-        }
-    }
-
-    /// `L^-1 U^T J_c` per lock slot (slots x latent), if the configuration
-    /// touches lock values.
-    fn lock_latent(&self, lat: &Latent) -> Option<Vec<[f64; MAX_LATENT]>> {
-        let lb = self.locks.as_ref()?;
-        let q = lat.q;
-        let mut y = vec![[0.0; MAX_LATENT]; lb.slots];
-        for &(row, slot, d) in &self.work.locks {
-            for z in 0..q {
-                y[slot][z] += self.work.jz[row * q + z] * d;
-            }
-        }
-        Some(y.iter().map(|v| lat.solve(v)).collect())
-    }
-
-    /// `H_cc += w J_c^T J_c`, `g_c += w J_c^T r`.
-    fn lock_rhs(&mut self, w: f64) {
-        let Some(lb) = &mut self.locks else { return };
-        for (i, &(row, s1, d1)) in self.work.locks.iter().enumerate() {
-            lb.gc[s1] += w * d1 * self.work.r[row];
-            for &(row2, s2, d2) in &self.work.locks[i..] {
-                if row2 == row {
-                    lb.hcc[(s1, s2)] += w * d1 * d2;
-                    if s1 != s2 {
-                        lb.hcc[(s2, s1)] += w * d1 * d2;
+        let mut scratch = Vec::new();
+        for g in &self.work.groups {
+            for p in g.pieces.clone() {
+                let cols = self.problem.map_piece(&self.work, g.rows, p, &mut scratch);
+                for row in 0..g.rows {
+                    for (a, &c) in cols.iter().enumerate() {
+                        let j = scratch[row * cols.len() + a];
+                        for slot in 0..s {
+                            lb.hc[c * s + slot] += w * j * mjc[(g.start + row) * s + slot];
+                        }
                     }
                 }
             }
@@ -392,33 +420,29 @@ impl<'p, 'a> Accumulator<'p, 'a> {
     fn end_experiment(&mut self) -> Result<(), EvalFailure> {
         let Some(lb) = &self.locks else { return Ok(()) };
         let s = lb.slots;
-        let mut hcc = [[0.0; MAX_LATENT]; MAX_LATENT];
-        assert!(s <= MAX_LATENT, "at most {MAX_LATENT} constrained joints");
-        for a in 0..s {
-            for b in 0..s {
-                hcc[a][b] = lb.hcc[(a, b)];
-            }
-        }
-        let l = cholesky(&hcc, s).ok_or(EvalFailure::SingularLocks)?;
-        let mut gc = [0.0; MAX_LATENT];
-        gc[..s].copy_from_slice(lb.gc.as_slice());
-        let yc = super::forward(&l, &gc, s);
-        self.out.cost -= yc[..s].iter().map(|v| v * v).sum::<f64>();
+        let l = lb
+            .hcc
+            .clone()
+            .cholesky()
+            .ok_or(EvalFailure::SingularLocks)?
+            .l();
+        let yc = l
+            .solve_lower_triangular(&lb.gc)
+            .ok_or(EvalFailure::SingularLocks)?;
+        self.out.cost -= yc.norm_squared();
         if !self.mode.jacobian() {
             return Ok(());
         }
-        let mut gmat = DMatrix::zeros(self.n, s);
+        let hc = DMatrix::from_row_slice(self.n, s, &lb.hc);
+        // G^T = L^-1 H_c^T.
+        let gt = l
+            .solve_lower_triangular(&hc.transpose())
+            .ok_or(EvalFailure::SingularLocks)?;
+        self.out.jtr.gemv(-1.0, &gt.transpose(), &yc, 1.0);
+        self.out.jtj.gemm(-1.0, &gt.transpose(), &gt, 1.0);
         for c in 0..self.n {
-            let mut hc = [0.0; MAX_LATENT];
-            hc[..s].copy_from_slice(&lb.hc[c * s..(c + 1) * s]);
-            let gr = super::forward(&l, &hc, s);
-            for a in 0..s {
-                gmat[(c, a)] = gr[a];
-            }
-            self.out.jtr[c] -= (0..s).map(|a| gr[a] * yc[a]).sum::<f64>();
-            self.lock_diag[c] += (0..s).map(|a| gr[a] * gr[a]).sum::<f64>();
+            self.lock_diag[c] += gt.column(c).norm_squared();
         }
-        self.out.jtj.gemm(-1.0, &gmat, &gmat.transpose(), 1.0);
         Ok(())
     }
 }
