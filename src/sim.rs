@@ -252,3 +252,129 @@ pub fn campaign(
         .collect();
     Ok((actual, samples))
 }
+
+/// A locked joint: leg (0-based), joint (0: q1, 1: q2, 2: q3).
+pub type Lock = (usize, usize);
+
+/// The values of the locked joints at a pose.
+pub fn lock_values(
+    kin: &Kinematics,
+    pose: &Pose,
+    locks: &[Lock],
+) -> Result<Vec<f64>, KinematicsError> {
+    locks
+        .iter()
+        .map(|&(i, j)| Ok(kin.leg_inverse(i, pose)?[j]))
+        .collect()
+}
+
+/// `pose` moved (by the smallest steps) onto the poses where the locked
+/// joints have `values`; `None` when it does not get there.
+pub fn project_onto_locks(
+    kin: &Kinematics,
+    pose: &Pose,
+    locks: &[Lock],
+    values: &[f64],
+) -> Option<Pose> {
+    use nalgebra::{DMatrix, DVector};
+    let mut x = *pose;
+    for _ in 0..30 {
+        let mut g = DVector::zeros(locks.len());
+        let mut jac = DMatrix::zeros(locks.len(), 6);
+        for (row, &(i, j)) in locks.iter().enumerate() {
+            let leg = &kin.legs[i];
+            let rb = x.r * leg.b;
+            let v = leg.ra.transpose() * (x.p + rb - leg.a);
+            let (q, d) = leg.inverse_derivatives(&v).ok()?;
+            g[row] = q[j] - values[row];
+            let n = leg.ra * d.dv.row(j).transpose();
+            let w = rb.cross(&n);
+            for k in 0..3 {
+                jac[(row, k)] = n[k];
+                jac[(row, 3 + k)] = w[k];
+            }
+        }
+        if g.amax() < 1e-15 {
+            return Some(x);
+        }
+        let jjt = &jac * jac.transpose();
+        let step = jac.transpose() * jjt.cholesky()?.solve(&g);
+        x = Pose {
+            r: crate::rotation::exp_so3(&-Vector3::new(step[3], step[4], step[5])) * x.r,
+            p: x.p - Vector3::new(step[0], step[1], step[2]),
+        };
+    }
+    None
+}
+
+/// Whether a pose lies in the workspace box (offsets from home).
+pub fn in_workspace(ws: &Workspace, pose: &Pose) -> bool {
+    let ang = crate::rotation::euler_angles(&pose.r) - ws.home_angles;
+    let d = pose.p - ws.home_p;
+    let off = [d[0], d[1], d[2], ang[0], ang[1], ang[2]];
+    off.iter()
+        .zip(ws.ranges())
+        .all(|(v, r)| *v >= r[0] - 1e-9 && *v <= r[1] + 1e-9)
+}
+
+/// `count` poses in experiments of `per` configurations: each
+/// experiment's first pose is drawn by `draw`, the others are drawn and
+/// moved onto its lock values (redrawn when that leaves the joint limits
+/// or the workspace box). Returns the poses and their experiment numbers.
+pub fn constrained_poses(
+    kin: &Kinematics,
+    ws: &Workspace,
+    locks: &[Lock],
+    count: usize,
+    per: usize,
+    rng: &mut SimRng,
+    mut draw: impl FnMut(&mut SimRng) -> Pose,
+) -> Result<(Vec<Pose>, Vec<i64>), NotEnoughPoses> {
+    let per = per.max(2);
+    let mut poses = Vec::with_capacity(count);
+    let mut ids = Vec::with_capacity(count);
+    let mut values = Vec::new();
+    let max_attempts = 1000 * count.max(1) + 10_000;
+    let mut attempts = 0;
+    let mut last = String::from("none");
+    while poses.len() < count {
+        if attempts >= max_attempts {
+            return Err(NotEnoughPoses {
+                found: poses.len(),
+                wanted: count,
+                attempts,
+                last,
+            });
+        }
+        attempts += 1;
+        let first = poses.len() % per == 0;
+        let pose = draw(rng);
+        let moved = if first {
+            match lock_values(kin, &pose, locks) {
+                Ok(v) => {
+                    values = v;
+                    Some(pose)
+                }
+                Err(e) => {
+                    last = e.to_string();
+                    None
+                }
+            }
+        } else {
+            project_onto_locks(kin, &pose, locks, &values)
+        };
+        match moved {
+            Some(p) if !in_workspace(ws, &p) => last = "moved out of the workspace box".into(),
+            Some(p) => match kin.inverse_checked(&p) {
+                Ok(_) => {
+                    ids.push((poses.len() / per) as i64 + 1);
+                    poses.push(p);
+                }
+                Err(e) => last = e.to_string(),
+            },
+            None if !first => last = "could not be moved onto the experiment's locks".into(),
+            None => {}
+        }
+    }
+    Ok((poses, ids))
+}

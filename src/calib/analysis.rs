@@ -222,12 +222,24 @@ pub fn observability(jtj: &DMatrix<f64>, residuals: usize, keep_priority: &[u32]
 /// would blow up into an apparently identifiable direction).
 pub const LOST_FRACTION: f64 = 1e-12;
 
+/// A column whose squared norm before elimination is below this fraction
+/// of a typical column's (the median) is zero up to rounding: an
+/// analytically vanishing derivative computed from terms of ordinary size
+/// (for example `ra_i.ax` when the first U-joint axis is free).
+pub const ZERO_FRACTION: f64 = 1e-20;
+
 /// The columns of a reduced `J^T J` that lost almost all their norm to the
 /// elimination (`reduced_jj <= LOST_FRACTION * before_jj`), or that were
-/// zero to begin with.
+/// zero to begin with (exactly, or up to rounding against a typical
+/// column: [`ZERO_FRACTION`]).
 pub fn lost_columns(reduced: &DMatrix<f64>, before: &DVector<f64>) -> Vec<usize> {
+    let mut positive: Vec<f64> = before.iter().copied().filter(|v| *v > 0.0).collect();
+    positive.sort_by(|a, b| a.total_cmp(b));
+    let typical = positive.get(positive.len() / 2).copied().unwrap_or(0.0);
     (0..reduced.nrows())
-        .filter(|&j| !(reduced[(j, j)] > LOST_FRACTION * before[j]) || before[j] == 0.0)
+        .filter(|&j| {
+            !(reduced[(j, j)] > LOST_FRACTION * before[j]) || !(before[j] > ZERO_FRACTION * typical)
+        })
         .collect()
 }
 

@@ -368,9 +368,14 @@ pub fn calibrate_observed(
     let min_configs = opts
         .min_poses
         .unwrap_or(opts.method.builtin.map_or(1, Method::min_poses));
+    let (x0, start) = match even_warm_start(&setup, &ident, &opts.lm)? {
+        Some(warm) => warm,
+        None => (ident.start_point(&setup), ident.start()),
+    };
     let solved = solve::solve(
         problem,
-        ident.start(),
+        x0,
+        start,
         opts.outliers,
         &opts.lm,
         norm,
@@ -386,6 +391,46 @@ pub fn calibrate_observed(
         restarts,
     };
     Ok(assemble(robot, data, opts, &setup, stages))
+}
+
+/// Parameters the readings are even in (`beta_i` with a free first
+/// U-joint axis) have a poor local model far from the solution: fit the
+/// others first, with those held at their start (off zero), then free them
+/// from there. The start point and normal equations of the full solve.
+fn even_warm_start(
+    setup: &Setup,
+    ident: &Identifiability,
+    lm_opts: &LmOptions,
+) -> Result<Option<(Vec<f64>, super::normal::NormalEquations)>, CalibError> {
+    let is_even = |c: usize| match setup.param.coords[c].components.as_slice() {
+        [(i, _)] => setup.even.contains(i),
+        _ => false,
+    };
+    if !ident.active.iter().any(|&c| is_even(c)) {
+        return Ok(None);
+    }
+    let others: Vec<usize> = ident
+        .active
+        .iter()
+        .copied()
+        .filter(|&c| !is_even(c))
+        .collect();
+    // The held coordinates sit at their start.
+    let pre = setup
+        .problem(others.clone())?
+        .with_held(setup.start.clone());
+    let x0: Vec<f64> = others.iter().map(|&c| setup.start[c]).collect();
+    let report = lm::minimize(&pre, DVector::from_vec(x0), lm_opts);
+    let mut z = setup.start.clone();
+    for (a, &c) in others.iter().enumerate() {
+        z[c] = report.x[a];
+    }
+    let full = setup.problem(ident.active.clone())?;
+    let x: Vec<f64> = ident.active.iter().map(|&c| z[c]).collect();
+    let normal = full
+        .normal(&x, super::blocks::Eval::WithJacobian)
+        .map_err(CalibError::StartNotComputable)?;
+    Ok(Some((x, normal)))
 }
 
 /// The outputs of the stages, for the result.
@@ -481,9 +526,13 @@ fn parameter_results(
             let var = unc.variance[i];
             let std = var.map_or(0.0, |v| (v * unc.s2).sqrt() * f);
             let (value, nom) = (pv[i] * f, nominal[i] * f);
-            let flag =
-                (status == ParamStatus::Identified && moves(role) && std > (value - nom).abs())
-                    .then_some(ParamFlag::StdExceedsChange);
+            let flag = if status != ParamStatus::Identified || !moves(role) {
+                None
+            } else if setup.even.contains(&i) {
+                Some(ParamFlag::SignUndetermined)
+            } else {
+                (std > (value - nom).abs()).then_some(ParamFlag::StdExceedsChange)
+            };
             ParameterResult {
                 name: param_name(i).to_string(),
                 kind: param_info(i).kind,

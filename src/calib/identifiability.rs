@@ -33,6 +33,11 @@ impl Identifiability {
     pub fn start(&self) -> NormalEquations {
         self.normal.restrict(&self.active)
     }
+
+    /// The start of the active unknowns.
+    pub fn start_point(&self, setup: &super::setup::Setup) -> Vec<f64> {
+        self.active.iter().map(|&c| setup.start[c]).collect()
+    }
 }
 
 /// Rank-revealing analysis of every unknown at the start parameters.
@@ -40,7 +45,7 @@ pub fn assess(setup: &Setup) -> Result<Identifiability, CalibError> {
     let all = setup.all();
     let problem = setup.problem(all)?;
     let normal = problem
-        .normal(&vec![0.0; problem.dim()], Eval::WithJacobian)
+        .normal(&setup.start, Eval::WithJacobian)
         .map_err(CalibError::StartNotComputable)?;
     let lost = analysis::lost_columns(&normal.jtj, &normal.diag_before);
     let jtj = analysis::without_columns(&normal.jtj, &lost);

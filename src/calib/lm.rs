@@ -69,15 +69,16 @@ impl Default for LmOptions {
 }
 
 /// For calibrations: a cost at most this many times the residual count is
-/// zero: the RMS residual is below 1e-9 of the noise (of a millimetre when
-/// unweighted), where rounding, not the data, decides further steps.
-pub const ZERO_COST_PER_RESIDUAL: f64 = 1e-18;
+/// zero: the RMS residual is below 1e-10 of the noise (of a millimetre
+/// when unweighted). Rounding leaves about 5e-22 per residual with 600 mm
+/// legs and 4 um sensors; below 1e-20 only rounding decides further steps.
+pub const ZERO_COST_PER_RESIDUAL: f64 = 1e-20;
 
 /// Why the solver stopped.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Termination {
-    /// The residual is zero (to within 1e-9 of the noise per residual).
+    /// The residual is zero (to within 1e-10 of the noise per residual).
     ZeroResidual,
     /// The relative cost reduction fell below `ftol`.
     CostConverged,

@@ -205,6 +205,8 @@ pub struct Problem<'a> {
     status: Option<Vec<PoseStatus>>,
     priors: Vec<Prior>,
     bounds: Option<Bounds>,
+    /// Values of the inactive coordinates (zero: their file values).
+    held: Option<Vec<f64>>,
 }
 
 impl<'a> Problem<'a> {
@@ -238,7 +240,16 @@ impl<'a> Problem<'a> {
             status: None,
             priors: Vec::new(),
             bounds: None,
+            held: None,
         }
+    }
+
+    /// With the inactive coordinates held at `values` (one per coordinate)
+    /// instead of zero.
+    pub fn with_held(mut self, values: Vec<f64>) -> Problem<'a> {
+        assert_eq!(values.len(), self.param.coords.len());
+        self.held = Some(values);
+        self
     }
 
     /// With per-configuration statuses (outliers).
@@ -306,7 +317,10 @@ impl<'a> Problem<'a> {
 
     /// Full coordinate vector from active unknowns.
     pub fn full(&self, x: &[f64]) -> Vec<f64> {
-        let mut z = vec![0.0; self.param.coords.len()];
+        let mut z = self
+            .held
+            .clone()
+            .unwrap_or_else(|| vec![0.0; self.param.coords.len()]);
         for (j, &c) in self.active.iter().enumerate() {
             z[c] = x[j];
         }

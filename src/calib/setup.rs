@@ -26,8 +26,18 @@ pub struct Setup<'a> {
     pub priority: Vec<u32>,
     /// Resolved priors.
     pub priors: Vec<Prior>,
+    /// The start of every unknown (zero but for `beta_i` moved off zero
+    /// where the readings are even in it).
+    pub start: Vec<f64>,
+    /// Parameters the data give only up to their sign.
+    pub even: Vec<usize>,
     bounds: Vec<(Vec<usize>, [f64; 2])>,
 }
+
+/// Where `beta_i` starts when the readings are even in it and the robot
+/// file has it at zero (rad): off zero, so that its column is not empty
+/// (docs/model.md, the first trap).
+pub const EVEN_START: f64 = 0.01 * std::f64::consts::PI / 180.0;
 
 impl<'a> Setup<'a> {
     /// Check the data and build the problem's pieces.
@@ -45,6 +55,15 @@ impl<'a> Setup<'a> {
         let (form, route) = formulation(&opts.method, opts.route, data, weights, &space, home)?;
         let priority = keep_priority(&param);
         let priors = resolve_priors(&param, &space, opts)?;
+        let even = even_parameters(&opts.method, &param);
+        let start = param
+            .coords
+            .iter()
+            .map(|c| match c.components.as_slice() {
+                [(i, _)] if even.contains(i) && param.base[*i].abs() < EVEN_START => EVEN_START,
+                _ => 0.0,
+            })
+            .collect();
         let bounds = opts
             .bounds
             .iter()
@@ -64,6 +83,8 @@ impl<'a> Setup<'a> {
             route,
             priority,
             priors,
+            start,
+            even,
             bounds,
         })
     }
@@ -252,6 +273,21 @@ pub fn formulation<'a>(
             Route::General,
         ),
     })
+}
+
+/// The identified `beta_i` of the legs whose first U-joint axis is free:
+/// the readings are even in it (docs/model.md, the first trap).
+fn even_parameters(method: &MethodSpec, param: &Parametrisation) -> Vec<usize> {
+    use crate::method::JointStatus;
+    param
+        .coords
+        .iter()
+        .filter_map(|c| match c.components.as_slice() {
+            [(i, _)] if param_kind(*i) == ParamKind::Beta => Some(*i),
+            _ => None,
+        })
+        .filter(|&i| method.joint(i / crate::params::LEG_PARAMS, 0) == JointStatus::Free)
+        .collect()
 }
 
 /// Tie-break priority: on equal information, encoder offsets are held

@@ -77,10 +77,13 @@ fn normalised(
     (rms.iter().map(|r| r / scale).collect(), raw)
 }
 
-/// Solve from zero (the file values), using the start's normal equations,
-/// then apply the outlier policy. `min_configs` bounds the rejections.
+/// Solve from `x0` (zero: the file values), using the start's normal
+/// equations, then apply the outlier policy. `min_configs` bounds the
+/// rejections.
+#[allow(clippy::too_many_arguments)]
 pub fn solve(
     problem: Problem,
+    x0: Vec<f64>,
     start: NormalEquations,
     policy: OutlierPolicy,
     lm_opts: &LmOptions,
@@ -88,8 +91,13 @@ pub fn solve(
     min_configs: usize,
     observer: &mut dyn Observer,
 ) -> Solved {
-    let n = problem.dim();
-    let report = lm::minimize_from(&problem, DVector::zeros(n), Some(start), lm_opts, observer);
+    let report = lm::minimize_from(
+        &problem,
+        DVector::from_vec(x0),
+        Some(start),
+        lm_opts,
+        observer,
+    );
     let (problem, report) = match policy {
         OutlierPolicy::None => (problem, report),
         OutlierPolicy::Reject(k) => reject(problem, report, k, lm_opts, norm, min_configs),
