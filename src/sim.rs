@@ -378,3 +378,58 @@ pub fn constrained_poses(
     }
     Ok((poses, ids))
 }
+
+/// Given poses grouped in experiments of `per` (in order), each moved onto
+/// its experiment's lock values (those of its first pose). A pose that
+/// cannot be moved within the joint limits and the workspace box is
+/// replaced by a random one that can (drawn from `rng`); the indices of the
+/// replaced poses come back with the poses and their experiment numbers.
+pub fn onto_experiments(
+    kin: &Kinematics,
+    ws: &Workspace,
+    locks: &[Lock],
+    poses: &[Pose],
+    per: usize,
+    rng: &mut SimRng,
+) -> Result<(Vec<Pose>, Vec<i64>, Vec<usize>), NotEnoughPoses> {
+    let per = per.max(2);
+    let mut out = Vec::with_capacity(poses.len());
+    let mut ids = Vec::with_capacity(poses.len());
+    let mut replaced = Vec::new();
+    let mut values = Vec::new();
+    for (k, pose) in poses.iter().enumerate() {
+        let first = k % per == 0;
+        let usable = |p: &Pose, values: &[f64]| -> Option<Pose> {
+            let moved = if first {
+                Some(*p)
+            } else {
+                project_onto_locks(kin, p, locks, values)
+            };
+            moved.filter(|m| in_workspace(ws, m) && kin.inverse_checked(m).is_ok())
+        };
+        let mut chosen = usable(pose, &values);
+        let mut attempts = 0;
+        while chosen.is_none() {
+            if attempts >= 10_000 {
+                return Err(NotEnoughPoses {
+                    found: k,
+                    wanted: poses.len(),
+                    attempts,
+                    last: "no random pose could be moved onto the experiment's locks".into(),
+                });
+            }
+            attempts += 1;
+            chosen = usable(&random_box_pose(ws, rng), &values);
+        }
+        if attempts > 0 {
+            replaced.push(k);
+        }
+        let p = chosen.expect("found above");
+        if first {
+            values = lock_values(kin, &p, locks).expect("a reachable pose has joint values");
+        }
+        ids.push((k / per) as i64 + 1);
+        out.push(p);
+    }
+    Ok((out, ids, replaced))
+}

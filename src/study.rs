@@ -13,6 +13,7 @@ use crate::design::{plan, PlanError, PlanOptions};
 use crate::io::{table, FileError};
 use crate::kinematics::fk::FkError;
 use crate::kinematics::{Kinematics, KinematicsError};
+use crate::method::MethodSpec;
 use crate::params::{ParamKind, ParamSet};
 use crate::robot::{example_robot, Pose, Robot};
 use crate::sensors::NoiseModel;
@@ -127,6 +128,46 @@ pub struct RankRow {
     pub rank: usize,
 }
 
+/// A laser-tracker calibration: a position-only device seeing reflectors
+/// on the platform, legs measured.
+pub struct TrackerRun {
+    /// Number of reflectors.
+    pub reflectors: usize,
+    /// The nominal robot with its reflectors.
+    pub nominal: Robot,
+    /// Its method table.
+    pub method: MethodSpec,
+    /// Its campaign (16 planned poses).
+    pub campaign: Campaign,
+    /// The calibration.
+    pub cal: Calibration,
+    /// Accuracy improvement on each validation pose (position, orientation %).
+    pub validation: Vec<(f64, f64)>,
+    /// Mean improvement over the campaign's poses.
+    pub calibration_mean: (f64, f64),
+}
+
+/// The design positions of the reflectors (platform frame, mm).
+pub const REFLECTORS: [[f64; 3]; 3] = [
+    [150.0, 20.0, 40.0],
+    [-90.0, 120.0, 35.0],
+    [-60.0, -140.0, 50.0],
+];
+
+/// The laser-tracker method: points device, legs measured.
+pub fn tracker_method(reflectors: usize) -> MethodSpec {
+    use crate::method::{DeviceKind, JointStatus};
+    MethodSpec {
+        name: format!(
+            "laser tracker, {reflectors} reflector{}",
+            if reflectors == 1 { "" } else { "s" }
+        ),
+        device: DeviceKind::Points,
+        joints: [[JointStatus::Free, JointStatus::Free, JointStatus::Measured]; 6],
+        builtin: None,
+    }
+}
+
 /// Everything the study computed.
 pub struct Study {
     /// Its settings.
@@ -153,6 +194,109 @@ pub struct Study {
     pub cross: Vec<CrossRow>,
     /// FK errors of the nominal robot on the validation poses.
     pub before_validation: Vec<ModelErrors>,
+    /// The laser-tracker study: one and three reflectors.
+    pub trackers: Vec<TrackerRun>,
+}
+
+/// One laser-tracker calibration: reflectors at their design positions on
+/// the nominal robot, perturbed by 5 mm on the actual one; 16 poses
+/// planned for the tracker table, simulated with the paper's noise.
+fn tracker_run(
+    k: usize,
+    nominal: &Robot,
+    actual: &Robot,
+    opts: &StudyOptions,
+    progress: &mut dyn FnMut(&str),
+) -> Result<TrackerRun, StudyError> {
+    let method = tracker_method(k);
+    let mut nom = nominal.clone();
+    nom.geometry.target.points = REFLECTORS[..k]
+        .iter()
+        .map(|p| nalgebra::Vector3::from(*p))
+        .collect();
+    nom.name = format!("{} with {}", nominal.name, method.name);
+    let mut act = actual.clone();
+    let mut rng = sim::rng(opts.seed.wrapping_add(40 + k as u64));
+    act.geometry.target.points = nom
+        .geometry
+        .target
+        .points
+        .iter()
+        .map(|p| {
+            p + nalgebra::Vector3::from_fn(|_, _| {
+                sim::POINT_AMPLITUDE * rand::Rng::random_range(&mut rng, -1.0..=1.0)
+            })
+        })
+        .collect();
+    let mut po = PlanOptions::new(CalibrationOptions::for_spec(method.clone()), 16);
+    po.candidates = opts.candidates;
+    po.seed = opts.seed.wrapping_add(30 + k as u64);
+    let planned = plan(&nom, &po, &mut |_| {})?;
+    let kin = Kinematics::new(&act);
+    let mut srng = sim::rng(opts.seed.wrapping_add(50 + k as u64));
+    let noise = NoiseModel::paper();
+    let samples = planned
+        .poses
+        .iter()
+        .map(|p| sim::simulate_pose(&kin, p, &noise, &mut srng))
+        .collect::<Result<Vec<_>, _>>()?;
+    let csv = table::write_csv(
+        &table::method_columns(&method, k),
+        samples
+            .iter()
+            .map(|s| table::method_row(&method, &s.readings, &s.device, &s.points, None)),
+    );
+    let name = format!("data-tracker-{k}.csv");
+    let data = table::parse_dataset(csv.as_bytes(), &name, &Default::default())?;
+    let cal = calibrate(&nom, &data, &CalibrationOptions::for_spec(method.clone()))?;
+    progress(&format!(
+        "planned, simulated and calibrated the {}",
+        method.name
+    ));
+    let campaign = Campaign {
+        method: Method::M1,
+        poses: planned.poses,
+        samples,
+        csv,
+        data,
+        planned: Some((planned.quality.log_det, planned.on_boundary)),
+    };
+    Ok(TrackerRun {
+        reflectors: k,
+        nominal: nom,
+        method,
+        campaign,
+        cal,
+        validation: vec![],
+        calibration_mean: (0.0, 0.0),
+    })
+}
+
+/// The tracker runs' accuracy, like the paper methods'.
+fn tracker_accuracy(
+    run: &mut TrackerRun,
+    validation: &Campaign,
+    truth: &Truth,
+    kin_nom: &Kinematics,
+    before_val: &[ModelErrors],
+) -> Result<(), StudyError> {
+    let kin = Kinematics::new(&run.cal.robot);
+    let after = truth_errors(&kin, &validation.samples, &truth.of(&validation.poses))?;
+    run.validation = before_val
+        .iter()
+        .zip(&after)
+        .map(|(b, a)| {
+            (
+                improvement(b.pose.position, a.pose.position),
+                improvement(b.pose.orientation, a.pose.orientation),
+            )
+        })
+        .collect();
+    let cal_truth = truth.of(&run.campaign.poses);
+    let (bp, bo) = mean(&truth_errors(kin_nom, &run.campaign.samples, &cal_truth)?);
+    let (ap, ao) = mean(&truth_errors(&kin, &run.campaign.samples, &cal_truth)?);
+    run.calibration_mean = (improvement(bp, ap), improvement(bo, ao));
+    Ok(())
 }
 
 fn measurement_csv(samples: &[Sample]) -> String {
@@ -426,6 +570,12 @@ pub fn run(opts: &StudyOptions, progress: &mut dyn FnMut(&str)) -> Result<Study,
         &truth.of(&validation.poses),
     )?;
     let random_improvement = improvement(mean(&before_validation).0, mean(&after_r).0);
+    let mut trackers = Vec::new();
+    for k in [1, 3] {
+        let mut run = tracker_run(k, &nominal, &actual, opts, progress)?;
+        tracker_accuracy(&mut run, &validation, &truth, &kin_nom, &before_validation)?;
+        trackers.push(run);
+    }
     Ok(Study {
         options: *opts,
         nominal,
@@ -439,6 +589,7 @@ pub fn run(opts: &StudyOptions, progress: &mut dyn FnMut(&str)) -> Result<Study,
         random_improvement,
         cross,
         before_validation,
+        trackers,
     })
 }
 

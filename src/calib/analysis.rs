@@ -11,6 +11,33 @@ use nalgebra::{DMatrix, DVector};
 /// below about this fraction of its column norms).
 pub const RANK_TOLERANCE: f64 = 1e-6;
 
+/// Why the data cannot identify an unknown.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Why {
+    /// Its column is a combination of the kept unknowns' columns.
+    Tied,
+    /// It has no effect on the readings (its column is zero, for example
+    /// a rotation about a free joint's axis).
+    NoEffect,
+    /// The per-configuration platform poses absorb it.
+    AbsorbedByPoses,
+    /// The per-experiment lock values absorb it.
+    AbsorbedByLocks,
+}
+
+impl Why {
+    /// The reason in words.
+    pub fn text(self) -> &'static str {
+        match self {
+            Why::Tied => "tied to other unknowns",
+            Why::NoEffect => "no effect on the readings of this method",
+            Why::AbsorbedByPoses => "absorbed by the unknown platform poses",
+            Why::AbsorbedByLocks => "absorbed by the unknown lock values of the experiments",
+        }
+    }
+}
+
 /// An unknown that the data cannot separate from others.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Dependency {
@@ -19,6 +46,35 @@ pub struct Dependency {
     /// Unknowns it is tied to, with the coefficient of the scaled column
     /// combination (largest first).
     pub tied_to: Vec<(usize, f64)>,
+    /// Why it is not identifiable.
+    pub why: Why,
+}
+
+/// Set the reasons of dependencies from the diagonal of `J^T J` before any
+/// elimination, after the latent's, and at the end.
+pub fn explain(
+    deps: &mut [Dependency],
+    before: &DVector<f64>,
+    after_latent: &DVector<f64>,
+    reduced: &DMatrix<f64>,
+) {
+    let mut positive: Vec<f64> = before.iter().copied().filter(|v| *v > 0.0).collect();
+    positive.sort_by(|a, b| a.total_cmp(b));
+    let typical = positive.get(positive.len() / 2).copied().unwrap_or(0.0);
+    for d in deps.iter_mut() {
+        let j = d.coordinate;
+        d.why = if !(before[j] > ZERO_FRACTION * typical) {
+            Why::NoEffect
+        } else if !(after_latent[j] > LOST_FRACTION * before[j]) {
+            Why::AbsorbedByPoses
+        } else if !(reduced[(j, j)] > LOST_FRACTION * after_latent[j]) {
+            Why::AbsorbedByLocks
+        } else if d.tied_to.is_empty() {
+            Why::NoEffect
+        } else {
+            Why::Tied
+        };
+    }
 }
 
 /// What the identification Jacobian says about the unknowns.
@@ -155,9 +211,15 @@ fn rank_revealing_with(
             };
             tied.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
             tied.truncate(8);
+            let why = if tied.is_empty() {
+                Why::NoEffect
+            } else {
+                Why::Tied
+            };
             dependent.push(Dependency {
                 coordinate: j,
                 tied_to: tied,
+                why,
             });
         }
     }

@@ -333,7 +333,14 @@ pub fn observe(
     let ident = identifiability::assess(&setup)?;
     let m = ident.normal.residuals;
     let jtj = super::analysis::without_columns(&ident.normal.jtj, &ident.lost);
-    let obs = super::analysis::observability(&jtj, m, &setup.priority);
+    let mut obs = super::analysis::observability(&jtj, m, &setup.priority);
+    let n = &ident.normal;
+    super::analysis::explain(
+        &mut obs.dependent,
+        &n.diag_before,
+        &n.diag_after_latent,
+        &n.jtj,
+    );
     Ok((obs, setup.labels()))
 }
 

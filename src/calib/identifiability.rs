@@ -49,7 +49,13 @@ pub fn assess(setup: &Setup) -> Result<Identifiability, CalibError> {
         .map_err(CalibError::StartNotComputable)?;
     let lost = analysis::lost_columns(&normal.jtj, &normal.diag_before);
     let jtj = analysis::without_columns(&normal.jtj, &lost);
-    let (mut active, held) = analysis::rank_revealing(&jtj, &setup.priority);
+    let (mut active, mut held) = analysis::rank_revealing(&jtj, &setup.priority);
+    analysis::explain(
+        &mut held,
+        &normal.diag_before,
+        &normal.diag_after_latent,
+        &normal.jtj,
+    );
     active.sort_unstable();
     Ok(Identifiability {
         normal,

@@ -68,6 +68,10 @@ pub struct NotIdentifiable {
     pub parameter: String,
     /// The unknowns it is tied to (empty: it has no effect on the residuals).
     pub tied_to: Vec<Tie>,
+    /// Why.
+    pub why: super::analysis::Why,
+    /// Why, in words.
+    pub reason: &'static str,
 }
 
 /// The observability part of a report.
@@ -126,6 +130,8 @@ fn not_identifiable(
 ) -> Vec<NotIdentifiable> {
     deps.iter()
         .map(|d| NotIdentifiable {
+            why: d.why,
+            reason: d.why.text(),
             parameter: labels[d.coordinate].clone(),
             tied_to: d
                 .tied_to

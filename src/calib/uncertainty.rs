@@ -85,10 +85,16 @@ pub fn assess(
     };
     let m = normal.residuals;
     let lost = analysis::lost_columns(&full.jtj, &full.diag_before);
-    let observability = analysis::observability(
+    let mut observability = analysis::observability(
         &analysis::without_columns(&full.jtj, &lost),
         m,
         &setup.priority,
+    );
+    analysis::explain(
+        &mut observability.dependent,
+        &full.diag_before,
+        &full.diag_after_latent,
+        &full.jtj,
     );
     let used = solved.status.iter().filter(|s| s.weight() > 0.0).count();
     let locks = setup

@@ -248,38 +248,101 @@ pub fn calibrate_cmd(a: CalibrateArgs) -> Result<(), CliError> {
 pub struct ObserveArgs {
     #[command(flatten)]
     problem: ProblemArgs,
-    /// Measurement file.
+    /// Measurement file; without it, reachable configurations are drawn.
     #[arg(long)]
-    data: PathBuf,
+    data: Option<PathBuf>,
+    /// Configurations to draw without --data.
+    #[arg(long, default_value_t = 60)]
+    count: usize,
+    /// Configurations per experiment, drawn on their locks (constrained joints).
+    #[arg(long, default_value_t = 8)]
+    per_experiment: usize,
+    /// Seed of the drawn configurations.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
     /// JSON report.
     #[arg(long)]
     report: Option<PathBuf>,
 }
 
+fn observe_report(
+    o: &CalibrationOptions,
+    labels: &[String],
+    rep: &ObservabilityReport,
+    rp: &std::path::Path,
+    inputs: &[(&str, &std::path::Path)],
+) -> Result<(), CliError> {
+    let j = report::ObserveReport {
+        format: "hexcal-report/1",
+        command: "observe",
+        method: o.method.cli_name().to_string(),
+        unknowns: labels,
+        observability: rep.clone(),
+    };
+    emit(&Some(rp.to_path_buf()), inputs, &report::json_text(&j))
+}
+
 pub fn observe_cmd(a: ObserveArgs) -> Result<(), CliError> {
     let p = &a.problem;
-    let inputs = [("--robot", p.robot.as_path()), ("--data", a.data.as_path())];
+    let mut inputs = vec![("--robot", p.robot.as_path())];
+    if let Some(d) = &a.data {
+        inputs.push(("--data", d.as_path()));
+    }
     check_outputs(&[&a.report], &inputs)?;
     let robot = load_robot(&p.robot)?;
-    let data = super::load_data(&robot, &a.data, p.units)?;
     let o = p.options(&robot)?;
+    let Some(data_path) = &a.data else {
+        return observe_drawn(&a, &robot, &o, &inputs);
+    };
+    let data = super::load_data(&robot, data_path, p.units)?;
     let (obs, labels) = observe(&robot, &data, &o)?;
     let rep = ObservabilityReport::new(&obs, &labels);
     if let Some(rp) = &a.report {
-        let j = report::ObserveReport {
-            format: "hexcal-report/1",
-            command: "observe",
-            method: o.method.cli_name().to_string(),
-            unknowns: &labels,
-            observability: rep.clone(),
-        };
-        emit(&Some(rp.clone()), &inputs, &report::json_text(&j))?;
+        observe_report(&o, &labels, &rep, rp, &inputs)?;
     }
     super::print(&format!(
         "hexcal observe: {} on {} ({} poses), at the robot file's parameters\n{}",
         o.method.name,
-        a.data.display(),
+        data_path.display(),
         data.len(),
         terminal::observability(&rep)
+    ))
+}
+
+/// `observe` without data: drawn configurations and the fewest that reach
+/// the rank.
+fn observe_drawn(
+    a: &ObserveArgs,
+    robot: &hexcal::robot::Robot,
+    o: &CalibrationOptions,
+    inputs: &[(&str, &std::path::Path)],
+) -> Result<(), CliError> {
+    use hexcal::design::observe::{observe_table, DrawOptions};
+    let draw = DrawOptions {
+        count: a.count,
+        per_experiment: a.per_experiment,
+        seed: a.seed,
+    };
+    let t = observe_table(robot, o, &draw)?;
+    let rep = ObservabilityReport::new(&t.observability, &t.labels);
+    if let Some(rp) = &a.report {
+        observe_report(o, &t.labels, &rep, rp, inputs)?;
+    }
+    let locks = if o.method.has_constraints() {
+        format!(
+            ", in experiments of {} on their locks",
+            a.per_experiment.max(2)
+        )
+    } else {
+        String::new()
+    };
+    super::print(&format!(
+        "hexcal observe: {} on {} drawn reachable configurations{locks} (seed {}), exact readings at the robot file's parameters\n{}smallest number of configurations reaching rank {}: {} (the first of the drawn ones; add a margin for noise)\n",
+        o.method.name,
+        t.configurations,
+        a.seed,
+        terminal::observability(&rep),
+        t.observability.rank,
+        t.minimal
     ))
 }

@@ -53,6 +53,36 @@ fn write_files(s: &Study, out: &Path) -> Result<(), CliError> {
             &report::calibration_json(&summary),
         )?;
     }
+    for t in &s.trackers {
+        let k = t.reflectors;
+        write(
+            out,
+            &format!("method-tracker-{k}.toml"),
+            &hexcal::io::method_file::method_to_toml(&t.method),
+        )?;
+        write(
+            out,
+            &format!("nominal-tracker-{k}.toml"),
+            &robot_to_toml(&t.nominal),
+        )?;
+        write(
+            out,
+            &format!("poses-tracker-{k}.csv"),
+            &table::poses_to_csv(&t.campaign.poses),
+        )?;
+        write(out, &format!("data-tracker-{k}.csv"), &t.campaign.csv)?;
+        write(
+            out,
+            &format!("calibrated-tracker-{k}.toml"),
+            &robot_to_toml(&t.cal.robot),
+        )?;
+        let summary = t.cal.summary(&render::tracker_provenance(s, t));
+        write(
+            out,
+            &format!("report-tracker-{k}.json"),
+            &report::calibration_json(&summary),
+        )?;
+    }
     write(out, "report.html", &render::page(s))
 }
 

@@ -254,9 +254,51 @@ pub struct SimulateArgs {
     noise: NoiseChoice,
     #[command(flatten)]
     sigma: super::SigmaArgs,
+    /// Write only the columns of this method (m1, m2, m3 or a method file)
+    /// instead of every column.
+    #[arg(long, value_name = "m1|m2|m2-distance|m3|FILE")]
+    method: Option<String>,
+    /// For a method with constrained joints: poses grouped in experiments of
+    /// K, each moved onto its locks (the locked joints at the values of the
+    /// experiment's first pose).
+    #[arg(long, value_name = "K", default_value_t = 8)]
+    per_experiment: usize,
     /// Output measurement file (default: stdout).
     #[arg(long)]
     out: Option<PathBuf>,
+}
+
+/// The poses to simulate: as given, or moved onto their experiments'
+/// locks for a method with constrained joints (with a warning naming the
+/// lines replaced by random poses that could be moved).
+fn simulated_poses(
+    a: &SimulateArgs,
+    robot: &hexcal::robot::Robot,
+    kin: &Kinematics,
+    spec: Option<&hexcal::method::MethodSpec>,
+    pf: &table::PoseFile,
+) -> Result<(Vec<Pose>, Option<Vec<i64>>), CliError> {
+    let Some(spec) = spec.filter(|s| s.has_constraints()) else {
+        return Ok((pf.poses.clone(), None));
+    };
+    let mut rng = sim::rng(a.seed.wrapping_add(1));
+    let (poses, ids, replaced) = sim::onto_experiments(
+        kin,
+        &robot.workspace,
+        &spec.constrained(),
+        &pf.poses,
+        a.per_experiment,
+        &mut rng,
+    )?;
+    if !replaced.is_empty() {
+        let lines: Vec<String> = replaced.iter().map(|&k| pf.lines[k].to_string()).collect();
+        super::warn(&format!(
+            "{}: the poses of lines {} could not be moved onto their experiments' locks within the limits; random poses that could replace them",
+            a.poses.display(),
+            lines.join(", ")
+        ));
+    }
+    Ok((poses, Some(ids)))
 }
 
 pub fn simulate(a: SimulateArgs) -> Result<(), CliError> {
@@ -272,11 +314,17 @@ pub fn simulate(a: SimulateArgs) -> Result<(), CliError> {
         NoiseChoice::None => NoiseModel::none(),
     };
     a.sigma.apply(&mut noise, true)?;
+    let spec = a.method.as_deref().map(super::load_method).transpose()?;
     let kin = Kinematics::new(&robot);
+    let (poses, experiments) = simulated_poses(&a, &robot, &kin, spec.as_ref(), &pf)?;
     let mut rng = sim::rng(a.seed);
-    let header = table::measurement_header();
-    let mut rows = Vec::with_capacity(pf.poses.len());
-    for (pose, line) in pf.poses.iter().zip(&pf.lines) {
+    let points = robot.geometry.target.points.len();
+    let header = match &spec {
+        Some(s) => table::method_columns(s, points),
+        None => table::measurement_header(),
+    };
+    let mut rows = Vec::with_capacity(poses.len());
+    for (k, (pose, line)) in poses.iter().zip(&pf.lines).enumerate() {
         let s = sim::simulate_pose(&kin, pose, &noise, &mut rng).map_err(|e| {
             CliError(format!(
                 "{}:{line}: pose not reachable: {e}",
@@ -285,14 +333,24 @@ pub fn simulate(a: SimulateArgs) -> Result<(), CliError> {
         })?;
         let raw = hexcal::sensors::raw(&robot.setup.sensors, &s.readings)
             .map_err(|e| CliError(format!("{}:{line}: {e}", a.poses.display())))?;
-        rows.push(table::measurement_row(&raw, &s.device));
+        rows.push(match &spec {
+            Some(m) => table::method_row(
+                m,
+                &raw,
+                &s.device,
+                &s.points,
+                experiments.as_ref().map(|e| e[k]),
+            ),
+            None => table::measurement_row(&raw, &s.device),
+        });
     }
     let text = format!(
-        "# hexcal simulate --seed {} noise: leg {} mm, encoder {} deg, device {} mm per point (Gaussian standard deviations)\n{}",
+        "# hexcal simulate --seed {} noise: leg {} mm, encoder {} deg, device {} mm per point, points {} mm (Gaussian standard deviations)\n{}",
         a.seed,
         noise.leg,
         noise.encoder.to_degrees(),
         noise.device_point,
+        noise.point,
         table::write_csv(&header, rows)
     );
     emit(&a.out, &inputs, &text)

@@ -3,6 +3,7 @@
 mod calib_cmds;
 mod demo_cmd;
 mod kin_cmds;
+mod method_cmd;
 mod plan_cmd;
 mod validate_cmd;
 
@@ -44,6 +45,8 @@ enum Command {
     Validate(validate_cmd::ValidateArgs),
     /// Run the demonstration study on the built-in robot.
     Demo(kin_cmds::DemoArgs),
+    /// Calibration methods as measured / constrained / free tables.
+    Method(method_cmd::MethodArgs),
 }
 
 /// Unit of the position columns of pose and measurement files.
@@ -143,6 +146,7 @@ pub fn run() -> i32 {
         Command::Plan(a) => plan_cmd::plan_cmd(a),
         Command::Validate(a) => validate_cmd::validate_cmd(a),
         Command::Demo(a) => kin_cmds::demo(a),
+        Command::Method(a) => method_cmd::method_cmd(a),
     };
     match result {
         Ok(()) => 0,

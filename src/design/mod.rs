@@ -3,6 +3,7 @@
 //! an exchange algorithm ([`detmax`]) maximising `det(J^T J)`.
 
 pub mod detmax;
+pub mod observe;
 pub mod plan;
 
 pub use plan::{plan, Plan, PlanError, PlanOptions};

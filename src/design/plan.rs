@@ -62,6 +62,9 @@ pub enum PlanError {
     /// A candidate's equations could not be evaluated.
     #[error("candidate pose: {0}")]
     NotComputable(#[from] EvalError),
+    /// Planning is not defined for constrained joints.
+    #[error("plan chooses free poses; method '{0}' constrains joints, whose experiments must stay on their locks: simulate or measure its poses in experiments instead")]
+    Constrained(String),
     /// Fewer poses or candidates than needed.
     #[error("method {method} needs at least {min} poses; asked for {count} out of {candidates} candidates")]
     TooFew {
@@ -224,6 +227,9 @@ pub fn plan(
     progress: &mut dyn FnMut(&str),
 ) -> Result<Plan, PlanError> {
     let method = &opts.calib.method;
+    if method.has_constraints() {
+        return Err(PlanError::Constrained(method.name.clone()));
+    }
     let min = method.builtin.map_or(1, Method::min_poses);
     if opts.count < min || opts.candidates < opts.count {
         return Err(PlanError::TooFew {

@@ -142,6 +142,40 @@ pub fn method_columns(spec: &MethodSpec, points: usize) -> Vec<String> {
     c
 }
 
+/// The row of a method's columns ([`method_columns`]) for a simulated
+/// configuration: leg readings, encoders (deg), device pose or points,
+/// experiment number.
+pub fn method_row(
+    spec: &MethodSpec,
+    readings: &Readings,
+    device: &Pose,
+    points: &[nalgebra::Vector3<f64>],
+    experiment: Option<i64>,
+) -> Vec<f64> {
+    let mut v = Vec::new();
+    for (i, leg) in spec.joints.iter().enumerate() {
+        if leg[2] == JointStatus::Measured {
+            v.push(readings.legs[i]);
+        }
+    }
+    for (i, leg) in spec.joints.iter().enumerate() {
+        for j in 0..2 {
+            if leg[j] == JointStatus::Measured {
+                v.push(readings.phi[i][j].to_degrees());
+            }
+        }
+    }
+    match spec.device {
+        DeviceKind::Pose => v.extend(device.to_file_row()),
+        DeviceKind::Points => v.extend(points.iter().flat_map(|p| [p[0], p[1], p[2]])),
+        DeviceKind::None => {}
+    }
+    if let Some(e) = experiment {
+        v.push(e as f64);
+    }
+    v
+}
+
 /// The column that numbers experiments (configurations sharing the values
 /// of constrained joints).
 pub const EXPERIMENT_COLUMN: &str = "experiment";

@@ -6,6 +6,15 @@ use crate::calib::summary::Provenance;
 use crate::study::{paper_column, Study, PAPER_RANKS, PAPER_TABLE_III, PAPER_TABLE_IV};
 use std::fmt::Write as _;
 
+/// A tracker run's report provenance as the demo writes it.
+pub fn tracker_provenance(study: &Study, t: &crate::study::TrackerRun) -> Provenance {
+    Provenance {
+        seed: study.options.seed,
+        robot: format!("nominal-tracker-{}.toml", t.reflectors),
+        data: format!("data-tracker-{}.csv", t.reflectors),
+    }
+}
+
 /// The run's report provenance as the demo writes it.
 pub fn provenance(study: &Study, run: &crate::study::Run) -> Provenance {
     Provenance {
@@ -186,12 +195,91 @@ fn accuracy(study: &Study, s: &mut String) {
     );
 }
 
+/// The laser-tracker rows beside M-I: unknowns, rank, mean improvement
+/// over the validation poses and over the calibration poses.
+fn tracker_rows(study: &Study) -> Vec<Vec<String>> {
+    let mean = |v: &[(f64, f64)]| {
+        let n = v.len().max(1) as f64;
+        (
+            v.iter().map(|x| x.0).sum::<f64>() / n,
+            v.iter().map(|x| x.1).sum::<f64>() / n,
+        )
+    };
+    let m1 = study
+        .runs
+        .iter()
+        .find(|r| r.method == crate::calib::Method::M1);
+    let mut rows = Vec::new();
+    if let Some(r) = m1 {
+        let (vp, vo) = mean(&r.validation);
+        rows.push(row(
+            "M-I (pose device)",
+            &r.cal,
+            (vp, vo),
+            r.calibration_mean,
+        ));
+    }
+    for t in &study.trackers {
+        rows.push(row(
+            &t.method.name,
+            &t.cal,
+            mean(&t.validation),
+            t.calibration_mean,
+        ));
+    }
+    rows
+}
+
+fn row(
+    name: &str,
+    cal: &crate::calib::Calibration,
+    val: (f64, f64),
+    cal_mean: (f64, f64),
+) -> Vec<String> {
+    vec![
+        name.to_string(),
+        cal.coordinates.len().to_string(),
+        cal.observability.rank.to_string(),
+        format!("{:.6}", cal.rms_mm),
+        format!("{:.2} / {:.2}", val.0, val.1),
+        format!("{:.2} / {:.2}", cal_mean.0, cal_mean.1),
+    ]
+}
+
+const TRACKER_HEADER: [&str; 6] = [
+    "method",
+    "unknowns",
+    "rank",
+    "RMS resid mm",
+    "validation % pos / ori",
+    "calibration % pos / ori",
+];
+
+fn trackers(study: &Study, s: &mut String) {
+    let _ = writeln!(s);
+    let _ = writeln!(s, "Laser-tracker study (beyond the paper): a position-only device sees 1 or 3 reflectors on the platform (5 um per coordinate), legs measured, 16 planned poses; mean accuracy improvement beside M-I");
+    let h = TRACKER_HEADER;
+    let _ = writeln!(
+        s,
+        "{:<32} {:>8} {:>5} {:>13} {:>23} {:>24}",
+        h[0], h[1], h[2], h[3], h[4], h[5]
+    );
+    for r in tracker_rows(study) {
+        let _ = writeln!(
+            s,
+            "{:<32} {:>8} {:>5} {:>13} {:>23} {:>24}",
+            r[0], r[1], r[2], r[3], r[4], r[5]
+        );
+    }
+}
+
 /// The demo's standard output; `files` names the output folder.
 pub fn terminal(study: &Study, files: &str) -> String {
     let mut s = String::new();
     intro(study, files, &mut s);
     calibrations(study, &mut s);
     accuracy(study, &mut s);
+    trackers(study, &mut s);
     s
 }
 

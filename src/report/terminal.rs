@@ -1,6 +1,7 @@
 //! The terminal tables of `calibrate` and `observe`, rendered from the
 //! summary (nothing is recomputed here).
 
+use crate::calib::analysis::Why;
 use crate::calib::summary::{CalibrationSummary, ObservabilityReport, WeightsReport};
 use crate::calib::ParamFlag;
 use std::fmt::Write as _;
@@ -45,16 +46,10 @@ pub fn observability(obs: &ObservabilityReport) -> String {
                 .iter()
                 .map(|t| format!("{} ({:+.3})", t.parameter, t.coefficient))
                 .collect();
-            let _ = writeln!(
-                s,
-                "  {:<12} tied to {}",
-                d.parameter,
-                if tied.is_empty() {
-                    "nothing (no effect on the residuals)".into()
-                } else {
-                    tied.join(", ")
-                }
-            );
+            let _ = match d.why {
+                Why::Tied => writeln!(s, "  {:<12} tied to {}", d.parameter, tied.join(", ")),
+                other => writeln!(s, "  {:<12} {}", d.parameter, other.text()),
+            };
         }
     }
     s

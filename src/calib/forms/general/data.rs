@@ -86,16 +86,16 @@ pub fn experiments(spec: &MethodSpec, data: &Dataset) -> Result<Option<Experimen
 /// Check that a table can identify anything and that the robot and data
 /// have what it reads.
 pub fn check(spec: &MethodSpec, data: &Dataset, points: usize) -> Result<(), DataError> {
+    if spec.device == DeviceKind::Points && points == 0 {
+        return Err(DataError::NoTargetPoints {
+            method: spec.name.clone(),
+        });
+    }
     let readings = spec.readings_per_config(points);
     if readings <= 6 && !spec.has_constraints() {
         return Err(DataError::IdentifiesNothing {
             method: spec.name.clone(),
             readings,
-        });
-    }
-    if spec.device == DeviceKind::Points && points == 0 {
-        return Err(DataError::NoTargetPoints {
-            method: spec.name.clone(),
         });
     }
     let missing = |column: String, k: usize| DataError::MissingValue {
