@@ -379,6 +379,18 @@ pub fn constrained_poses(
     Ok((poses, ids))
 }
 
+/// Poses on their experiments' locks: the poses, their experiment numbers
+/// and the indices of the given poses that were replaced.
+#[derive(Clone, Debug)]
+pub struct OnLocks {
+    /// The poses.
+    pub poses: Vec<Pose>,
+    /// Experiment number of each.
+    pub experiments: Vec<i64>,
+    /// Indices of the given poses replaced by random ones.
+    pub replaced: Vec<usize>,
+}
+
 /// Given poses grouped in experiments of `per` (in order), each moved onto
 /// its experiment's lock values (those of its first pose). A pose that
 /// cannot be moved within the joint limits and the workspace box is
@@ -391,7 +403,7 @@ pub fn onto_experiments(
     poses: &[Pose],
     per: usize,
     rng: &mut SimRng,
-) -> Result<(Vec<Pose>, Vec<i64>, Vec<usize>), NotEnoughPoses> {
+) -> Result<OnLocks, NotEnoughPoses> {
     let per = per.max(2);
     let mut out = Vec::with_capacity(poses.len());
     let mut ids = Vec::with_capacity(poses.len());
@@ -431,5 +443,9 @@ pub fn onto_experiments(
         ids.push((k / per) as i64 + 1);
         out.push(p);
     }
-    Ok((out, ids, replaced))
+    Ok(OnLocks {
+        poses: out,
+        experiments: ids,
+        replaced,
+    })
 }

@@ -282,7 +282,7 @@ fn simulated_poses(
         return Ok((pf.poses.clone(), None));
     };
     let mut rng = sim::rng(a.seed.wrapping_add(1));
-    let (poses, ids, replaced) = sim::onto_experiments(
+    let on = sim::onto_experiments(
         kin,
         &robot.workspace,
         &spec.constrained(),
@@ -290,15 +290,19 @@ fn simulated_poses(
         a.per_experiment,
         &mut rng,
     )?;
-    if !replaced.is_empty() {
-        let lines: Vec<String> = replaced.iter().map(|&k| pf.lines[k].to_string()).collect();
+    if !on.replaced.is_empty() {
+        let lines: Vec<String> = on
+            .replaced
+            .iter()
+            .map(|&k| pf.lines[k].to_string())
+            .collect();
         super::warn(&format!(
             "{}: the poses of lines {} could not be moved onto their experiments' locks within the limits; random poses that could replace them",
             a.poses.display(),
             lines.join(", ")
         ));
     }
-    Ok((poses, Some(ids)))
+    Ok((on.poses, Some(on.experiments)))
 }
 
 pub fn simulate(a: SimulateArgs) -> Result<(), CliError> {
