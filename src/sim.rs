@@ -217,10 +217,12 @@ pub fn dataset(samples: &[Sample], label: &str) -> crate::io::table::Dataset {
         }),
         point_count,
         experiment: None,
+        pose_id: None,
         fields: columns.clone(),
         columns,
         warnings: vec![],
         header_line: 1,
+        conventions: Default::default(),
     }
 }
 

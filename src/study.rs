@@ -241,10 +241,17 @@ fn tracker_run(
         .map(|p| sim::simulate_pose(&kin, p, &noise, &mut srng))
         .collect::<Result<Vec<_>, _>>()?;
     let csv = table::write_csv(
-        &table::method_columns(&method, k),
-        samples
-            .iter()
-            .map(|s| table::method_row(&method, &s.readings, &s.device, &s.points, None)),
+        &table::method_columns(&method, k, &table::PoseFormat::default()),
+        samples.iter().map(|s| {
+            table::method_row(
+                &method,
+                &s.readings,
+                &s.device,
+                &s.points,
+                None,
+                &table::PoseFormat::default(),
+            )
+        }),
     );
     let name = format!("data-tracker-{k}.csv");
     let data = table::parse_dataset(csv.as_bytes(), &name, &Default::default())?;
@@ -301,10 +308,10 @@ fn tracker_accuracy(
 
 fn measurement_csv(samples: &[Sample]) -> String {
     table::write_csv(
-        &table::measurement_header(),
+        &table::measurement_header(&table::PoseFormat::default()),
         samples
             .iter()
-            .map(|s| table::measurement_row(&s.readings, &s.device)),
+            .map(|s| table::measurement_row(&s.readings, &s.device, &table::PoseFormat::default())),
     )
 }
 

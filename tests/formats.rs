@@ -83,9 +83,7 @@ fn metres_by_option_or_header_comment() {
     let mm = poses("x,y,z,rz,ry,rx\n10,20,600,0,0,0\n", &ReadOptions::default()).unwrap();
     let by_option = poses(
         "x,y,z,rz,ry,rx\n0.01,0.02,0.6,0,0,0\n",
-        &ReadOptions {
-            units: Some(LengthUnit::M),
-        },
+        &ReadOptions::units(LengthUnit::M),
     )
     .unwrap();
     let by_comment = poses(
@@ -98,9 +96,7 @@ fn metres_by_option_or_header_comment() {
     }
     let clash = poses(
         "# units: m\nx,y,z,rz,ry,rx\n0.01,0.02,0.6,0,0,0\n",
-        &ReadOptions {
-            units: Some(LengthUnit::Mm),
-        },
+        &ReadOptions::units(LengthUnit::Mm),
     )
     .unwrap_err();
     assert!(
@@ -115,9 +111,7 @@ fn metres_by_option_or_header_comment() {
     assert!(unknown.contains("unknown units 'inch'"), "{unknown}");
     let huge = poses(
         "x,y,z,rz,ry,rx\n1e308,0,0,0,0,0\n",
-        &ReadOptions {
-            units: Some(LengthUnit::M),
-        },
+        &ReadOptions::units(LengthUnit::M),
     )
     .unwrap_err();
     assert!(

@@ -203,7 +203,10 @@ fn check_data(
         Some(m) => format!("method {}", m.name()),
         None => format!("method '{}'", method.name),
     };
-    data.require_columns(&crate::io::table::method_columns(method, points), &purpose)?;
+    data.require_columns(
+        &crate::io::table::required_columns(method, points),
+        &purpose,
+    )?;
     if data.point_count > points && method.device == crate::method::DeviceKind::Points {
         return Err(CalibError::TooManyPoints {
             path: data.path.clone(),

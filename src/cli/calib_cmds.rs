@@ -65,10 +65,8 @@ pub struct ProblemArgs {
     /// Robot file: nominal (or current) parameters, the start of the fit.
     #[arg(long)]
     pub robot: PathBuf,
-    /// Unit of the position columns of the input files (default: the
-    /// file's `# units:` comment, else mm).
-    #[arg(long, value_enum)]
-    pub units: Option<super::UnitsArg>,
+    #[command(flatten)]
+    pub files: super::FileArgs,
     /// Calibration method: m1, m2, m2-distance, m3, or a method file.
     #[arg(long, value_name = "m1|m2|m2-distance|m3|FILE")]
     pub method: String,
@@ -190,7 +188,7 @@ pub fn calibrate_cmd(a: CalibrateArgs) -> Result<(), CliError> {
         ));
     }
     let robot = load_robot(&p.robot)?;
-    let data = super::load_data(&robot, &a.data, p.units)?;
+    let data = super::load_data(&robot, &a.data, &p.files.read())?;
     let mut o = p.options(&robot)?;
     o.restarts = a.restarts;
     o.seed = a.seed;
@@ -294,7 +292,7 @@ pub fn observe_cmd(a: ObserveArgs) -> Result<(), CliError> {
     let Some(data_path) = &a.data else {
         return observe_drawn(&a, &robot, &o, &inputs);
     };
-    let data = super::load_data(&robot, data_path, p.units)?;
+    let data = super::load_data(&robot, data_path, &p.files.read())?;
     let (obs, labels) = observe(&robot, &data, &o)?;
     let rep = ObservabilityReport::new(&obs, &labels);
     if let Some(rp) = &a.report {

@@ -36,10 +36,8 @@ pub struct IkArgs {
     /// Pose file (x,y,z,rz,ry,rx).
     #[arg(long)]
     poses: PathBuf,
-    /// Unit of the position columns of the input files (default: the
-    /// file's `# units:` comment, else mm).
-    #[arg(long, value_enum)]
-    units: Option<super::UnitsArg>,
+    #[command(flatten)]
+    files: super::FileArgs,
     /// Output file (default: stdout).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -52,7 +50,8 @@ pub fn ik(a: IkArgs) -> Result<(), CliError> {
     ];
     check_outputs(&[&a.out], &inputs)?;
     let robot = load_robot(&a.robot)?;
-    let pf = super::load_poses(&a.poses, a.units)?;
+    let pf = super::load_poses(&a.poses, &a.files.read_inputs_of_writer())?;
+    let format = a.files.format(None);
     let kin = Kinematics::new(&robot);
     let mut header = leg_columns();
     header.extend(encoder_columns());
@@ -67,14 +66,19 @@ pub fn ik(a: IkArgs) -> Result<(), CliError> {
         })?;
         let raw = hexcal::sensors::raw(&robot.setup.sensors, &kin.readings(&j))
             .map_err(|e| CliError(format!("{}:{line}: {e}", a.poses.display())))?;
-        let mut row = table::readings_row(&raw);
+        let mut row = table::readings_row(&raw, &format);
+        let k = 1.0 / format.conventions.euler_to_rad();
         for q in &j.q {
-            row.extend([q[0].to_degrees(), q[1].to_degrees(), q[2]]);
+            row.extend([q[0] * k, q[1] * k, q[2]]);
         }
-        row.extend(j.sphere.iter().map(|s| s.to_degrees()));
+        row.extend(j.sphere.iter().map(|s| s * k));
         rows.push(row);
     }
-    emit(&a.out, &inputs, &table::write_csv(&header, rows))
+    let mut text = table::CsvText::new(None);
+    text.raw(&format.conventions.directives());
+    text.header(&header);
+    rows.iter().for_each(|r| text.row(r));
+    emit(&a.out, &inputs, &text.finish())
 }
 
 /// `hexcal fk`
@@ -89,10 +93,10 @@ pub struct FkArgs {
     /// Closed form from leg readings plus U-joint encoders instead of Newton.
     #[arg(long)]
     encoders: bool,
-    /// Unit of the position columns of the input files (default: the
-    /// file's `# units:` comment, else mm).
-    #[arg(long, value_enum)]
-    units: Option<super::UnitsArg>,
+    #[command(flatten)]
+    files: super::FileArgs,
+    #[command(flatten)]
+    rotation: super::RotationArg,
     /// Output pose file (default: stdout).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -102,7 +106,7 @@ pub fn fk(a: FkArgs) -> Result<(), CliError> {
     let inputs = [("--robot", a.robot.as_path()), ("--data", a.data.as_path())];
     check_outputs(&[&a.out], &inputs)?;
     let robot = load_robot(&a.robot)?;
-    let data = super::load_data(&robot, &a.data, a.units)?;
+    let data = super::load_data(&robot, &a.data, &a.files.read_inputs_of_writer())?;
     let kin = Kinematics::new(&robot);
     let opts = fk::NewtonOptions::default();
     let mut poses: Vec<Pose> = Vec::with_capacity(data.len());
@@ -137,7 +141,11 @@ pub fn fk(a: FkArgs) -> Result<(), CliError> {
         };
         poses.push(pose);
     }
-    emit(&a.out, &inputs, &table::poses_to_csv(&poses))
+    emit(
+        &a.out,
+        &inputs,
+        &table::poses_text(&poses, &a.files.format(a.rotation.rotation)),
+    )
 }
 
 /// `hexcal perturb`
@@ -204,6 +212,10 @@ pub struct PosesArgs {
     /// Seed.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    #[command(flatten)]
+    files: super::FileArgs,
+    #[command(flatten)]
+    rotation: super::RotationArg,
     /// Output pose file (default: stdout).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -219,7 +231,7 @@ pub fn poses(a: PosesArgs) -> Result<(), CliError> {
         "# hexcal poses --count {} --seed {}: uniform in the workspace box, unreachable ones rejected\n{}",
         a.count,
         a.seed,
-        table::poses_to_csv(&poses)
+        table::poses_text(&poses, &a.files.format(a.rotation.rotation))
     );
     emit(&a.out, &inputs, &text)
 }
@@ -242,10 +254,8 @@ pub struct SimulateArgs {
     /// Pose file of the configurations to measure.
     #[arg(long)]
     poses: PathBuf,
-    /// Unit of the position columns of the input files (default: the
-    /// file's `# units:` comment, else mm).
-    #[arg(long, value_enum)]
-    units: Option<super::UnitsArg>,
+    #[command(flatten)]
+    files: super::FileArgs,
     /// Seed of the sensor noise.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -263,6 +273,8 @@ pub struct SimulateArgs {
     /// experiment's first pose).
     #[arg(long, value_name = "K", default_value_t = 8)]
     per_experiment: usize,
+    #[command(flatten)]
+    rotation: super::RotationArg,
     /// Output measurement file (default: stdout).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -312,7 +324,8 @@ pub fn simulate(a: SimulateArgs) -> Result<(), CliError> {
     ];
     check_outputs(&[&a.out], &inputs)?;
     let robot = load_robot(&a.robot)?;
-    let pf = super::load_poses(&a.poses, a.units)?;
+    let pf = super::load_poses(&a.poses, &a.files.read_inputs_of_writer())?;
+    let format = a.files.format(a.rotation.rotation);
     let mut noise = match a.noise {
         NoiseChoice::Paper => NoiseModel::paper(),
         NoiseChoice::None => NoiseModel::none(),
@@ -324,8 +337,8 @@ pub fn simulate(a: SimulateArgs) -> Result<(), CliError> {
     let mut rng = sim::rng(a.seed);
     let points = robot.geometry.target.points.len();
     let header = match &spec {
-        Some(s) => table::method_columns(s, points),
-        None => table::measurement_header(),
+        Some(s) => table::method_columns(s, points, &format),
+        None => table::measurement_header(&format),
     };
     let mut rows = Vec::with_capacity(poses.len());
     for (k, (pose, line)) in poses.iter().zip(&pf.lines).enumerate() {
@@ -344,20 +357,24 @@ pub fn simulate(a: SimulateArgs) -> Result<(), CliError> {
                 &s.device,
                 &s.points,
                 experiments.as_ref().map(|e| e[k]),
+                &format,
             ),
-            None => table::measurement_row(&raw, &s.device),
+            None => table::measurement_row(&raw, &s.device, &format),
         });
     }
-    let text = format!(
-        "# hexcal simulate --seed {} noise: leg {} mm, encoder {} deg, device {} mm per point, points {} mm (Gaussian standard deviations)\n{}",
+    let mut text = table::CsvText::new(None);
+    text.comment(&format!(
+        "hexcal simulate --seed {} noise: leg {} mm, encoder {} deg, device {} mm per point, points {} mm (Gaussian standard deviations)",
         a.seed,
         noise.leg,
         noise.encoder.to_degrees(),
         noise.device_point,
         noise.point,
-        table::write_csv(&header, rows)
-    );
-    emit(&a.out, &inputs, &text)
+    ));
+    text.raw(&format.conventions.directives());
+    text.header(&header);
+    rows.iter().for_each(|r| text.row(r));
+    emit(&a.out, &inputs, &text.finish())
 }
 
 /// `hexcal demo`

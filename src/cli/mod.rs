@@ -49,23 +49,74 @@ enum Command {
     Method(method_cmd::MethodArgs),
 }
 
-/// Unit of the position columns of pose and measurement files.
-#[derive(Clone, Copy, clap::ValueEnum)]
-pub enum UnitsArg {
-    /// Millimetres.
-    Mm,
-    /// Metres.
-    M,
+/// The conventions of the pose and measurement files a command reads
+/// (and, for commands that write such files, of what they write).
+#[derive(clap::Args, Clone, Default)]
+pub struct FileArgs {
+    /// Unit of positions and target points (default: the file's `# units:`
+    /// line or an export's own unit, else mm).
+    #[arg(long, value_enum)]
+    pub units: Option<hexcal::io::table::LengthUnit>,
+    /// Unit of angle columns: Euler angles, rotation vectors, encoders
+    /// (default: the file's `# angles:` line, else deg, rotation vectors rad).
+    #[arg(long, value_enum)]
+    pub angles: Option<hexcal::io::table::AngleUnit>,
+    /// Euler convention: zyx (Rz Ry Rx, columns rz,ry,rx) or xyz-fixed (PI's
+    /// U, V, W: Rx(U) Ry(V) Rz(W), columns u,v,w) (default: the file's
+    /// `# euler:` line or its columns, else zyx).
+    #[arg(long, value_enum)]
+    pub euler: Option<hexcal::io::table::EulerConvention>,
+    /// The rigid body (OptiTrack) or segment (Vicon) of a motion-capture
+    /// export that carries the measurement target.
+    #[arg(long, value_name = "NAME")]
+    pub body: Option<String>,
 }
 
-/// `--units` as read options (absent: the file's `# units:` comment, else mm).
-pub fn read_options(units: Option<UnitsArg>) -> hexcal::io::table::ReadOptions {
-    hexcal::io::table::ReadOptions {
-        units: units.map(|u| match u {
-            UnitsArg::Mm => hexcal::io::table::LengthUnit::Mm,
-            UnitsArg::M => hexcal::io::table::LengthUnit::M,
-        }),
+impl FileArgs {
+    /// Read options for a command's inputs: a file that states another
+    /// convention than an option is an error.
+    pub fn read(&self) -> hexcal::io::table::ReadOptions {
+        hexcal::io::table::ReadOptions {
+            units: self.units,
+            angles: self.angles,
+            euler: self.euler,
+            body: self.body.clone(),
+            file_wins: false,
+        }
     }
+
+    /// Read options for the inputs of a command whose options describe its
+    /// outputs: a file that states its conventions is read by them.
+    pub fn read_inputs_of_writer(&self) -> hexcal::io::table::ReadOptions {
+        hexcal::io::table::ReadOptions {
+            file_wins: true,
+            ..self.read()
+        }
+    }
+
+    /// The format of the pose columns a command writes.
+    pub fn format(
+        &self,
+        rotation: Option<hexcal::io::table::RotationFormat>,
+    ) -> hexcal::io::table::PoseFormat {
+        hexcal::io::table::PoseFormat {
+            conventions: hexcal::io::table::Conventions {
+                units: self.units.unwrap_or_default(),
+                angles: self.angles,
+                euler: self.euler.unwrap_or_default(),
+            },
+            rotation: rotation.unwrap_or_default(),
+        }
+    }
+}
+
+/// The rotation representation of the pose columns a command writes.
+#[derive(clap::Args, Clone, Default)]
+pub struct RotationArg {
+    /// Rotation columns written: euler-zyx (three Euler angles in the
+    /// --euler convention), quaternion (qw,qx,qy,qz) or rotvec (wx,wy,wz).
+    #[arg(long, value_enum)]
+    pub rotation: Option<hexcal::io::table::RotationFormat>,
 }
 
 /// Standard deviations overriding a noise model's.
@@ -167,9 +218,9 @@ pub fn warn(msg: &str) {
 pub fn load_data(
     robot: &Robot,
     path: &Path,
-    units: Option<UnitsArg>,
+    opts: &hexcal::io::table::ReadOptions,
 ) -> Result<hexcal::io::table::Dataset, CliError> {
-    let mut data = hexcal::io::table::read_dataset_with(path, &read_options(units))?;
+    let mut data = hexcal::io::table::read_dataset_with(path, opts)?;
     data.warnings.iter().for_each(|w| warn(w));
     data.apply_sensor_maps(&robot.setup.sensors);
     Ok(data)
@@ -178,9 +229,9 @@ pub fn load_data(
 /// Read a pose file and print its warnings.
 pub fn load_poses(
     path: &Path,
-    units: Option<UnitsArg>,
+    opts: &hexcal::io::table::ReadOptions,
 ) -> Result<hexcal::io::table::PoseFile, CliError> {
-    let pf = hexcal::io::table::read_poses_with(path, &read_options(units))?;
+    let pf = hexcal::io::table::read_poses_with(path, opts)?;
     pf.warnings.iter().for_each(|w| warn(w));
     Ok(pf)
 }

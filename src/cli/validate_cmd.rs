@@ -19,10 +19,8 @@ pub struct ValidateArgs {
     /// Validation measurement file (L1..L6 and the device columns).
     #[arg(long)]
     data: PathBuf,
-    /// Unit of the position columns of the input files (default: the
-    /// file's `# units:` comment, else mm).
-    #[arg(long, value_enum)]
-    units: Option<super::UnitsArg>,
+    #[command(flatten)]
+    files: super::FileArgs,
     /// First re-identify the target frames a0, ra0, b0, rb0 of both robots
     /// on this data (the measuring device moved between sessions).
     #[arg(long)]
@@ -100,7 +98,7 @@ pub fn validate_cmd(a: ValidateArgs) -> Result<(), CliError> {
     check_outputs(&[&a.report, &a.html], &inputs)?;
     let nominal = load_robot(&a.robot)?;
     let calibrated = load_robot(&a.calibrated)?;
-    let data = super::load_data(&nominal, &a.data, a.units)?;
+    let data = super::load_data(&nominal, &a.data, &a.files.read())?;
     let carried = compare(&nominal, &calibrated, &data)?;
     let mut page =
         hexcal::report::html::Page::new(&format!("hexcal validation on {}", a.data.display()));
