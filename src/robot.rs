@@ -137,6 +137,20 @@ pub struct Robot {
     pub workspace: Workspace,
     /// Priors, bounds and sensor maps used when calibrating this robot.
     pub setup: CalibrationSetup,
+    /// How this robot file was calibrated, if it was (its `[calibration]`
+    /// table).
+    pub calibration: Option<CalibrationRecord>,
+}
+
+/// What a calibrated robot file records of its calibration.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CalibrationRecord {
+    /// The method (`m1`, `m2`, ..., or a method file's name).
+    pub method: String,
+    /// The measurement file.
+    pub data: String,
+    /// Whether the target frames `a0, ra0, b0, rb0` were identified.
+    pub targets_identified: bool,
 }
 
 /// What a calibration of a robot needs beyond its geometry: design
@@ -148,6 +162,8 @@ pub struct CalibrationSetup {
     pub priors: Vec<(ParamSet, Tolerance)>,
     /// Hard bounds the solver never leaves, `[min, max]` in file units.
     pub bounds: Vec<(ParamSet, [f64; 2])>,
+    /// Design tolerances (the sanity gate on parameter changes).
+    pub tolerances: Vec<(ParamSet, Tolerance)>,
     /// Sensor maps from raw readings to the values of the model, per leg.
     pub sensors: [SensorMaps; 6],
 }
@@ -228,5 +244,6 @@ pub fn example_robot() -> Robot {
             angles: [[deg(-10.0), deg(10.0)]; 3],
         },
         setup: CalibrationSetup::default(),
+        calibration: None,
     }
 }

@@ -451,3 +451,41 @@ pub fn onto_experiments(
         replaced,
     })
 }
+
+/// Draw `count` reachable poses, moved onto experiments' locks (of
+/// `per_experiment` configurations) when joints are constrained, and
+/// simulate exact readings: configurations for observability studies.
+pub fn drawn_dataset(
+    robot: &crate::robot::Robot,
+    locks: &[Lock],
+    count: usize,
+    per_experiment: usize,
+    seed: u64,
+) -> Result<crate::io::table::Dataset, NotEnoughPoses> {
+    let kin = Kinematics::new(robot);
+    let ws = &robot.workspace;
+    let mut rng = rng(seed);
+    let (poses, ids): (Vec<Pose>, Option<Vec<i64>>) = if locks.is_empty() {
+        (random_poses(&kin, ws, count, &mut rng)?, None)
+    } else {
+        let (p, ids) = constrained_poses(&kin, ws, locks, count, per_experiment, &mut rng, |r| {
+            random_box_pose(ws, r)
+        })?;
+        (p, Some(ids))
+    };
+    let mut srng = self::rng(0);
+    let samples: Vec<_> = poses
+        .iter()
+        .map(|p| {
+            simulate_pose(&kin, p, &NoiseModel::none(), &mut srng)
+                .expect("drawn poses are reachable")
+        })
+        .collect();
+    let mut data = dataset(&samples, "drawn configurations");
+    if let Some(ids) = ids {
+        data.experiment = Some(ids);
+        data.columns
+            .push(crate::io::table::EXPERIMENT_COLUMN.to_string());
+    }
+    Ok(data)
+}

@@ -18,7 +18,7 @@ use crate::params::{ParamKind, ParamSet};
 use crate::robot::{example_robot, Pose, Robot};
 use crate::sensors::NoiseModel;
 use crate::sim::{self, NotEnoughPoses, Sample};
-use crate::validate::{fk_error, improvement, Comparison, ModelErrors};
+use crate::validate::{errors_at, improvement, Comparison, ErrorsAt, ModelErrors};
 
 /// The paper's Table IV (position, orientation %) per pose row and method
 /// column (M-I, M-II, M-III); the last row is the mean of the 16
@@ -352,11 +352,9 @@ fn truth_errors(
         .iter()
         .zip(truth)
         .map(|(s, t)| {
-            let pose = fk_error(kin, &s.readings.legs, t)?;
-            let pred = kin.readings(&kin.inverse(t)?).legs;
-            Ok(ModelErrors {
-                pose,
-                leg_residuals: std::array::from_fn(|i| s.readings.legs[i] - pred[i]),
+            errors_at(kin, &s.readings.legs, t).map_err(|e| match e {
+                ErrorsAt::Fk(e) => StudyError::Fk(e),
+                ErrorsAt::Unreachable(e) => StudyError::Kinematics(e),
             })
         })
         .collect()
@@ -508,6 +506,7 @@ fn accuracy(
         calibration_mean: (improvement(bp, ap), improvement(bo, ao)),
         comparison: Comparison {
             poses: before_val.iter().copied().zip(after_val).collect(),
+            pose_ids: None,
         },
     })
 }

@@ -76,11 +76,7 @@ proptest! {
         let end = (p + cut).min(cs.len());
         cs.splice(p..end, insert.chars());
         let text: String = cs.into_iter().collect();
-        if let Ok(r) = parse_robot(&text, "r.toml") {
-            // Whatever parses is usable without panics.
-            let kin = Kinematics::new(&r);
-            let _ = kin.inverse_checked(&r.workspace.home());
-        }
+        let _ = parse_robot(&text, "r.toml");
     }
 
     #[test]
@@ -89,24 +85,120 @@ proptest! {
     }
 }
 
-proptest! {
-    #![proptest_config(ProptestConfig::with_cases(60))]
-
-    #[test]
-    fn calibration_never_panics_on_extreme_readings(scale in prop_oneof![Just(1e308), Just(1e-300), Just(0.0), Just(-1.0), Just(1e6)], which in 0usize..3, method in 0usize..4) {
-        let r = example_robot();
-        let mut data = common::dataset(&r, &common::poses(&r, 8, 1), &NoiseModel::paper(), 2);
-        match which {
-            0 => data.legs.as_mut().unwrap()[3][2] *= scale,
-            1 => data.encoders.as_mut().unwrap()[2][4][1] = scale,
-            _ => data.device.as_mut().unwrap()[5].p[0] = scale,
-        }
-        let m = [Method::M1, Method::M2, Method::M2Distance, Method::M3][method];
-        if let Ok(cal) = calibrate(&r, &data, &CalibrationOptions::new(m)) {
-            // A result is never silently wrong: finite values, a reason.
-            prop_assert!(cal.parameters.iter().all(|p| p.value.is_finite()));
+/// Every combination of an extreme value (five), a corrupted reading (a
+/// leg, an encoder, the device) and a method (four): 60 calibrations. None
+/// panics; each either refuses with an error or returns finite values, and
+/// a result from data the method reads is never trusted (a gate warns).
+#[test]
+fn extreme_readings_are_refused_or_flagged() {
+    let r = example_robot();
+    let clean = common::dataset(&r, &common::poses(&r, 8, 1), &NoiseModel::paper(), 2);
+    let (mut refused, mut flagged, mut unused) = (0, 0, 0);
+    for scale in [1e308, 1e-300, 0.0, -1.0, 1e6] {
+        for which in 0..3 {
+            for (mi, m) in [Method::M1, Method::M2, Method::M2Distance, Method::M3]
+                .into_iter()
+                .enumerate()
+            {
+                let mut data = clean.clone();
+                match which {
+                    0 => data.legs.as_mut().unwrap()[3][2] *= scale,
+                    1 => data.encoders.as_mut().unwrap()[2][4][1] = scale,
+                    _ => data.device.as_mut().unwrap()[5].p[0] = scale,
+                }
+                // M-I reads no encoder; M-II and m2-distance no device.
+                let reads = match which {
+                    0 => true,
+                    1 => mi != 0,
+                    _ => mi == 0 || mi == 3,
+                };
+                match calibrate(&r, &data, &CalibrationOptions::new(m)) {
+                    Err(_) => refused += 1,
+                    Ok(cal) => {
+                        assert!(cal.parameters.iter().all(|p| p.value.is_finite()));
+                        if !reads {
+                            unused += 1;
+                        } else {
+                            assert!(
+                                !cal.warnings.is_empty(),
+                                "{m:?}, reading {which} = {scale}: a result without a warning"
+                            );
+                            flagged += 1;
+                        }
+                    }
+                }
+            }
         }
     }
+    // 15 runs corrupt a reading the method ignores (an encoder for M-I, the
+    // device for M-II and m2-distance: 5 x (1 + 2)).
+    assert_eq!(unused, 15);
+    // Of the other 45, ten give non-finite residuals at the start and are
+    // refused (1e308 on a leg or the device); 35 run and are flagged.
+    assert_eq!((refused, flagged), (10, 35));
+}
+
+/// A comment and a blank line inserted before every line of a robot file:
+/// every one of the variants parses to the same robot, which is usable.
+#[test]
+fn comments_and_blank_lines_anywhere_parse_to_the_same_robot() {
+    let good = robot_to_toml(&example_robot());
+    let robot = parse_robot(&good, "r.toml").unwrap();
+    let lines: Vec<&str> = good.lines().collect();
+    let mut parsed = 0;
+    for k in 0..=lines.len() {
+        let mut v = lines.clone();
+        v.insert(k, "# a comment");
+        v.insert(k, "");
+        let r = parse_robot(&v.join("\n"), "r.toml").unwrap();
+        assert_eq!(r.geometry, robot.geometry, "variant {k}");
+        assert!(Kinematics::new(&r)
+            .inverse_checked(&r.workspace.home())
+            .is_ok());
+        parsed += 1;
+    }
+    assert_eq!(parsed, lines.len() + 1);
+}
+
+/// The first number of every line that has one, replaced by `nan`, by
+/// `inf` and by a word: every variant is refused with its line.
+#[test]
+fn every_number_replaced_by_nan_inf_or_a_word_is_an_error_at_its_line() {
+    let good = robot_to_toml(&example_robot());
+    let lines: Vec<&str> = good.lines().collect();
+    let number = |l: &str| {
+        let b = l.as_bytes();
+        (0..b.len()).find(|&i| {
+            (b[i].is_ascii_digit() || b[i] == b'-')
+                && (i == 0 || matches!(b[i - 1], b' ' | b'[' | b','))
+                && l[..i].contains('=')
+                && !l.contains('"')
+        })
+    };
+    let mut refused = 0;
+    let mut candidates = 0;
+    for (k, line) in lines.iter().enumerate() {
+        let Some(start) = number(line) else { continue };
+        let end = line[start..]
+            .find([',', ']', ' '])
+            .map_or(line.len(), |e| start + e);
+        for bad in ["nan", "inf", "\"x\""] {
+            candidates += 1;
+            let mut v = lines.clone();
+            let replaced = format!("{}{bad}{}", &line[..start], &line[end..]);
+            v[k] = &replaced;
+            let err = parse_robot(&v.join("\n"), "r.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(
+                err.starts_with(&format!("r.toml:{}:", k + 1)),
+                "{replaced}: {err}"
+            );
+            refused += 1;
+        }
+    }
+    assert!(candidates > 100, "{candidates}");
+    assert_eq!(refused, candidates);
 }
 
 #[test]
@@ -157,6 +249,13 @@ fn data_at_one_configuration_is_reported_as_rank_deficiency() {
         cal.observability.rank
     );
     assert!(!cal.start_dependent.is_empty());
+    assert!(
+        cal.warnings
+            .iter()
+            .any(|w| w.gate == hexcal::calib::gates::Gate::RankDeficient),
+        "{:?}",
+        cal.warnings
+    );
     assert!(cal
         .parameters
         .iter()

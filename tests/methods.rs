@@ -215,7 +215,7 @@ fn locked_joints_are_simulated_on_their_locks_and_calibrated() {
     ok(&hexcal(&["example-robot", "--out", "nom.toml"], &d));
     let locked = "format = \"hexcal-method/1\"\n[device]\nkind = \"none\"\n[joints]\nq1 = \"free\"\nq2 = \"free\"\nq3 = \"measured\"\n\"leg1.q1\" = \"constrained\"\n";
     std::fs::write(d.join("locked.toml"), locked).unwrap();
-    let obs = ok(&hexcal(
+    let o = hexcal(
         &[
             "observe",
             "--robot",
@@ -226,7 +226,15 @@ fn locked_joints_are_simulated_on_their_locks_and_calibrated() {
             "120",
         ],
         &d,
-    ));
+    );
+    // Exit 4: some unknowns of the set are not identifiable.
+    assert_eq!(
+        o.status.code(),
+        Some(4),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let obs = String::from_utf8_lossy(&o.stdout).into_owned();
     assert!(
         obs.contains("ra1.ax") && obs.contains("absorbed by the unknown lock values"),
         "{obs}"

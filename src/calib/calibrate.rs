@@ -68,6 +68,8 @@ pub struct CalibrationOptions {
     pub priors: Vec<(ParamSet, Tolerance)>,
     /// Hard bounds: parameters and `[min, max]` (file units).
     pub bounds: Vec<(ParamSet, [f64; 2])>,
+    /// Thresholds of the sanity gates.
+    pub gates: super::gates::GateOptions,
 }
 
 impl CalibrationOptions {
@@ -96,6 +98,7 @@ impl CalibrationOptions {
             outliers: OutlierPolicy::None,
             priors: Vec::new(),
             bounds: Vec::new(),
+            gates: super::gates::GateOptions::default(),
         }
     }
 }
@@ -117,7 +120,7 @@ pub enum CalibError {
         need: usize,
     },
     /// As many unknowns as residuals: no degree of freedom is left.
-    #[error("{path}: {residuals} residuals for {unknowns} unknowns leave no degree of freedom to estimate the noise; add at least {more} more configuration{}", if *more == 1 { "" } else { "s" })]
+    #[error("{path}: {residuals} residuals for {unknowns} unknowns leave no degree of freedom to estimate the noise; add at least {more} more pose{}", if *more == 1 { "" } else { "s" })]
     NoDegreesOfFreedom {
         /// Data file.
         path: String,
@@ -320,6 +323,8 @@ pub struct Calibration {
     pub poses: Vec<PoseReport>,
     /// What each prior did.
     pub priors: Vec<PriorReport>,
+    /// Reasons not to trust the result (empty: every gate passed).
+    pub warnings: Vec<super::gates::GateWarning>,
 }
 
 /// Observability of the method's unknowns at the robot file's parameters
@@ -363,6 +368,7 @@ pub fn calibrate_observed(
 ) -> Result<Calibration, CalibError> {
     let setup = Setup::new(robot, data, opts)?;
     let ident = identifiability::assess(&setup)?;
+    degrees_of_freedom(&setup, &ident, data)?;
     let problem = setup.problem(ident.active.clone())?;
     let norm = Normalisation {
         dof_per_config: setup
@@ -397,7 +403,42 @@ pub fn calibrate_observed(
         unc,
         restarts,
     };
-    Ok(assemble(robot, data, opts, &setup, stages))
+    let mut cal = assemble(robot, data, opts, &setup, stages);
+    cal.warnings = super::gates::check(robot, data, &cal, opts);
+    Ok(cal)
+}
+
+/// Refuse a problem with no residual degree of freedom: `s^2` and every
+/// standard deviation would be undefined. Says how many configurations
+/// more would give one.
+fn degrees_of_freedom(
+    setup: &Setup,
+    ident: &Identifiability,
+    data: &Dataset,
+) -> Result<(), CalibError> {
+    let configs = setup.form.configs();
+    let locks = setup
+        .form
+        .experiments()
+        .map_or(0, |e| e.slots * e.groups.len());
+    let eliminated = setup.eliminated_per_config() * configs + locks;
+    let unknowns = ident.active.len() + eliminated;
+    let m = ident.normal.residuals;
+    if m > unknowns {
+        return Ok(());
+    }
+    let per = setup
+        .form
+        .rows()
+        .len()
+        .saturating_sub(setup.eliminated_per_config())
+        .max(1);
+    Err(CalibError::NoDegreesOfFreedom {
+        path: data.path.clone(),
+        residuals: m,
+        unknowns,
+        more: (unknowns + 1 - m).div_ceil(per),
+    })
 }
 
 /// Parameters the readings are even in (`beta_i` with a free first
@@ -595,6 +636,17 @@ fn assemble(
     let mut calibrated = robot.clone();
     calibrated.geometry = Geometry::from_vector(&pv);
     calibrated.name = format!("{} (calibrated: {})", robot.name, opts.method.name);
+    calibrated.calibration = Some(crate::robot::CalibrationRecord {
+        method: opts.method.cli_name().to_string(),
+        data: data.path.clone(),
+        targets_identified: parameters.iter().any(|p| {
+            p.identified()
+                && matches!(
+                    p.kind,
+                    ParamKind::A0 | ParamKind::Ra0 | ParamKind::B0 | ParamKind::Rb0
+                )
+        }),
+    });
     Calibration {
         method: opts.method.clone(),
         route: setup.route,
@@ -616,5 +668,6 @@ fn assemble(
         poses,
         priors: unc.priors,
         lm: solved.report,
+        warnings: Vec::new(),
     }
 }

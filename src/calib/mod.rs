@@ -12,12 +12,13 @@
 //! * [`lm`]: the Levenberg-Marquardt solver;
 //! * [`analysis`]: rank, dependent groups, observability, covariance;
 //! * the pipeline [`calibrate`] of stages [`setup`], [`identifiability`],
-//!   [`solve`], [`uncertainty`], ending in a [`summary`].
+//!   [`solve`], [`uncertainty`], [`gates`], ending in a [`summary`].
 
 pub mod analysis;
 pub mod blocks;
 pub mod calibrate;
 pub mod forms;
+pub mod gates;
 pub mod gauge;
 pub mod identifiability;
 pub mod lm;

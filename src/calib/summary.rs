@@ -184,6 +184,10 @@ pub enum WeightsReport {
         device_radius_mm: f64,
         /// Position-only device, per coordinate (mm).
         point_mm: f64,
+        /// The device preset the device values came from (`cmm`,
+        /// `laser-tracker`, `mocap`), if any.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        device: Option<&'static str>,
     },
 }
 
@@ -335,6 +339,8 @@ pub struct CalibrationSummary<'a> {
     pub configurations: Vec<ConfigurationReport<'a>>,
     /// What each prior did.
     pub priors: &'a [PriorReport],
+    /// Reasons not to trust the result: empty when every gate passed.
+    pub warnings: &'a [super::gates::GateWarning],
 }
 
 impl Calibration {
@@ -362,6 +368,7 @@ impl Calibration {
                     device_point_mm: n.device_point,
                     device_radius_mm: n.device_radius,
                     point_mm: n.point,
+                    device: n.device.map(|d| d.name()),
                 },
             },
             termination: self.lm.termination.clone(),
@@ -409,6 +416,7 @@ impl Calibration {
                 })
                 .collect(),
             priors: &self.priors,
+            warnings: &self.warnings,
         }
     }
 }

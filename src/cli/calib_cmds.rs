@@ -1,6 +1,6 @@
 //! Commands of calibration: `calibrate`, `observe`.
 
-use super::{check_outputs, emit, load_method, load_robot, param_set, warn, CliError};
+use super::{check_outputs, emit, load_method, load_robot, param_set, CliError, Outcome};
 use clap::{Args, ValueEnum};
 use hexcal::calib::summary::{ObservabilityReport, Provenance};
 use hexcal::calib::{calibrate, observe, CalibrationOptions, OutlierPolicy, Route};
@@ -102,6 +102,14 @@ pub struct ProblemArgs {
     /// Prior file with [prior] and [bounds] tables (added to the robot file's).
     #[arg(long, value_name = "FILE")]
     pub prior: Option<PathBuf>,
+    /// Largest s^2 (weighted residuals over the noise model) accepted
+    /// before the result is flagged (exit status 3).
+    #[arg(long, default_value_t = 25.0)]
+    pub max_s2: f64,
+    /// Largest change of a parameter, in design tolerances, accepted before
+    /// the result is flagged (exit status 3).
+    #[arg(long, default_value_t = 10.0)]
+    pub max_change: f64,
 }
 
 impl ProblemArgs {
@@ -142,6 +150,16 @@ impl ProblemArgs {
         o.free = param_set("--free", &self.free)?;
         o.ujoint_defects = !self.no_ujoint_defects;
         o.weights = self.weights.noise(&self.sigma)?;
+        for (flag, v) in [("--max-s2", self.max_s2), ("--max-change", self.max_change)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(CliError(format!(
+                    "{flag}: expected a positive number, found {v}"
+                )));
+            }
+        }
+        o.gates.max_s2 = self.max_s2;
+        o.gates.max_change = self.max_change;
+        o.gates.tolerances = robot.setup.tolerances.clone();
         Ok(o)
     }
 }
@@ -174,7 +192,7 @@ pub struct CalibrateArgs {
     max_iterations: usize,
 }
 
-pub fn calibrate_cmd(a: CalibrateArgs) -> Result<(), CliError> {
+pub fn calibrate_cmd(a: CalibrateArgs) -> Result<Outcome, CliError> {
     let p = &a.problem;
     let inputs = [("--robot", p.robot.as_path()), ("--data", a.data.as_path())];
     let out = Some(a.out.clone());
@@ -235,10 +253,8 @@ pub fn calibrate_cmd(a: CalibrateArgs) -> Result<(), CliError> {
         emit(&Some(hp.clone()), &inputs, &page.finish())?;
     }
     super::print(&terminal::calibration(&summary))?;
-    if !cal.lm.termination.converged() {
-        warn(&format!("the solver did not converge ({:?}); the written parameters are the last accepted iterate", cal.lm.termination));
-    }
-    Ok(())
+    super::warn_gates(&cal.warnings);
+    Ok(Outcome::of(&cal.warnings))
 }
 
 /// `hexcal observe`
@@ -280,7 +296,16 @@ fn observe_report(
     emit(&Some(rp.to_path_buf()), inputs, &report::json_text(&j))
 }
 
-pub fn observe_cmd(a: ObserveArgs) -> Result<(), CliError> {
+/// Exit 4 when some unknowns are not identifiable.
+fn observed(rep: &ObservabilityReport) -> Outcome {
+    if rep.rank < rep.parameters {
+        Outcome::RankDeficient
+    } else {
+        Outcome::Trusted
+    }
+}
+
+pub fn observe_cmd(a: ObserveArgs) -> Result<Outcome, CliError> {
     let p = &a.problem;
     let mut inputs = vec![("--robot", p.robot.as_path())];
     if let Some(d) = &a.data {
@@ -304,7 +329,8 @@ pub fn observe_cmd(a: ObserveArgs) -> Result<(), CliError> {
         data_path.display(),
         data.len(),
         terminal::observability(&rep)
-    ))
+    ))?;
+    Ok(observed(&rep))
 }
 
 /// `observe` without data: drawn configurations and the fewest that reach
@@ -314,7 +340,7 @@ fn observe_drawn(
     robot: &hexcal::robot::Robot,
     o: &CalibrationOptions,
     inputs: &[(&str, &std::path::Path)],
-) -> Result<(), CliError> {
+) -> Result<Outcome, CliError> {
     use hexcal::design::observe::{observe_table, DrawOptions};
     let draw = DrawOptions {
         count: a.count,
@@ -342,5 +368,6 @@ fn observe_drawn(
         terminal::observability(&rep),
         t.observability.rank,
         t.minimal
-    ))
+    ))?;
+    Ok(observed(&rep))
 }

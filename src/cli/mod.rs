@@ -99,14 +99,14 @@ impl FileArgs {
         &self,
         rotation: Option<hexcal::io::table::RotationFormat>,
     ) -> hexcal::io::table::PoseFormat {
-        hexcal::io::table::PoseFormat {
-            conventions: hexcal::io::table::Conventions {
+        hexcal::io::table::PoseFormat::new(
+            hexcal::io::table::Conventions {
                 units: self.units.unwrap_or_default(),
                 angles: self.angles,
                 euler: self.euler.unwrap_or_default(),
             },
-            rotation: rotation.unwrap_or_default(),
-        }
+            rotation.unwrap_or_default(),
+        )
     }
 }
 
@@ -122,6 +122,11 @@ pub struct RotationArg {
 /// Standard deviations overriding a noise model's.
 #[derive(clap::Args)]
 pub struct SigmaArgs {
+    /// The external measuring device, for its default accuracies: cmm
+    /// (0.005 mm per point coordinate), laser-tracker (0.015 mm), mocap
+    /// (0.15 mm); --sigma-device and --sigma-point override them.
+    #[arg(long, value_enum)]
+    device: Option<hexcal::sensors::Device>,
     /// Leg-sensor standard deviation (mm), overriding the noise model's.
     #[arg(long)]
     sigma_leg: Option<f64>,
@@ -143,6 +148,11 @@ impl SigmaArgs {
         n: &mut hexcal::sensors::NoiseModel,
         allow_zero: bool,
     ) -> Result<(), CliError> {
+        if let Some(d) = self.device {
+            n.device_point = d.point_sigma();
+            n.point = d.point_sigma();
+            n.device = Some(d);
+        }
         for (name, v, slot, to_internal) in [
             ("--sigma-leg", self.sigma_leg, &mut n.leg, 1.0),
             (
@@ -185,25 +195,74 @@ impl<E: std::error::Error> From<E> for CliError {
 /// Parse the arguments, run the command, return the exit status.
 pub fn run() -> i32 {
     let cli = Cli::parse();
+    let done = |r: Result<(), CliError>| r.map(|()| Outcome::Trusted);
     let result = match cli.command {
-        Command::ExampleRobot(a) => kin_cmds::example_robot(a),
-        Command::Ik(a) => kin_cmds::ik(a),
-        Command::Fk(a) => kin_cmds::fk(a),
-        Command::Perturb(a) => kin_cmds::perturb(a),
-        Command::Poses(a) => kin_cmds::poses(a),
-        Command::Simulate(a) => kin_cmds::simulate(a),
+        Command::ExampleRobot(a) => done(kin_cmds::example_robot(a)),
+        Command::Ik(a) => done(kin_cmds::ik(a)),
+        Command::Fk(a) => done(kin_cmds::fk(a)),
+        Command::Perturb(a) => done(kin_cmds::perturb(a)),
+        Command::Poses(a) => done(kin_cmds::poses(a)),
+        Command::Simulate(a) => done(kin_cmds::simulate(a)),
         Command::Calibrate(a) => calib_cmds::calibrate_cmd(a),
         Command::Observe(a) => calib_cmds::observe_cmd(a),
-        Command::Plan(a) => plan_cmd::plan_cmd(a),
-        Command::Validate(a) => validate_cmd::validate_cmd(a),
-        Command::Demo(a) => kin_cmds::demo(a),
-        Command::Method(a) => method_cmd::method_cmd(a),
+        Command::Plan(a) => done(plan_cmd::plan_cmd(a)),
+        Command::Validate(a) => done(validate_cmd::validate_cmd(a)),
+        Command::Demo(a) => done(kin_cmds::demo(a)),
+        Command::Method(a) => done(method_cmd::method_cmd(a)),
     };
     match result {
-        Ok(()) => 0,
+        Ok(o) => o.status(),
         Err(CliError(msg)) => {
             eprintln!("hexcal: error: {msg}");
             2
+        }
+    }
+}
+
+/// What a finished command's result means: its exit status.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Outcome {
+    /// Exit 0: the result can be trusted.
+    Trusted,
+    /// Exit 3: written, but a sanity gate failed (see the warnings).
+    Untrusted,
+    /// Exit 4: written; some unknowns were not identifiable and were held.
+    RankDeficient,
+}
+
+impl Outcome {
+    /// The exit status.
+    pub fn status(self) -> i32 {
+        match self {
+            Outcome::Trusted => 0,
+            Outcome::Untrusted => 3,
+            Outcome::RankDeficient => 4,
+        }
+    }
+
+    /// The outcome of a calibration's gate warnings.
+    pub fn of(warnings: &[hexcal::calib::gates::GateWarning]) -> Outcome {
+        use hexcal::calib::gates::Gate;
+        if warnings.iter().any(|w| w.gate != Gate::RankDeficient) {
+            Outcome::Untrusted
+        } else if warnings.is_empty() {
+            Outcome::Trusted
+        } else {
+            Outcome::RankDeficient
+        }
+    }
+}
+
+/// Print gate warnings on stderr: the finding, its likely causes, advice.
+pub fn warn_gates(warnings: &[hexcal::calib::gates::GateWarning]) {
+    for w in warnings {
+        warn(&w.message);
+        let causes: Vec<&str> = w.likely_causes.iter().map(|c| c.text()).collect();
+        if !causes.is_empty() {
+            eprintln!("  likely causes: {}", causes.join("; "));
+        }
+        for a in &w.advice {
+            eprintln!("  {a}");
         }
     }
 }
@@ -293,6 +352,7 @@ pub fn emit(out: &Option<PathBuf>, inputs: &[(&str, &Path)], text: &str) -> Resu
 pub fn check_outputs(outs: &[&Option<PathBuf>], inputs: &[(&str, &Path)]) -> Result<(), CliError> {
     for out in outs.iter().copied().flatten() {
         atomic::check_not_input(out, inputs)?;
+        atomic::check_writable(out)?;
     }
     Ok(())
 }

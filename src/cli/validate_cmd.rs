@@ -3,7 +3,8 @@
 use super::calib_cmds::WeightsArg;
 use super::{check_outputs, emit, load_robot, CliError};
 use clap::Args;
-use hexcal::validate::{compare, reidentify_targets, Comparison};
+use hexcal::report::validation;
+use hexcal::validate::{compare, reidentify_targets};
 use serde_json::json;
 use std::path::PathBuf;
 
@@ -21,10 +22,15 @@ pub struct ValidateArgs {
     data: PathBuf,
     #[command(flatten)]
     files: super::FileArgs,
-    /// First re-identify the target frames a0, ra0, b0, rb0 of both robots
-    /// on this data (the measuring device moved between sessions).
+    /// Also re-identify the target frames a0, ra0, b0, rb0 of both robots
+    /// on this data (the measuring device moved between sessions). The
+    /// default when the calibration did not identify them.
     #[arg(long)]
     reidentify_targets: bool,
+    /// Only carry the target frames over from the robot files, even when the
+    /// calibration did not identify them.
+    #[arg(long)]
+    carry_targets: bool,
     /// Weighting used when re-identifying the targets.
     #[arg(long, value_enum, default_value = "paper")]
     weights: WeightsArg,
@@ -39,54 +45,31 @@ pub struct ValidateArgs {
     html: Option<PathBuf>,
 }
 
-fn print(c: &Comparison, title: &str) {
-    println!("{title}");
-    println!(
-        "{:>6} {:>12} {:>12} {:>12} {:>12} {:>10} {:>10}",
-        "pose", "before mm", "after mm", "before deg", "after deg", "impr. pos", "impr. ori"
-    );
-    for (k, ((b, a), (ip, io))) in c.poses.iter().zip(c.improvements()).enumerate() {
-        println!(
-            "{:>6} {:>12.5} {:>12.5} {:>12.6} {:>12.6} {:>9.2}% {:>9.2}%",
-            k + 1,
-            b.pose.position,
-            a.pose.position,
-            b.pose.orientation.to_degrees(),
-            a.pose.orientation.to_degrees(),
-            ip,
-            io
-        );
+/// Whether to re-identify the target frames, and why (the message said
+/// when the default decides).
+fn reidentify(
+    a: &ValidateArgs,
+    calibrated: &hexcal::robot::Robot,
+) -> Result<(bool, Option<String>), CliError> {
+    if a.reidentify_targets && a.carry_targets {
+        return Err(CliError(
+            "--reidentify-targets and --carry-targets exclude each other".into(),
+        ));
     }
-    let (mb, ma) = c.means();
-    let (lb, la) = c.leg_rms();
-    println!(
-        "{:>6} {:>12.5} {:>12.5} {:>12.6} {:>12.6} {:>9.2}% {:>9.2}%",
-        "mean",
-        mb.position,
-        ma.position,
-        mb.orientation.to_degrees(),
-        ma.orientation.to_degrees(),
-        hexcal::validate::improvement(mb.position, ma.position),
-        hexcal::validate::improvement(mb.orientation, ma.orientation)
-    );
-    println!("leg-reading residual RMS: {lb:.5} mm before, {la:.5} mm after");
-}
-
-fn to_json(c: &Comparison) -> serde_json::Value {
-    let (mb, ma) = c.means();
-    let (lb, la) = c.leg_rms();
-    json!({
-        "poses": c.poses.iter().zip(c.improvements()).map(|((b, a), (ip, io))| json!({
-            "before": {"position_mm": b.pose.position, "orientation_deg": b.pose.orientation.to_degrees(), "leg_residuals_mm": b.leg_residuals},
-            "after": {"position_mm": a.pose.position, "orientation_deg": a.pose.orientation.to_degrees(), "leg_residuals_mm": a.leg_residuals},
-            "improvement_position_pct": ip,
-            "improvement_orientation_pct": io,
-        })).collect::<Vec<_>>(),
-        "mean_before": {"position_mm": mb.position, "orientation_deg": mb.orientation.to_degrees()},
-        "mean_after": {"position_mm": ma.position, "orientation_deg": ma.orientation.to_degrees()},
-        "leg_rms_before_mm": lb,
-        "leg_rms_after_mm": la,
-    })
+    if a.reidentify_targets || a.carry_targets {
+        return Ok((a.reidentify_targets, None));
+    }
+    match &calibrated.calibration {
+        Some(c) if !c.targets_identified => Ok((
+            true,
+            Some(format!(
+                "{}: its calibration ({}) did not identify the target frames a0, ra0, b0, rb0, so they are re-identified on this data for both robots (--carry-targets keeps the files' values)",
+                a.calibrated.display(),
+                c.method
+            )),
+        )),
+        _ => Ok((false, None)),
+    }
 }
 
 pub fn validate_cmd(a: ValidateArgs) -> Result<(), CliError> {
@@ -99,32 +82,45 @@ pub fn validate_cmd(a: ValidateArgs) -> Result<(), CliError> {
     let nominal = load_robot(&a.robot)?;
     let calibrated = load_robot(&a.calibrated)?;
     let data = super::load_data(&nominal, &a.data, &a.files.read())?;
+    let (reid, why) = reidentify(&a, &calibrated)?;
     let carried = compare(&nominal, &calibrated, &data)?;
     let mut page =
         hexcal::report::html::Page::new(&format!("hexcal validation on {}", a.data.display()));
     hexcal::report::html::robot_section(&mut page, &calibrated, "Calibrated robot");
-    hexcal::report::html::validation_section(&mut page, "(targets carried over)", &carried);
-    println!("hexcal validate: {} poses of {}; forward kinematics from the leg readings against the device-measured pose", data.len(), a.data.display());
-    print(
-        &carried,
-        "robot parameters as calibrated (targets carried over):",
-    );
     let mut report = json!({
         "format": "hexcal-report/1",
         "command": "validate",
         "robot": a.robot.display().to_string(),
         "calibrated": a.calibrated.display().to_string(),
         "data": a.data.display().to_string(),
-        "carried_over": to_json(&carried),
+        "carried_over": validation::comparison_report(&carried, "carried over"),
     });
-    if a.reidentify_targets {
+    let mut text = format!(
+        "hexcal validate: {} poses of {}; forward kinematics from the leg readings against the device-measured pose\n",
+        data.len(),
+        a.data.display()
+    );
+    text += &validation::text(
+        &carried,
+        "target frames CARRIED OVER from the robot files (nominal and calibrated):",
+    );
+    hexcal::report::html::validation_section(&mut page, "(target frames carried over)", &carried);
+    if reid {
+        if let Some(why) = &why {
+            super::warn(why);
+        }
         let w = a.weights.noise(&a.sigma)?;
         let n2 = reidentify_targets(&nominal, &data, w)?;
         let c2 = reidentify_targets(&calibrated, &data, w)?;
         let re = compare(&n2, &c2, &data)?;
-        println!();
-        print(&re, "target frames re-identified on this data (both robots), other parameters carried over:");
-        report["targets_reidentified"] = to_json(&re);
+        text += "\n";
+        text += &validation::text(
+            &re,
+            "target frames RE-IDENTIFIED on this data (both robots), other parameters carried over:",
+        );
+        report["targets_reidentified"] =
+            serde_json::to_value(validation::comparison_report(&re, "re-identified"))
+                .expect("the report serialises");
         hexcal::report::html::validation_section(&mut page, "(target frames re-identified)", &re);
     }
     if let Some(rp) = &a.report {
@@ -137,5 +133,5 @@ pub fn validate_cmd(a: ValidateArgs) -> Result<(), CliError> {
     if let Some(hp) = &a.html {
         emit(&Some(hp.clone()), &inputs, &page.finish())?;
     }
-    Ok(())
+    super::print(&text)
 }

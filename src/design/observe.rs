@@ -9,9 +9,7 @@
 use crate::calib::analysis::Observability;
 use crate::calib::{observe, CalibError, CalibrationOptions};
 use crate::io::table::Dataset;
-use crate::kinematics::Kinematics;
-use crate::robot::{Pose, Robot};
-use crate::sensors::NoiseModel;
+use crate::robot::Robot;
 use crate::sim::{self, NotEnoughPoses};
 
 /// Settings of an observability study without data.
@@ -55,39 +53,13 @@ pub fn drawn_data(
     opts: &CalibrationOptions,
     draw: &DrawOptions,
 ) -> Result<Dataset, NotEnoughPoses> {
-    let kin = Kinematics::new(robot);
-    let ws = &robot.workspace;
-    let mut rng = sim::rng(draw.seed);
-    let locks = opts.method.constrained();
-    let (poses, ids): (Vec<Pose>, Option<Vec<i64>>) = if locks.is_empty() {
-        (sim::random_poses(&kin, ws, draw.count, &mut rng)?, None)
-    } else {
-        let (p, ids) = sim::constrained_poses(
-            &kin,
-            ws,
-            &locks,
-            draw.count,
-            draw.per_experiment,
-            &mut rng,
-            |r| sim::random_box_pose(ws, r),
-        )?;
-        (p, Some(ids))
-    };
-    let mut srng = sim::rng(0);
-    let samples: Vec<_> = poses
-        .iter()
-        .map(|p| {
-            sim::simulate_pose(&kin, p, &NoiseModel::none(), &mut srng)
-                .expect("drawn poses are reachable")
-        })
-        .collect();
-    let mut data = sim::dataset(&samples, "drawn configurations");
-    if let Some(ids) = ids {
-        data.experiment = Some(ids);
-        data.columns
-            .push(crate::io::table::EXPERIMENT_COLUMN.to_string());
-    }
-    Ok(data)
+    sim::drawn_dataset(
+        robot,
+        &opts.method.constrained(),
+        draw.count,
+        draw.per_experiment,
+        draw.seed,
+    )
 }
 
 /// The first `n` configurations of a data set.

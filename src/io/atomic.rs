@@ -26,6 +26,29 @@ pub fn check_not_input(output: &Path, inputs: &[(&str, &Path)]) -> Result<(), Fi
     Ok(())
 }
 
+/// Refuse, before any work, an output whose folder does not exist or that
+/// names a folder.
+pub fn check_writable(output: &Path) -> Result<(), FileError> {
+    let dir = match output.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let problem = if output.is_dir() {
+        Some("it is a folder; name a file".to_string())
+    } else if !dir.is_dir() {
+        Some(format!("the folder '{}' does not exist", dir.display()))
+    } else {
+        None
+    };
+    match problem {
+        None => Ok(()),
+        Some(message) => Err(FileError::Content {
+            path: output.display().to_string(),
+            message: format!("cannot write here: {message}"),
+        }),
+    }
+}
+
 /// Write `bytes` to `path` through a temporary file and a rename.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), FileError> {
     let err = |source| FileError::Write {

@@ -24,6 +24,16 @@ struct RawRobot {
     workspace: RawWorkspace,
     prior: RawPriors,
     bounds: RawBounds,
+    tolerance: RawPriors,
+    calibration: Option<RawCalibration>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawCalibration {
+    method: String,
+    data: String,
+    targets_identified: bool,
 }
 
 #[derive(Deserialize)]
@@ -108,17 +118,18 @@ fn key_set(
     Ok(set)
 }
 
-fn convert_priors(
+/// A `[prior]` or `[tolerance]` table: parameter sets and tolerances.
+fn convert_tolerances(
     ck: &Checker,
-    prior: &RawPriors,
-    bounds: &RawBounds,
+    table: &str,
+    raw: &RawPriors,
     space: &ParamSpace,
-) -> Result<PriorsAndBounds, FileError> {
+) -> Result<Vec<(ParamSet, Tolerance)>, FileError> {
     let mut priors = Vec::new();
-    for (pat, v) in prior.iter().flatten() {
-        let set = key_set(ck, "prior", pat, v.span().start, space)?;
+    for (pat, v) in raw.iter().flatten() {
+        let set = key_set(ck, table, pat, v.span().start, space)?;
         let bad = || {
-            ck.at(v.span().start, format!("[prior] '{pat}': expected a positive tolerance in the parameter's unit (2.0) or a percentage (\"10%\")"))
+            ck.at(v.span().start, format!("[{table}] '{pat}': expected a positive tolerance in the parameter's unit (2.0) or a percentage (\"10%\")"))
         };
         let tol = match v.get_ref() {
             RawTolerance::Number(x) if *x > 0.0 && x.is_finite() => Tolerance::Absolute(*x),
@@ -134,6 +145,16 @@ fn convert_priors(
         };
         priors.push((set, tol));
     }
+    Ok(priors)
+}
+
+fn convert_priors(
+    ck: &Checker,
+    prior: &RawPriors,
+    bounds: &RawBounds,
+    space: &ParamSpace,
+) -> Result<PriorsAndBounds, FileError> {
+    let priors = convert_tolerances(ck, "prior", prior, space)?;
     let mut out_bounds = Vec::new();
     for (pat, v) in bounds.iter().flatten() {
         let set = key_set(ck, "bounds", pat, v.span().start, space)?;
@@ -216,6 +237,7 @@ pub fn parse_robot(text: &str, path: &str) -> Result<Robot, FileError> {
         return Err(ck.at(at, format!("{place}: {why}")));
     }
     let (priors, bounds) = convert_priors(&ck, &raw.prior, &raw.bounds, &geometry.space())?;
+    let tolerances = convert_tolerances(&ck, "tolerance", &raw.tolerance, &geometry.space())?;
     Ok(Robot {
         name: raw.name,
         geometry,
@@ -224,8 +246,14 @@ pub fn parse_robot(text: &str, path: &str) -> Result<Robot, FileError> {
         setup: CalibrationSetup {
             priors,
             bounds,
+            tolerances,
             sensors,
         },
+        calibration: raw.calibration.map(|c| crate::robot::CalibrationRecord {
+            method: c.method,
+            data: c.data,
+            targets_identified: c.targets_identified,
+        }),
     })
 }
 
@@ -432,21 +460,15 @@ pub fn robot_to_toml(robot: &Robot) -> String {
             arr(&[r[0].to_degrees(), r[1].to_degrees()])
         );
     }
-    let setup = &robot.setup;
-    if !setup.priors.is_empty() {
-        let _ = writeln!(s, "\n[prior]");
-        for (set, t) in &setup.priors {
-            let pat = toml_string(&set.describe().join(","));
-            match t {
-                Tolerance::Absolute(x) => {
-                    let _ = writeln!(s, "{pat} = {}", num(*x));
-                }
-                Tolerance::Relative(r) => {
-                    let _ = writeln!(s, "{pat} = \"{}%\"", r * 100.0);
-                }
-            }
-        }
+    if let Some(c) = &robot.calibration {
+        let _ = writeln!(s, "\n[calibration]");
+        let _ = writeln!(s, "method = {}", toml_string(&c.method));
+        let _ = writeln!(s, "data = {}", toml_string(&c.data));
+        let _ = writeln!(s, "targets_identified = {}", c.targets_identified);
     }
+    let setup = &robot.setup;
+    write_tolerances(&mut s, "prior", &setup.priors);
+    write_tolerances(&mut s, "tolerance", &setup.tolerances);
     if !setup.bounds.is_empty() {
         let _ = writeln!(s, "\n[bounds]");
         for (set, b) in &setup.bounds {
@@ -454,6 +476,25 @@ pub fn robot_to_toml(robot: &Robot) -> String {
         }
     }
     s
+}
+
+/// A `[prior]` or `[tolerance]` table (nothing when empty).
+fn write_tolerances(s: &mut String, table: &str, list: &[(ParamSet, Tolerance)]) {
+    if list.is_empty() {
+        return;
+    }
+    let _ = writeln!(s, "\n[{table}]");
+    for (set, t) in list {
+        let pat = toml_string(&set.describe().join(","));
+        match t {
+            Tolerance::Absolute(x) => {
+                let _ = writeln!(s, "{pat} = {}", num(*x));
+            }
+            Tolerance::Relative(r) => {
+                let _ = writeln!(s, "{pat} = \"{}%\"", r * 100.0);
+            }
+        }
+    }
 }
 
 fn toml_string(s: &str) -> String {

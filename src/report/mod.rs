@@ -7,6 +7,7 @@ pub mod html;
 pub mod plots;
 pub mod study;
 pub mod terminal;
+pub mod validation;
 
 use crate::calib::summary::{CalibrationSummary, ObservabilityReport};
 use serde::Serialize;

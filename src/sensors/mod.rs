@@ -5,7 +5,7 @@
 
 pub mod noise;
 
-pub use noise::{DevicePoseNoise, NoiseModel};
+pub use noise::{Device, DevicePoseNoise, NoiseModel};
 
 use crate::kinematics::Readings;
 use crate::robot::SensorMaps;

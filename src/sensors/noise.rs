@@ -20,6 +20,46 @@ pub struct NoiseModel {
     /// Standard deviation of each coordinate of a position-only device's
     /// point reading (laser tracker, `p1.x ...`), mm.
     pub point: f64,
+    /// The measuring device the device values describe, when they are a
+    /// preset's.
+    pub device: Option<Device>,
+}
+
+/// A kind of external measuring device, with documented default
+/// accuracies (`--device`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Device {
+    /// Coordinate measuring machine: 5 um per target-point coordinate (the
+    /// paper's cell).
+    Cmm,
+    /// Laser tracker: 15 um per point coordinate (about 2 m from the
+    /// tracker: 15 um + 6 um/m maximum permissible error, taken as one
+    /// standard deviation); a 6-DoF probe as three points 100 mm apart.
+    LaserTracker,
+    /// Optical motion capture: 0.15 mm per marker coordinate, a rigid body
+    /// as three markers 100 mm from its origin.
+    Mocap,
+}
+
+impl Device {
+    /// Standard deviation of one point coordinate (mm).
+    pub fn point_sigma(self) -> f64 {
+        match self {
+            Device::Cmm => 0.005,
+            Device::LaserTracker => 0.015,
+            Device::Mocap => 0.15,
+        }
+    }
+
+    /// The name on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Device::Cmm => "cmm",
+            Device::LaserTracker => "laser-tracker",
+            Device::Mocap => "mocap",
+        }
+    }
 }
 
 /// Covariance of a device pose reading `(T0, R0)`: isotropic position and
@@ -51,6 +91,17 @@ impl NoiseModel {
             device_point: 0.005,
             device_radius: 100.0,
             point: 0.005,
+            device: Some(Device::Cmm),
+        }
+    }
+
+    /// The paper's leg and encoder sensors with a device's accuracies.
+    pub fn with_device(device: Device) -> NoiseModel {
+        NoiseModel {
+            device_point: device.point_sigma(),
+            point: device.point_sigma(),
+            device: Some(device),
+            ..NoiseModel::paper()
         }
     }
 
@@ -62,6 +113,7 @@ impl NoiseModel {
             device_point: 0.0,
             device_radius: 100.0,
             point: 0.0,
+            device: None,
         }
     }
 

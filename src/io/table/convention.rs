@@ -241,12 +241,19 @@ impl Conventions {
 }
 
 /// How a writer formats poses.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct PoseFormat {
     /// Units and Euler convention.
     pub conventions: Conventions,
     /// Rotation representation.
     pub rotation: RotationFormat,
+}
+
+impl Default for PoseFormat {
+    /// hexcal's default: mm, Euler `zyx` in degrees (stated in the file).
+    fn default() -> Self {
+        PoseFormat::new(Conventions::default(), RotationFormat::Euler)
+    }
 }
 
 /// Position cells are rounded to this (in the file's unit) in pose files,
@@ -255,6 +262,23 @@ pub struct PoseFormat {
 pub const POSE_ROUNDING: f64 = 1e-9;
 
 impl PoseFormat {
+    /// A format whose angle unit is always stated: without one, degrees,
+    /// or radians for rotation vectors (so a file written by hexcal reads
+    /// back the same whatever options the reader is given).
+    pub fn new(conventions: Conventions, rotation: RotationFormat) -> PoseFormat {
+        let angles = conventions.angles.or(Some(match rotation {
+            RotationFormat::Rotvec => AngleUnit::Rad,
+            _ => AngleUnit::Deg,
+        }));
+        PoseFormat {
+            conventions: Conventions {
+                angles,
+                ..conventions
+            },
+            rotation,
+        }
+    }
+
     /// The pose columns: `x, y, z` then the rotation's.
     pub fn columns(&self) -> Vec<String> {
         let rot: Vec<&str> = match self.rotation {

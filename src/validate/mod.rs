@@ -1,9 +1,18 @@
 //! Validation by forward kinematics (the paper's Table IV): for each pose of
 //! a validation file, the pose computed by Newton forward kinematics from
 //! the leg readings against the pose measured by the external device, with
-//! the nominal and with the calibrated robot, and the leg-reading residuals.
-//! Optionally the target frames are first re-identified on the validation
-//! data (for a device moved between sessions).
+//! the nominal and with the calibrated robot, and the leg-reading residuals
+//! (mm, gains applied). Per-axis statistics ([`stats`]) and, for repeated
+//! visits of a commanded pose, ISO 9283 accuracy and repeatability
+//! ([`iso9283`]). Optionally the target frames are first re-identified on
+//! the validation data (for a device moved between sessions).
+
+pub mod iso9283;
+pub mod stats;
+
+use iso9283::{PoseAccuracy, Visit};
+use nalgebra::Vector3;
+use stats::{AxisStats, Stats};
 
 use crate::calib::{calibrate, CalibError, CalibrationOptions, Method};
 use crate::io::table::{Dataset, Group, MissingColumns};
@@ -74,12 +83,58 @@ pub enum ValidateError {
 }
 
 /// One robot model's errors on one pose.
-#[derive(Clone, Copy, Debug, serde::Serialize)]
+#[derive(Clone, Copy, Debug)]
 pub struct ModelErrors {
     /// FK pose against the measured pose.
     pub pose: PoseError,
-    /// Leg readings minus the readings the model predicts at the measured pose (mm).
+    /// FK position minus measured position, base axes (mm).
+    pub position: Vector3<f64>,
+    /// Rotation from the measured to the FK orientation, base axes (rad).
+    pub rotation: Vector3<f64>,
+    /// The pose the model puts at the leg readings (FK).
+    pub commanded: Pose,
+    /// The measured pose.
+    pub measured: Pose,
+    /// Leg lengths from the readings minus those the model needs at the
+    /// measured pose: `gain_i (L_i - L_i^model)`, mm.
     pub leg_residuals: [f64; 6],
+}
+
+/// Why one configuration's errors could not be computed.
+#[derive(Debug, thiserror::Error)]
+pub enum ErrorsAt {
+    /// Forward kinematics failed.
+    #[error(transparent)]
+    Fk(#[from] FkError),
+    /// The reference pose is not reachable by the model.
+    #[error(transparent)]
+    Unreachable(#[from] crate::kinematics::KinematicsError),
+}
+
+/// One model's errors at one configuration: Newton FK (from home) of the
+/// leg readings against `reference`, and the leg-length residuals at
+/// `reference`.
+pub fn errors_at(
+    kin: &Kinematics,
+    legs: &[f64; 6],
+    reference: &Pose,
+) -> Result<ModelErrors, ErrorsAt> {
+    let fk = fk::newton(kin, legs, &kin.home, &NewtonOptions::default())?.pose;
+    let joints = kin.inverse(reference)?;
+    let (position, orientation) = fk.distance(reference);
+    Ok(ModelErrors {
+        pose: PoseError {
+            position,
+            orientation,
+        },
+        position: fk.p - reference.p,
+        rotation: crate::rotation::log_so3(&(fk.r * reference.r.transpose())),
+        commanded: fk,
+        measured: *reference,
+        leg_residuals: std::array::from_fn(|i| {
+            kin.legs[i].q3_from_reading(legs[i]) - joints.q[i][2]
+        }),
+    })
 }
 
 fn model_errors(
@@ -90,33 +145,43 @@ fn model_errors(
 ) -> Result<ModelErrors, ValidateError> {
     let legs = &data.legs.as_ref().expect("checked")[k];
     let reference = kin.pose_from_device(&data.device.as_ref().expect("checked")[k]);
-    let line = data.lines[k];
-    let pose = fk_error(kin, legs, &reference).map_err(|source| ValidateError::Fk {
-        path: data.path.clone(),
-        line,
-        model,
-        source,
-    })?;
-    let joints = kin
-        .inverse(&reference)
-        .map_err(|e| ValidateError::Unreachable {
-            path: data.path.clone(),
+    let (path, line) = (data.path.clone(), data.lines[k]);
+    errors_at(kin, legs, &reference).map_err(|e| match e {
+        ErrorsAt::Fk(source) => ValidateError::Fk {
+            path,
+            line,
+            model,
+            source,
+        },
+        ErrorsAt::Unreachable(e) => ValidateError::Unreachable {
+            path,
             line,
             model,
             reason: e.to_string(),
-        })?;
-    let predicted = kin.readings(&joints).legs;
-    Ok(ModelErrors {
-        pose,
-        leg_residuals: std::array::from_fn(|i| legs[i] - predicted[i]),
+        },
     })
 }
 
 /// Errors of the nominal and calibrated robots on every pose.
-#[derive(Clone, Debug, serde::Serialize)]
+#[derive(Clone, Debug)]
 pub struct Comparison {
     /// Per pose: (nominal, calibrated).
     pub poses: Vec<(ModelErrors, ModelErrors)>,
+    /// The `pose_id` of every pose, when the file has the column.
+    pub pose_ids: Option<Vec<i64>>,
+}
+
+/// Statistics of one model's errors over the poses.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct ModelStats {
+    /// Position error per axis and its norm (mm).
+    pub position_mm: AxisStats,
+    /// Orientation error per axis and its angle (deg).
+    pub orientation_deg: AxisStats,
+    /// Leg-length residuals (mm).
+    pub leg_residuals_mm: Stats,
+    /// ISO 9283 accuracy and repeatability per repeated `pose_id`.
+    pub iso9283: Vec<PoseAccuracy>,
 }
 
 impl Comparison {
@@ -158,6 +223,40 @@ impl Comparison {
         };
         (rms(&|x| x.0.leg_residuals), rms(&|x| x.1.leg_residuals))
     }
+
+    /// The statistics of the nominal (`after = false`) or calibrated model.
+    pub fn stats(&self, after: bool) -> ModelStats {
+        let e: Vec<&ModelErrors> = self
+            .poses
+            .iter()
+            .map(|(b, a)| if after { a } else { b })
+            .collect();
+        let pos: Vec<Vector3<f64>> = e.iter().map(|m| m.position).collect();
+        let rot: Vec<Vector3<f64>> = e.iter().map(|m| m.rotation).collect();
+        let legs: Vec<f64> = e.iter().flat_map(|m| m.leg_residuals).collect();
+        let iso = match &self.pose_ids {
+            Some(ids) => {
+                let visits: Vec<Visit> = e
+                    .iter()
+                    .map(|m| Visit {
+                        commanded: m.commanded.p,
+                        attained: m.measured.p,
+                        rotation: crate::rotation::log_so3(
+                            &(m.measured.r * m.commanded.r.transpose()),
+                        ),
+                    })
+                    .collect();
+                iso9283::by_pose_id(ids, &visits)
+            }
+            None => Vec::new(),
+        };
+        ModelStats {
+            position_mm: AxisStats::of(&pos),
+            orientation_deg: AxisStats::of(&rot).scaled(1f64.to_degrees()),
+            leg_residuals_mm: Stats::of(&legs),
+            iso9283: iso,
+        }
+    }
 }
 
 /// Compare the nominal and calibrated robots on a validation data set
@@ -177,7 +276,10 @@ pub fn compare(
             ))
         })
         .collect::<Result<Vec<_>, ValidateError>>()?;
-    Ok(Comparison { poses })
+    Ok(Comparison {
+        poses,
+        pose_ids: data.pose_id.clone(),
+    })
 }
 
 /// `robot` with only its target frames (`a0`, `ra0`, `b0`, `rb0`)
