@@ -156,6 +156,17 @@ fn malformed_robot_files_name_file_line_and_key() {
         &good.replacen("hexcal-robot/1", "hexcal-robot/9", 1),
         &["fmt.toml:2:10:", "expected \"hexcal-robot/1\""],
     );
+    let short = good.replacen("stroke = [505.0, 805.0]", "stroke = [505.0]", 1);
+    let line = short.lines().position(|l| l == "stroke = [505.0]").unwrap() + 1;
+    case(
+        "short.toml",
+        &short,
+        &[
+            &format!("short.toml:{line}:"),
+            "key 'limits.stroke'",
+            "expected an array of length 2",
+        ],
+    );
 }
 
 #[test]

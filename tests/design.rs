@@ -50,3 +50,57 @@ fn planned_poses_are_reachable_and_beat_random_designs() {
         );
     }
 }
+
+/// The chosen poses keep the margins (2 % of the stroke, 0.5 deg from the
+/// angle limits) on the nominal robot, are all distinct, and stay reachable
+/// by actual robots that differ from it by the paper's error amplitudes.
+#[test]
+fn planned_poses_keep_their_margins_and_are_distinct() {
+    let robot = example_robot();
+    let kin = Kinematics::new(&robot);
+    let p = planned(Method::M1, 3000);
+    let lim = &robot.limits;
+    let s = 0.02 * (lim.stroke[1] - lim.stroke[0]);
+    let a = 0.5f64.to_radians();
+    let mut closest_stroke = f64::INFINITY;
+    for pose in &p.poses {
+        let j = kin.inverse_checked(pose).unwrap();
+        for i in 0..6 {
+            let q = j.q[i];
+            closest_stroke = closest_stroke.min((q[2] - lim.stroke[0]).min(lim.stroke[1] - q[2]));
+            assert!(q[0].abs() <= lim.ujoint - a && q[1].abs() <= lim.ujoint - a);
+            assert!(j.sphere[i] <= lim.sjoint - a);
+        }
+    }
+    assert!(closest_stroke >= s - 1e-9, "{closest_stroke} < {s}");
+    for (k, x) in p.poses.iter().enumerate() {
+        for y in &p.poses[k + 1..] {
+            let (dp, dr) = x.distance(y);
+            assert!(dp > 1e-6 || dr > 1e-9, "pose {k} repeated");
+        }
+    }
+    // Actual robots: the paper's amplitudes, five draws.
+    let amp = hexcal::sim::amplitudes(&robot.geometry);
+    let keep = vec![false; amp.len()];
+    for seed in 1..=5 {
+        let mut actual = robot.clone();
+        actual.geometry =
+            hexcal::sim::perturb(&robot.geometry, &amp, &keep, &mut hexcal::sim::rng(seed));
+        let ka = Kinematics::new(&actual);
+        for pose in &p.poses {
+            ka.inverse_checked(pose)
+                .expect("the actual robot reaches the planned pose");
+        }
+    }
+    // Written rounded to 1e-9: no cell has more than nine decimals.
+    let text = hexcal::io::table::poses_to_csv(&p.poses);
+    for cell in text
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .skip(1)
+        .flat_map(|l| l.split(','))
+    {
+        let decimals = cell.split_once('.').map_or(0, |(_, d)| d.len());
+        assert!(decimals <= 9, "{cell}");
+    }
+}

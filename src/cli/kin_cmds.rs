@@ -213,9 +213,7 @@ pub struct PosesArgs {
     #[arg(long, default_value_t = 1)]
     seed: u64,
     #[command(flatten)]
-    files: super::FileArgs,
-    #[command(flatten)]
-    rotation: super::RotationArg,
+    write: super::WriteArgs,
     /// Output pose file (default: stdout).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -231,7 +229,7 @@ pub fn poses(a: PosesArgs) -> Result<(), CliError> {
         "# hexcal poses --count {} --seed {}: uniform in the workspace box, unreachable ones rejected\n{}",
         a.count,
         a.seed,
-        table::poses_text(&poses, &a.files.format(a.rotation.rotation))
+        table::poses_text(&poses, &a.write.format())
     );
     emit(&a.out, &inputs, &text)
 }

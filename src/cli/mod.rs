@@ -110,6 +110,36 @@ impl FileArgs {
     }
 }
 
+/// The conventions of the pose files a command writes (and reads none).
+#[derive(clap::Args, Clone, Default)]
+pub struct WriteArgs {
+    /// Unit of the positions written.
+    #[arg(long, value_enum, default_value = "mm")]
+    pub units: hexcal::io::table::LengthUnit,
+    /// Unit of the angles written (default: deg; rad for --rotation rotvec).
+    #[arg(long, value_enum)]
+    pub angles: Option<hexcal::io::table::AngleUnit>,
+    /// Euler convention of the angles written: zyx (rz,ry,rx) or
+    /// xyz-fixed (PI's u,v,w).
+    #[arg(long, value_enum, default_value = "zyx")]
+    pub euler: hexcal::io::table::EulerConvention,
+    #[command(flatten)]
+    pub rotation: RotationArg,
+}
+
+impl WriteArgs {
+    /// The format of the pose columns written.
+    pub fn format(&self) -> hexcal::io::table::PoseFormat {
+        FileArgs {
+            units: Some(self.units),
+            angles: self.angles,
+            euler: Some(self.euler),
+            body: None,
+        }
+        .format(self.rotation.rotation)
+    }
+}
+
 /// The rotation representation of the pose columns a command writes.
 #[derive(clap::Args, Clone, Default)]
 pub struct RotationArg {

@@ -35,6 +35,16 @@ pub struct PlanArgs {
     /// Standard deviations of the weights.
     #[command(flatten)]
     sigma: super::SigmaArgs,
+    /// Keep every chosen pose this many percent of the stroke range from
+    /// either end of the stroke (the real robot differs from the file).
+    #[arg(long, value_name = "PERCENT", default_value_t = 2.0)]
+    margin: f64,
+    /// Keep every chosen pose this many degrees from each U-joint and
+    /// spherical-joint limit.
+    #[arg(long, value_name = "DEG", default_value_t = 0.5)]
+    angle_margin: f64,
+    #[command(flatten)]
+    write: super::WriteArgs,
     /// Output pose file.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -50,6 +60,15 @@ pub fn plan_cmd(a: PlanArgs) -> Result<(), CliError> {
     let mut o = PlanOptions::new(calib, a.count);
     o.candidates = a.candidates;
     o.seed = a.seed;
+    for (flag, v) in [("--margin", a.margin), ("--angle-margin", a.angle_margin)] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(CliError(format!(
+                "{flag}: expected a finite number >= 0, found {v}"
+            )));
+        }
+    }
+    o.stroke_margin = a.margin / 100.0;
+    o.angle_margin = a.angle_margin.to_radians();
     let t0 = std::time::Instant::now();
     let p = plan(&robot, &o, &mut |msg| {
         eprintln!("[{:6.2} s] {msg}", t0.elapsed().as_secs_f64())
@@ -87,9 +106,11 @@ pub fn plan_cmd(a: PlanArgs) -> Result<(), CliError> {
         rs / p.quality.median_std
     );
     eprintln!(
-        "{} of {} chosen poses lie within 2 % of a workspace or joint limit",
+        "{} of {} chosen poses lie within 2 % of a workspace or joint limit; every one keeps {} % of the stroke and {} deg from the joint limits (--margin, --angle-margin)",
         p.on_boundary,
-        p.poses.len()
+        p.poses.len(),
+        a.margin,
+        a.angle_margin
     );
     let text = format!(
         "# hexcal plan --method {} --count {} --candidates {} --seed {}: log det {:.6} (random median {:.6})\n{}",
@@ -99,7 +120,7 @@ pub fn plan_cmd(a: PlanArgs) -> Result<(), CliError> {
         a.seed,
         p.quality.log_det,
         rl,
-        table::poses_to_csv(&p.poses)
+        table::poses_text(&p.poses, &a.write.format())
     );
     emit(&a.out, &inputs, &text)
 }

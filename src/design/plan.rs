@@ -33,6 +33,13 @@ pub struct PlanOptions {
     /// For half of the candidates, the probability that each workspace
     /// offset is at a bound of the box.
     pub boundary_share: f64,
+    /// Candidates keep this fraction of the stroke range from either end of
+    /// the stroke, so the real robot (whose geometry differs from the file)
+    /// reaches them too.
+    pub stroke_margin: f64,
+    /// Candidates keep this angle (rad) from every U-joint and spherical
+    /// joint limit.
+    pub angle_margin: f64,
 }
 
 impl PlanOptions {
@@ -46,6 +53,8 @@ impl PlanOptions {
             random_designs: 20,
             max_exchanges: 1000,
             boundary_share: 0.8,
+            stroke_margin: 0.02,
+            angle_margin: 0.5f64.to_radians(),
         }
     }
 }
@@ -62,6 +71,14 @@ pub enum PlanError {
     /// A candidate's equations could not be evaluated.
     #[error("candidate pose: {0}")]
     NotComputable(#[from] EvalError),
+    /// Margins that leave no joint range.
+    #[error("margins of {} % of the stroke and {angle_deg} deg from the angle limits leave no joint range", stroke * 100.0)]
+    Margin {
+        /// Stroke fraction.
+        stroke: f64,
+        /// Angle margin (deg).
+        angle_deg: f64,
+    },
     /// Planning is not defined for constrained joints.
     #[error("plan chooses free poses; method '{0}' constrains joints, whose experiments must stay on their locks: simulate or measure its poses in experiments instead")]
     Constrained(String),
@@ -164,19 +181,44 @@ pub fn on_boundary(kin: &Kinematics, robot: &Robot, pose: &Pose, frac: f64) -> b
     }) || j.sphere.iter().any(|s| *s > lim.sjoint * (1.0 - frac))
 }
 
-/// Draw `opts.candidates` reachable candidate poses: half uniform in the
-/// workspace box (the random designs compared with are drawn from these),
-/// half pushed to its faces.
-fn candidates(kin: &Kinematics, robot: &Robot, opts: &PlanOptions) -> Result<Vec<Pose>, PlanError> {
+/// The robot's joint limits narrowed by the plan's margins.
+pub fn with_margins(robot: &Robot, opts: &PlanOptions) -> Result<Kinematics, PlanError> {
+    let mut r = robot.clone();
+    let l = &mut r.limits;
+    let s = opts.stroke_margin * (l.stroke[1] - l.stroke[0]);
+    l.stroke = [l.stroke[0] + s, l.stroke[1] - s];
+    l.ujoint -= opts.angle_margin;
+    l.sjoint -= opts.angle_margin;
+    if !(opts.stroke_margin >= 0.0 && opts.stroke_margin < 0.5 && l.ujoint > 0.0 && l.sjoint > 0.0)
+    {
+        return Err(PlanError::Margin {
+            stroke: opts.stroke_margin,
+            angle_deg: opts.angle_margin.to_degrees(),
+        });
+    }
+    Ok(Kinematics::new(&r))
+}
+
+/// Draw `opts.candidates` reachable candidate poses within the margins:
+/// half uniform in the workspace box (the random designs compared with
+/// are drawn from these), half pushed to its faces; identical poses (the
+/// corners of the box) are kept once.
+fn candidates(robot: &Robot, opts: &PlanOptions) -> Result<Vec<Pose>, PlanError> {
+    let kin = with_margins(robot, opts)?;
     let ws = &robot.workspace;
     let uniform = opts.candidates / 2;
-    let mut poses = sim::random_poses(kin, ws, uniform, &mut sim::rng(opts.seed))?;
+    let mut poses = sim::random_poses(&kin, ws, uniform, &mut sim::rng(opts.seed))?;
     poses.extend(sim::reachable_poses(
-        kin,
+        &kin,
         opts.candidates - uniform,
         &mut sim::rng(opts.seed.wrapping_add(3)),
         |rng| sim::random_boundary_pose(ws, opts.boundary_share, rng),
     )?);
+    let mut seen = std::collections::HashSet::new();
+    poses.retain(|p| {
+        let key: Vec<u64> = p.p.iter().chain(p.r.iter()).map(|x| x.to_bits()).collect();
+        seen.insert(key)
+    });
     Ok(poses)
 }
 
@@ -240,8 +282,19 @@ pub fn plan(
         });
     }
     let kin = Kinematics::new(robot);
-    let poses = candidates(&kin, robot, opts)?;
-    progress(&format!("drew {} reachable candidate poses", poses.len()));
+    let poses = candidates(robot, opts)?;
+    if poses.len() < opts.count {
+        return Err(PlanError::TooFew {
+            method: method.cli_name().to_string(),
+            min,
+            count: opts.count,
+            candidates: poses.len(),
+        });
+    }
+    progress(&format!(
+        "drew {} distinct reachable candidate poses within the margins",
+        poses.len()
+    ));
     let cands = candidate_blocks(robot, &poses, opts)?;
     let n = cands.j.ncols();
     progress(&format!(
@@ -256,7 +309,7 @@ pub fn plan(
         report.exchanges,
         report.log_det_history.last().copied().unwrap_or(f64::NAN)
     ));
-    let uniform = opts.candidates / 2;
+    let uniform = (opts.candidates / 2).min(poses.len());
     let mut rrng = sim::rng(opts.seed.wrapping_add(2));
     let random: Vec<DesignQuality> = (0..opts.random_designs)
         .map(|_| {

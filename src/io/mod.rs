@@ -128,14 +128,47 @@ impl Checker<'_> {
         Ok(r)
     }
 
-    /// Deserialize the text; syntax and type errors name line and column.
+    /// Deserialize the text; syntax and type errors name line and column,
+    /// and the key they are under when the error sits in a value.
     pub fn parse<T: serde::de::DeserializeOwned>(&self) -> Result<T, FileError> {
         toml::from_str(self.text).map_err(|e| match e.span() {
-            Some(s) => self.at(s.start, e.message().to_string()),
+            Some(s) => {
+                let message = match self.key_at(s.start) {
+                    Some(key) if !e.message().contains(&key) => {
+                        format!("key '{key}': {}", e.message())
+                    }
+                    _ => e.message().to_string(),
+                };
+                self.at(s.start, message)
+            }
             None => FileError::Content {
                 path: self.path.to_string(),
                 message: e.message().to_string(),
             },
+        })
+    }
+
+    /// The dotted key whose value contains byte `offset` (`limits.stroke`,
+    /// `leg.a`), from the key on its line and the table header above.
+    fn key_at(&self, offset: usize) -> Option<String> {
+        let offset = self.text.floor_char_boundary(offset.min(self.text.len()));
+        let start = self.text[..offset].rfind('\n').map_or(0, |i| i + 1);
+        let line = &self.text[start..];
+        let line = &line[..line.find('\n').unwrap_or(line.len())];
+        let (key, _) = line.split_once('=')?;
+        if offset - start <= key.len() {
+            return None; // the error is in the key itself
+        }
+        let key = key.trim().trim_matches('"');
+        let table = self.text[..start]
+            .lines()
+            .rev()
+            .map(str::trim)
+            .find(|l| l.starts_with('['))
+            .map(|l| l.trim_matches(|c| c == '[' || c == ']').trim().to_string());
+        Some(match table {
+            Some(t) if !t.is_empty() => format!("{t}.{key}"),
+            _ => key.to_string(),
         })
     }
 
