@@ -1,6 +1,6 @@
 //! Simulation of a calibration campaign: perturbing a nominal robot by the
 //! paper's error amplitudes, drawing reachable poses, and producing the
-//! sensor readings the real cell would give (MODEL.md section 7).
+//! sensor readings the real cell would give (docs/model.md section 7).
 
 use crate::kinematics::{Kinematics, KinematicsError, Readings};
 use crate::params::Geometry;

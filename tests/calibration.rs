@@ -29,7 +29,7 @@ fn rank_of(
         &NoiseModel::paper(),
         seed,
     );
-    // Evaluated at generic (perturbed) parameters, as in MODEL.md section 4.
+    // Evaluated at generic (perturbed) parameters, as in docs/model.md section 6.
     let (obs, _) = observe(&truth, &data, &opts(method, free)).unwrap();
     (obs.parameters, obs.rank)
 }
@@ -203,10 +203,10 @@ fn m3_recovers_actual_parameters_from_noise_free_data() {
     recovers(Method::M3, &["theta*.1"], &common::other_robot(), 46);
 }
 
-/// MODEL.md section 3: from the planar nominal, the distance form's
+/// docs/model.md section 4: from the planar nominal, the distance form's
 /// Jacobian has three zero columns (b4.z, b5.z, b6.z: rank 63 of 66), so
 /// Levenberg-Marquardt never moves them and stalls above zero cost (here
-/// 6.8e-4 mm^2 on noise-free data; MODEL.md saw 1e-6 to 2e-5 mm^2 on its
+/// 6.8e-4 mm^2 on noise-free data; an independent check saw 1e-6 to 2e-5 mm^2 on its
 /// own case), while the Procrustes form reaches the actual parameters.
 #[test]
 fn m2_distance_stalls_from_planar_nominal_and_procrustes_does_not() {
@@ -219,7 +219,7 @@ fn m2_distance_stalls_from_planar_nominal_and_procrustes_does_not() {
         53,
     );
     let mut o = opts(Method::M2Distance, &[]);
-    o.weights = None; // cost in mm^2, as in MODEL.md
+    o.weights = None; // cost in mm^2, as in docs/model.md
     let dist = calibrate(&nominal, &data, &o).unwrap();
     assert_eq!(dist.start_rank, 63);
     let held: Vec<&str> = dist

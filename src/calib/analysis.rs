@@ -170,7 +170,7 @@ fn rank_revealing_with(
         chosen.push(pick);
     }
     // The numerical rank is the number of scaled singular values above
-    // the tolerance (MODEL.md section 4). Pivoting keeps the best columns
+    // the tolerance (docs/model.md section 6). Pivoting keeps the best columns
     // first; when a pivot is small, nearly dependent groups can hide
     // singular values below any single pivot (by up to a factor ~100 in
     // practice), so below a pivot of 1e-4 the cut is taken

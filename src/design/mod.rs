@@ -1,4 +1,4 @@
-//! Choosing the measurement poses (MODEL.md section 6): candidate poses in
+//! Choosing the measurement poses (docs/model.md section 9): candidate poses in
 //! the joint workspace, their per-pose identification-Jacobian blocks, and
 //! an exchange algorithm ([`detmax`]) maximising `det(J^T J)`.
 

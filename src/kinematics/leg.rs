@@ -1,5 +1,5 @@
 //! One 2RP3R leg: the chain `H_i`, the position of `B_i` in the leg frame,
-//! the closed-form leg inverse and its derivatives (MODEL.md section 2).
+//! the closed-form leg inverse and its derivatives (docs/model.md section 2).
 
 use crate::params::Leg;
 use crate::rotation::{euler, rx, ry, rz};
