@@ -246,9 +246,10 @@ fn outputs_never_overwrite_inputs_and_names_are_checked() {
     assert!(!d.join("x.toml").exists());
 }
 
-#[test]
-fn calibrate_writes_robot_and_report_and_refuses_bad_data() {
-    let d = tmpdir("calibrate");
+/// A folder with the example robot, an actual robot, 16 and 6 poses and
+/// their measurement files.
+fn calibration_campaign(name: &str) -> PathBuf {
+    let d = tmpdir(name);
     example(&d);
     for args in [
         vec![
@@ -271,6 +272,12 @@ fn calibrate_writes_robot_and_report_and_refuses_bad_data() {
         let o = hexcal(&args, &d);
         assert!(o.status.success(), "{args:?}: {}", stderr(&o));
     }
+    d
+}
+
+#[test]
+fn calibrate_writes_robot_and_report() {
+    let d = calibration_campaign("calibrate");
     let o = hexcal(
         &[
             "calibrate",
@@ -305,6 +312,11 @@ fn calibrate_writes_robot_and_report_and_refuses_bad_data() {
     // The calibrated robot reads back.
     let o = hexcal(&["fk", "--robot", "cal.toml", "--data", "d.csv"], &d);
     assert!(o.status.success(), "{}", stderr(&o));
+}
+
+#[test]
+fn calibrate_refuses_bad_data_and_reports_rank() {
+    let d = calibration_campaign("refuses");
     // Too few poses for M-I (7), with the numbers.
     let o = hexcal(
         &[
@@ -396,9 +408,10 @@ fn demo_runs_and_is_reproducible() {
     }
 }
 
-#[test]
-fn sensor_maps_priors_and_rejection_from_files() {
-    let d = tmpdir("realdata");
+/// A folder with a robot whose encoders go through polynomials and that
+/// has [prior] and [bounds] tables, an actual robot, 40 poses, their data.
+fn maps_campaign(name: &str) -> PathBuf {
+    let d = tmpdir(name);
     example(&d);
     // A robot whose encoders go through polynomials and with a [prior] table.
     let nom = std::fs::read_to_string(d.join("nom.toml")).unwrap();
@@ -432,6 +445,12 @@ fn sensor_maps_priors_and_rejection_from_files() {
         let o = hexcal(&args, &d);
         assert!(o.status.success(), "{args:?}: {}", stderr(&o));
     }
+    d
+}
+
+#[test]
+fn sensor_maps_and_priors_from_files() {
+    let d = maps_campaign("maps");
     // The perturbed robot file keeps the maps, priors and bounds.
     let act = std::fs::read_to_string(d.join("act.toml")).unwrap();
     assert!(
@@ -462,6 +481,11 @@ fn sensor_maps_priors_and_rejection_from_files() {
             "{a:?} vs {b:?}"
         );
     }
+}
+
+#[test]
+fn rejection_and_prior_files() {
+    let d = maps_campaign("reject");
     // Corrupt two configurations and reject them.
     let text = std::fs::read_to_string(d.join("d.csv")).unwrap();
     let mut lines: Vec<String> = text.lines().map(String::from).collect();

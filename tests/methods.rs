@@ -342,9 +342,9 @@ fn a_method_that_identifies_nothing_is_refused_and_writes_nothing() {
     assert!(!d.join("c.toml").exists(), "nothing written");
 }
 
-#[test]
-fn malformed_method_files_name_file_and_line() {
-    let d = tmpdir("malformed");
+/// A tracker robot with two points, 10 poses and their data.
+fn tracker_campaign(name: &str) -> PathBuf {
+    let d = tmpdir(name);
     tracker_robot(&d, 2);
     ok(&hexcal(
         &[
@@ -358,6 +358,12 @@ fn malformed_method_files_name_file_and_line() {
         ],
         &d,
     ));
+    d
+}
+
+#[test]
+fn malformed_method_files_name_file_and_line() {
+    let d = tracker_campaign("malformed");
     let case = |name: &str, text: &str, parts: &[&str]| {
         std::fs::write(d.join(name), text).unwrap();
         let o = hexcal(
@@ -410,6 +416,11 @@ fn malformed_method_files_name_file_and_line() {
         &TRACKER.replace("[device]", "extra = 1\n[device]"),
         &["top.toml:3:", "unknown field `extra`"],
     );
+}
+
+#[test]
+fn method_and_data_mismatches_are_named() {
+    let d = tracker_campaign("mismatch");
     // A points method for a robot without target points.
     ok(&hexcal(&["example-robot", "--out", "bare.toml"], &d));
     std::fs::write(d.join("tracker.toml"), TRACKER).unwrap();

@@ -86,8 +86,9 @@ fn leg_residuals_are_in_mm_with_gains_applied() {
     assert!(out.contains("(gains applied)"), "{out}");
 }
 
-#[test]
-fn statistics_iso_9283_and_default_reidentification() {
+/// M-II calibrated on 24 poses, and a validation file visiting each of 3
+/// poses four times, numbered by `pose_id`.
+fn repeated_visits() -> PathBuf {
     let d = tmpdir("stats");
     ok(&hexcal(&["example-robot", "--out", "nom.toml"], &d));
     for args in [
@@ -156,6 +157,12 @@ fn statistics_iso_9283_and_default_reidentification() {
         })
         .collect();
     std::fs::write(d.join("vid.csv"), with_ids.join("\n") + "\n").unwrap();
+    d
+}
+
+#[test]
+fn statistics_iso_9283_and_default_reidentification() {
+    let d = repeated_visits();
     let o = hexcal(
         &[
             "validate",

@@ -191,6 +191,26 @@ pub enum WeightsReport {
     },
 }
 
+impl WeightsReport {
+    /// The weights in words, for the terminal and HTML reports.
+    pub fn describe(&self) -> String {
+        match self {
+            WeightsReport::None(_) => "none (residuals in mm)".to_string(),
+            WeightsReport::Noise {
+                leg_mm,
+                encoder_deg,
+                device_point_mm,
+                point_mm,
+                device,
+                ..
+            } => format!(
+                "sensor noise model (leg {leg_mm} in sensor units, mm at gain 1; encoder {encoder_deg} deg; pose device {device_point_mm} mm and point device {point_mm} mm per target-point coordinate{})",
+                device.map_or(String::new(), |d| format!(", {d} preset"))
+            ),
+        }
+    }
+}
+
 /// One named parameter in a report.
 #[derive(Clone, Debug, Serialize)]
 pub struct ParameterReport {

@@ -4,6 +4,7 @@ mod calib_cmds;
 mod demo_cmd;
 mod kin_cmds;
 mod method_cmd;
+mod new_robot_cmd;
 mod plan_cmd;
 mod validate_cmd;
 
@@ -24,6 +25,8 @@ pub struct Cli {
 enum Command {
     /// Print the built-in example robot file.
     ExampleRobot(kin_cmds::ExampleRobotArgs),
+    /// Write a robot file for a 6-6 platform from its design numbers.
+    NewRobot(new_robot_cmd::NewRobotArgs),
     /// Inverse kinematics: measurement columns (L, phi, joint values) for each pose.
     Ik(kin_cmds::IkArgs),
     /// Forward kinematics: platform poses from leg readings (Newton), or
@@ -228,6 +231,7 @@ pub fn run() -> i32 {
     let done = |r: Result<(), CliError>| r.map(|()| Outcome::Trusted);
     let result = match cli.command {
         Command::ExampleRobot(a) => done(kin_cmds::example_robot(a)),
+        Command::NewRobot(a) => done(new_robot_cmd::new_robot(a)),
         Command::Ik(a) => done(kin_cmds::ik(a)),
         Command::Fk(a) => done(kin_cmds::fk(a)),
         Command::Perturb(a) => done(kin_cmds::perturb(a)),
@@ -325,9 +329,14 @@ pub fn load_poses(
     Ok(pf)
 }
 
-/// Read a robot file.
+/// Read a robot file, warning of leg frames that do not point along the
+/// legs at home.
 pub fn load_robot(path: &Path) -> Result<Robot, CliError> {
-    Ok(robot_file::read_robot(path)?)
+    let robot = robot_file::read_robot(path)?;
+    for w in hexcal::generate::leg_frame_warnings(&robot) {
+        warn(&format!("{}: {w}", path.display()));
+    }
+    Ok(robot)
 }
 
 /// A `--method` value: a built-in name, or a method file.

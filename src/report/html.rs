@@ -3,7 +3,7 @@
 //! observability, and the plots of [`super::plots`].
 
 use super::plots;
-use crate::calib::summary::{CalibrationSummary, WeightsReport};
+use crate::calib::summary::CalibrationSummary;
 use crate::robot::Robot;
 use crate::validate::Comparison;
 use std::fmt::Write as _;
@@ -168,17 +168,7 @@ fn fmt(x: f64) -> String {
 /// One calibration: summary, observability, parameters, residual plot.
 pub fn calibration_section(page: &mut Page, name: &str, cal: &CalibrationSummary) {
     page.h(2, &format!("Calibration {name}"));
-    let weights = match &cal.weights {
-        WeightsReport::None(_) => "none (mm)".to_string(),
-        WeightsReport::Noise {
-            leg_mm,
-            encoder_deg,
-            device_point_mm,
-            ..
-        } => format!(
-            "leg {leg_mm} mm, encoder {encoder_deg:.4} deg, device {device_point_mm} mm per point"
-        ),
-    };
+    let weights = cal.weights.describe();
     page.p(&format!(
         "{} poses, {} residuals; solver: {:?} after {} iterations, cost {:.6e}, RMS residual {:.6} mm, s^2 = {:.4}. Weights: {weights}.",
         cal.poses,

@@ -2,7 +2,7 @@
 //! summary (nothing is recomputed here).
 
 use crate::calib::analysis::Why;
-use crate::calib::summary::{CalibrationSummary, ObservabilityReport, WeightsReport};
+use crate::calib::summary::{CalibrationSummary, ObservabilityReport};
 use crate::calib::ParamFlag;
 use std::fmt::Write as _;
 
@@ -62,22 +62,7 @@ fn header(c: &CalibrationSummary, s: &mut String) {
         "hexcal calibrate: {} ({}) on {}: {} poses, {} residuals",
         c.method_paper, c.method, c.data, c.poses, c.residual_count
     );
-    match &c.weights {
-        WeightsReport::Noise {
-            leg_mm,
-            encoder_deg,
-            device_point_mm,
-            ..
-        } => {
-            let _ = writeln!(
-                s,
-                "weights: sensor noise model (leg {leg_mm} mm, encoder {encoder_deg} deg, device {device_point_mm} mm per point)"
-            );
-        }
-        WeightsReport::None(_) => {
-            let _ = writeln!(s, "weights: none (residuals in mm)");
-        }
-    }
+    let _ = writeln!(s, "weights: {}", c.weights.describe());
     let _ = writeln!(
         s,
         "solver: {:?} after {} iterations; cost {:.6e} -> {:.6e}; RMS residual {:.6} mm; s^2 = {:.4}",
