@@ -36,6 +36,7 @@
 pub mod calib;
 pub mod crosseval;
 pub mod design;
+pub mod export;
 pub mod generate;
 pub mod io;
 pub mod kinematics;

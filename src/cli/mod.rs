@@ -2,6 +2,7 @@
 
 mod calib_cmds;
 mod demo_cmd;
+mod export_cmd;
 mod kin_cmds;
 mod method_cmd;
 mod new_robot_cmd;
@@ -50,6 +51,8 @@ enum Command {
     Demo(kin_cmds::DemoArgs),
     /// Calibration methods as measured / constrained / free tables.
     Method(method_cmd::MethodArgs),
+    /// Export a robot to a controller (LinuxCNC genhexkins, or JSON).
+    Export(export_cmd::ExportArgs),
 }
 
 /// The conventions of the pose and measurement files a command reads
@@ -243,6 +246,7 @@ pub fn run() -> i32 {
         Command::Validate(a) => done(validate_cmd::validate_cmd(a)),
         Command::Demo(a) => done(kin_cmds::demo(a)),
         Command::Method(a) => done(method_cmd::method_cmd(a)),
+        Command::Export(a) => done(export_cmd::export_cmd(a)),
     };
     match result {
         Ok(o) => o.status(),

@@ -1,0 +1,85 @@
+//! `hexcal export`: a calibrated robot for a controller.
+
+use super::{check_outputs, emit, load_robot, CliError};
+use clap::{Args, ValueEnum};
+use hexcal::export;
+use std::path::PathBuf;
+
+/// Export formats.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum FormatArg {
+    /// LinuxCNC genhexkins HAL parameters (setp genhexkins.base.N.x ...).
+    Linuxcnc,
+    /// A plain JSON table of strut ends, offsets and gains.
+    Json,
+}
+
+/// `hexcal export`
+#[derive(Args)]
+pub struct ExportArgs {
+    /// Robot file (calibrated).
+    #[arg(long)]
+    robot: PathBuf,
+    /// Output format.
+    #[arg(long, value_enum)]
+    format: FormatArg,
+    /// Output file.
+    #[arg(long)]
+    out: PathBuf,
+    /// Largest leg-length difference (mm) between hexcal's full model and
+    /// the exported one accepted over the workspace box.
+    #[arg(long, default_value_t = 0.01)]
+    tolerance: f64,
+    /// Write the export even when the difference exceeds --tolerance.
+    #[arg(long)]
+    force: bool,
+}
+
+pub fn export_cmd(a: ExportArgs) -> Result<(), CliError> {
+    let inputs = [("--robot", a.robot.as_path())];
+    let out = Some(a.out.clone());
+    check_outputs(&[&out], &inputs)?;
+    if !(a.tolerance.is_finite() && a.tolerance >= 0.0) {
+        return Err(CliError(format!(
+            "--tolerance: expected a length >= 0 (mm), found {}",
+            a.tolerance
+        )));
+    }
+    let robot = load_robot(&a.robot)?;
+    let model = export::controller_model(&robot);
+    let diff = export::difference(&robot, &model);
+    if diff.samples == 0 {
+        return Err(CliError(format!(
+            "{}: no pose of the workspace box is reachable: nothing to compare the models on",
+            a.robot.display()
+        )));
+    }
+    eprintln!(
+        "hexcal export: largest leg-length difference from the full model over the workspace box: {:.6} mm (leg {}, {} poses)",
+        diff.max_mm, diff.leg, diff.samples
+    );
+    if diff.max_mm > a.tolerance {
+        let legs = &robot.geometry.legs;
+        let d = legs.iter().map(|l| l.d.abs()).fold(0.0, f64::max);
+        let beta = legs
+            .iter()
+            .map(|l| l.beta.abs())
+            .fold(0.0, f64::max)
+            .to_degrees();
+        let msg = format!(
+            "the controller model differs from hexcal's by {:.6} mm of leg length (tolerance {} mm): it has no U-joint defects (largest |d_i| = {d} mm, |beta_i| = {beta} deg)",
+            diff.max_mm, a.tolerance
+        );
+        if !a.force {
+            return Err(CliError(format!(
+                "{msg}; --force writes it anyway, --tolerance raises the limit"
+            )));
+        }
+        super::warn(&format!("{msg}; written because of --force"));
+    }
+    let text = match a.format {
+        FormatArg::Linuxcnc => export::linuxcnc(&robot, &model, &diff),
+        FormatArg::Json => export::json(&robot, &model, &diff),
+    };
+    emit(&out, &inputs, &text)
+}
