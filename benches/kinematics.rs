@@ -1,5 +1,6 @@
 //! Kinematics benchmarks: inverse kinematics, Newton forward kinematics
-//! (from a nearby start and from home), closed-form forward kinematics.
+//! (from a nearby start, tracking with a prepared start, from home),
+//! closed-form forward kinematics.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use hexcal::kinematics::{fk, Kinematics};
@@ -36,6 +37,18 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             k = (k + 1) % poses.len();
             black_box(fk::newton(&kin, &readings[k].legs, &near[k], &opts).unwrap())
+        })
+    });
+    // A controller following a trajectory: the start (the previous row's
+    // solution) comes prepared, and each solve prepares its solution.
+    let prepared: Vec<fk::Prepared> = near
+        .iter()
+        .map(|p| fk::Prepared::new(&kin, p).unwrap())
+        .collect();
+    c.bench_function("fk_newton_tracking", |b| {
+        b.iter(|| {
+            k = (k + 1) % poses.len();
+            black_box(fk::newton_from(&kin, &readings[k].legs, &prepared[k], &opts).unwrap())
         })
     });
     c.bench_function("fk_newton_from_home", |b| {

@@ -41,6 +41,7 @@ pub mod generate;
 pub mod io;
 pub mod kinematics;
 pub mod method;
+pub mod parallel;
 pub mod params;
 pub mod report;
 pub mod robot;

@@ -208,8 +208,12 @@ fn check_general(spec: &MethodSpec, nominal: &Robot, weighted: bool) {
             scratch.r.clone()
         });
         for z in 0..6 {
-            // Steps well above the rounding of 600 mm residuals.
-            let h = if z < 3 { 1e-4 } else { 1e-6 };
+            // Steps well above the rounding of the residuals: 600 mm
+            // predictions, and device orientations whitened by 5e-5 rad
+            // (their rounding, 1e-16 rad, becomes 2e-12, which a 1e-6 rad
+            // step would turn into a 1e-6 error on a derivative of about 2).
+            // The truncation error of a 1e-5 rad step is about 1e-10.
+            let h = if z < 3 { 1e-4 } else { 1e-5 };
             let moved = |s: f64| {
                 let mut d = Vector3::zeros();
                 d[z % 3] = s * h;

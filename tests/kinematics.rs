@@ -3,8 +3,9 @@
 
 use hexcal::kinematics::{fk, Kinematics};
 use hexcal::params::{Geometry, N_PARAMS};
-use hexcal::robot::{example_robot, Robot};
+use hexcal::robot::{example_robot, Pose, Robot};
 use hexcal::sim::{self, NoiseModel};
+use nalgebra::Vector3;
 
 fn perturbed_with_defects() -> Robot {
     let mut robot = example_robot();
@@ -167,4 +168,72 @@ fn simulated_noise_has_the_documented_spread() {
 fn geometry_vector_round_trip() {
     let g = perturbed_with_defects().geometry;
     assert_eq!(Geometry::from_vector(&g.to_vector()), g);
+}
+
+/// Sign of the determinant of d(leg lengths)/d(dp, dw), by central
+/// differences of inverse kinematics (independent of the FK code).
+fn mode_sign(kin: &Kinematics, pose: &Pose) -> Option<bool> {
+    let h = 1e-6;
+    let len = |p: &Pose| -> Option<[f64; 6]> {
+        let j = kin.inverse(p).ok()?;
+        Some(std::array::from_fn(|i| j.q[i][2]))
+    };
+    let mut m = nalgebra::Matrix6::zeros();
+    for k in 0..6 {
+        let mut d = nalgebra::Vector6::zeros();
+        d[k] = h;
+        let shift = |s: f64| Pose {
+            r: hexcal::rotation::exp_so3(&(Vector3::new(d[3], d[4], d[5]) * s)) * pose.r,
+            p: pose.p + Vector3::new(d[0], d[1], d[2]) * s,
+        };
+        let (a, b) = (len(&shift(1.0))?, len(&shift(-1.0))?);
+        for i in 0..6 {
+            m[(i, k)] = (a[i] - b[i]) / (2.0 * h);
+        }
+    }
+    // Columns scaled to unit norm (mm and mm/rad differ by the platform's
+    // size; positive scaling keeps the sign), then compared with
+    // Hadamard's bound, the product of the row norms.
+    for k in 0..6 {
+        let n = m.column(k).norm();
+        m.column_mut(k).unscale_mut(n);
+    }
+    let det = m.determinant();
+    let bound: f64 = (0..6).map(|i| m.row(i).norm()).product();
+    (det.abs() > 1e-6 * bound).then_some(det > 0.0)
+}
+
+#[test]
+fn assembly_mode_changes_are_flagged() {
+    // From far starts (rotations up to 90 deg), Newton sometimes converges
+    // in another assembly mode than its start; the flag agrees with the
+    // determinant's sign computed independently at both ends.
+    let robot = example_robot();
+    let kin = Kinematics::new(&robot);
+    let poses = sim::random_poses(&kin, &robot.workspace, 50, &mut sim::rng(3)).unwrap();
+    let mut rng = sim::rng(4);
+    let (mut converged, mut flagged) = (0, 0);
+    for (k, pose) in poses.iter().enumerate() {
+        let legs = kin.readings(&kin.inverse(pose).unwrap()).legs;
+        for _ in 0..20 {
+            let w = Vector3::from_fn(|_, _| rand::Rng::random_range(&mut rng, -1.5..1.5));
+            let start = Pose {
+                r: hexcal::rotation::exp_so3(&w) * pose.r,
+                p: pose.p
+                    + Vector3::new(0.0, 0.0, rand::Rng::random_range(&mut rng, -300.0..300.0)),
+            };
+            let Ok(sol) = fk::newton(&kin, &legs, &start, &Default::default()) else {
+                continue;
+            };
+            let (Some(s0), Some(s1)) = (mode_sign(&kin, &start), mode_sign(&kin, &sol.pose)) else {
+                continue;
+            };
+            converged += 1;
+            assert_eq!(sol.mode_changed, s0 != s1, "pose {k}");
+            flagged += sol.mode_changed as usize;
+        }
+    }
+    assert!(converged > 300, "{converged}");
+    assert!(flagged > 0, "no mode change among {converged} solves");
+    println!("{flagged} of {converged} converged solves changed assembly mode");
 }

@@ -613,51 +613,14 @@ impl<'e> Units<'e> {
 }
 
 /// Threads to use (`HEXCAL_THREADS`, else the available cores, at most 8).
-pub fn threads() -> usize {
-    std::env::var("HEXCAL_THREADS")
-        .ok()
-        .and_then(|v| v.parse::<usize>().ok())
-        .filter(|&t| t > 0)
-        .unwrap_or_else(|| {
-            std::thread::available_parallelism()
-                .map_or(1, |n| n.get())
-                .min(8)
-        })
-}
+pub use crate::parallel::threads;
 
-/// Run `work` on every chunk, on up to [`threads`] threads (none started
-/// for a single chunk); the results come back in chunk order.
+/// [`crate::parallel::run_chunks`] for evaluations.
 fn run_chunks<T: Send>(
     chunks: &[std::ops::Range<usize>],
     work: impl Fn(std::ops::Range<usize>) -> Result<T, EvalError> + Sync,
 ) -> Result<Vec<T>, EvalError> {
-    let t = threads().min(chunks.len());
-    if t <= 1 {
-        return chunks.iter().map(|c| work(c.clone())).collect();
-    }
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let slots: Vec<std::sync::Mutex<Option<Result<T, EvalError>>>> =
-        chunks.iter().map(|_| std::sync::Mutex::new(None)).collect();
-    std::thread::scope(|s| {
-        for _ in 0..t {
-            s.spawn(|| loop {
-                let c = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                if c >= chunks.len() {
-                    break;
-                }
-                let r = work(chunks[c].clone());
-                *slots[c].lock().expect("no thread panics holding a slot") = Some(r);
-            });
-        }
-    });
-    slots
-        .into_iter()
-        .map(|m| {
-            m.into_inner()
-                .expect("no thread panics holding a slot")
-                .expect("every chunk ran")
-        })
-        .collect()
+    crate::parallel::run_chunks(chunks, work)
 }
 
 mod accumulate;

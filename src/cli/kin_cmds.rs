@@ -91,8 +91,16 @@ pub struct FkArgs {
     #[arg(long)]
     data: PathBuf,
     /// Closed form from leg readings plus U-joint encoders instead of Newton.
-    #[arg(long)]
+    #[arg(long, conflicts_with_all = ["start", "track"])]
     encoders: bool,
+    /// Pose file of Newton start poses: one per row of --data (or, with
+    /// --track, one for the first row). Default: the robot's home pose.
+    #[arg(long, value_name = "POSEFILE")]
+    start: Option<PathBuf>,
+    /// Start each row from the previous row's solution, as a controller
+    /// following a trajectory does.
+    #[arg(long)]
+    track: bool,
     #[command(flatten)]
     files: super::FileArgs,
     #[command(flatten)]
@@ -102,50 +110,110 @@ pub struct FkArgs {
     out: Option<PathBuf>,
 }
 
+/// The Newton starts of `hexcal fk`.
+fn fk_starts(a: &FkArgs, rows: usize) -> Result<Option<Vec<Pose>>, CliError> {
+    let Some(path) = &a.start else {
+        return Ok(None);
+    };
+    let pf = super::load_poses(path, &a.files.read_inputs_of_writer())?;
+    let want = if a.track { 1 } else { rows };
+    if pf.poses.len() != want {
+        return Err(CliError(format!(
+            "{}: {} start poses; {} expected ({})",
+            path.display(),
+            pf.poses.len(),
+            want,
+            if a.track {
+                "one, the start of the first row, with --track"
+            } else {
+                "one per row of --data"
+            }
+        )));
+    }
+    Ok(Some(pf.poses))
+}
+
 pub fn fk(a: FkArgs) -> Result<(), CliError> {
-    let inputs = [("--robot", a.robot.as_path()), ("--data", a.data.as_path())];
+    let mut inputs = vec![("--robot", a.robot.as_path()), ("--data", a.data.as_path())];
+    if let Some(s) = &a.start {
+        inputs.push(("--start", s.as_path()));
+    }
     check_outputs(&[&a.out], &inputs)?;
     let robot = load_robot(&a.robot)?;
     let data = super::load_data(&robot, &a.data, &a.files.read_inputs_of_writer())?;
     let kin = Kinematics::new(&robot);
-    let opts = fk::NewtonOptions::default();
-    let mut poses: Vec<Pose> = Vec::with_capacity(data.len());
+    let format = a.files.format(a.rotation.rotation);
     if a.encoders {
         data.require(&[Group::Legs, Group::Encoders], "fk --encoders")?;
-    } else {
-        data.require(&[Group::Legs], "fk")?;
+        let legs = data.legs.as_ref().expect("checked");
+        let enc = data.encoders.as_ref().expect("checked");
+        let poses = (0..data.len())
+            .map(|k| {
+                fk::closed_form(&kin, &legs[k], &enc[k]).map_err(|e| {
+                    CliError(format!(
+                        "{}:{}: forward kinematics failed: {e}",
+                        a.data.display(),
+                        data.lines[k]
+                    ))
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        return emit(&a.out, &inputs, &table::poses_text(&poses, &format));
     }
+    data.require(&[Group::Legs], "fk")?;
     let legs = data.legs.as_ref().expect("checked");
-    for k in 0..data.len() {
-        let line = data.lines[k];
-        let fail = |e: fk::FkError| {
-            CliError(format!(
-                "{}:{line}: forward kinematics failed: {e}",
-                a.data.display()
-            ))
-        };
-        let pose = if a.encoders {
-            fk::closed_form(&kin, &legs[k], &data.encoders.as_ref().expect("checked")[k])
-                .map_err(fail)?
-        } else {
-            // Warm start from the previous pose; from home if that fails.
-            let start = poses.last().copied().unwrap_or(kin.home);
-            match fk::newton(&kin, &legs[k], &start, &opts) {
-                Ok(s) => s.pose,
-                Err(_) => {
-                    fk::newton(&kin, &legs[k], &kin.home, &opts)
-                        .map_err(fail)?
-                        .pose
-                }
-            }
-        };
-        poses.push(pose);
+    let given = fk_starts(&a, data.len())?;
+    let starts = match (&given, a.track) {
+        (Some(p), true) => fk::Starts::Track(p[0]),
+        (None, true) => fk::Starts::Track(kin.home),
+        (Some(p), false) => fk::Starts::PerRow(p),
+        (None, false) => fk::Starts::Home,
+    };
+    let sols = fk::batch(&kin, legs, starts, &fk::NewtonOptions::default()).map_err(|e| {
+        CliError(format!(
+            "{}:{}: forward kinematics failed: {}",
+            a.data.display(),
+            data.lines[e.row],
+            e.source
+        ))
+    })?;
+    let changed: Vec<String> = sols
+        .iter()
+        .zip(&data.lines)
+        .filter(|(s, _)| s.mode_changed)
+        .map(|(_, l)| l.to_string())
+        .collect();
+    emit(&a.out, &inputs, &fk_text(&sols, &format))?;
+    if !changed.is_empty() {
+        super::warn(&format!(
+            "{}: {} row{} ended in another assembly mode than {} start (column assembly_mode_changed = 1): line{} {}",
+            a.data.display(),
+            changed.len(),
+            if changed.len() == 1 { "" } else { "s" },
+            if changed.len() == 1 { "its" } else { "their" },
+            if changed.len() == 1 { "" } else { "s" },
+            changed.iter().take(20).cloned().collect::<Vec<_>>().join(", ")
+                + if changed.len() > 20 { ", ..." } else { "" }
+        ));
     }
-    emit(
-        &a.out,
-        &inputs,
-        &table::poses_text(&poses, &a.files.format(a.rotation.rotation)),
-    )
+    Ok(())
+}
+
+/// The pose file of Newton solutions, with the assembly-mode flag.
+fn fk_text(sols: &[fk::FkSolution], format: &table::PoseFormat) -> String {
+    let mut t = table::CsvText::new(Some(table::POSE_ROUNDING));
+    t.raw(&format.conventions.directives());
+    let mut header = format.columns();
+    header.push(table::ASSEMBLY_MODE_COLUMN.to_string());
+    t.header(&header);
+    let mut cells = Vec::with_capacity(8);
+    for s in sols {
+        cells.clear();
+        format.cells(&s.pose, &mut cells);
+        cells.push(if s.mode_changed { 1.0 } else { 0.0 });
+        t.row(&cells);
+    }
+    t.finish()
 }
 
 /// `hexcal perturb`

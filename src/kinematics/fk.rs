@@ -5,7 +5,7 @@
 use super::{Kinematics, KinematicsError};
 use crate::robot::Pose;
 use crate::rotation::{exp_so3, kabsch};
-use nalgebra::{Matrix6, Vector3, Vector6};
+use nalgebra::{Vector3, Vector6};
 
 /// Why forward kinematics gave no pose.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -62,36 +62,50 @@ pub struct FkSolution {
     pub iterations: usize,
     /// Largest leg residual at the solution (mm).
     pub residual: f64,
+    /// Whether the solution lies in another assembly mode than the start:
+    /// the leg Jacobian's determinant has the other sign there (the
+    /// iteration crossed a singularity).
+    pub mode_changed: bool,
 }
 
+/// A 6 x 6 matrix by rows.
+type Rows = [[f64; 6]; 6];
+
 /// Leg residuals `q_i3(pose) - (gain L_i + l_i)` and, when asked, the 6x6
-/// Jacobian with respect to `(dp, dw)` (pose update `p + dp`,
+/// Jacobian by rows with respect to `(dp, dw)` (pose update `p + dp`,
 /// `exp(dw) R`).
 fn leg_residuals(
     kin: &Kinematics,
     targets: &[f64; 6],
     pose: &Pose,
-    jac: Option<&mut Matrix6<f64>>,
+    jac: Option<&mut Rows>,
 ) -> Result<Vector6<f64>, KinematicsError> {
     let mut r = Vector6::zeros();
-    let mut jm = Matrix6::zeros();
-    for i in 0..6 {
-        let leg = &kin.legs[i];
-        let rb = pose.r * leg.b;
-        let v = leg.ra.transpose() * (pose.p + rb - leg.a);
-        let (q3, grad) = leg
-            .q3_with_gradient(&v)
-            .map_err(|reason| KinematicsError::NoInverse { leg: i + 1, reason })?;
-        r[i] = q3 - targets[i];
-        let n = leg.ra * grad;
-        let w = rb.cross(&n);
-        for k in 0..3 {
-            jm[(i, k)] = n[k];
-            jm[(i, 3 + k)] = w[k];
+    match jac {
+        None => {
+            for i in 0..6 {
+                let leg = &kin.legs[i];
+                let v = leg.ra_t * (pose.p + pose.r * leg.b) - leg.ra_t_a;
+                let q3 = leg
+                    .q3(&v)
+                    .map_err(|reason| KinematicsError::NoInverse { leg: i + 1, reason })?;
+                r[i] = q3 - targets[i];
+            }
         }
-    }
-    if let Some(j) = jac {
-        *j = jm;
+        Some(jm) => {
+            for (i, row) in jm.iter_mut().enumerate() {
+                let leg = &kin.legs[i];
+                let rb = pose.r * leg.b;
+                let v = leg.ra_t * (pose.p + rb) - leg.ra_t_a;
+                let (q3, grad) = leg
+                    .q3_with_gradient(&v)
+                    .map_err(|reason| KinematicsError::NoInverse { leg: i + 1, reason })?;
+                r[i] = q3 - targets[i];
+                let n = leg.ra * grad;
+                let w = rb.cross(&n);
+                *row = [n[0], n[1], n[2], w[0], w[1], w[2]];
+            }
+        }
     }
     Ok(r)
 }
@@ -100,9 +114,136 @@ fn max_abs(v: &Vector6<f64>) -> f64 {
     v.iter().fold(0.0, |m, x| m.max(x.abs()))
 }
 
-/// Pose from the six leg readings by Newton's method from `start`, with an
-/// exact rotation update and step halving when a step does not reduce the
-/// residual. Divergence is an error, never a wrong pose.
+/// The rotation of a small rotation vector (Rodrigues), exact.
+fn exp_small(w: &Vector3<f64>) -> nalgebra::Matrix3<f64> {
+    let t2 = w.norm_squared();
+    if t2 > 1e-4 {
+        return exp_so3(w);
+    }
+    // sin(t)/t and (1 - cos t)/t^2 by their series to t^8: exact to
+    // rounding for t < 0.01.
+    let a = 1.0 - t2 / 6.0 * (1.0 - t2 / 20.0 * (1.0 - t2 / 42.0));
+    let b = 0.5 * (1.0 - t2 / 12.0 * (1.0 - t2 / 30.0 * (1.0 - t2 / 56.0)));
+    let k = crate::rotation::skew(w);
+    nalgebra::Matrix3::identity() + k * a + k * k * b
+}
+
+/// LU factorisation with partial pivoting of a 6 x 6 matrix, in place on
+/// the stack. Written out because the generic factorisation costs about
+/// 180 ns at this size, and Newton forward kinematics does little else.
+#[derive(Clone)]
+struct Lu6 {
+    a: Rows,
+    perm: [usize; 6],
+    positive: bool,
+}
+
+impl Lu6 {
+    /// Factorise `self.a` in place; `false` when singular or not finite.
+    fn factor(&mut self) -> bool {
+        // On locals: no aliasing through `self` in the inner loops.
+        let mut a = self.a;
+        let mut perm = [0, 1, 2, 3, 4, 5];
+        let mut positive = true;
+        for k in 0..6 {
+            let mut p = k;
+            let mut best = a[k][k].abs();
+            for (i, row) in a.iter().enumerate().skip(k + 1) {
+                if row[k].abs() > best {
+                    best = row[k].abs();
+                    p = i;
+                }
+            }
+            if !(best > 0.0 && best.is_finite()) {
+                return false;
+            }
+            if p != k {
+                a.swap(p, k);
+                perm.swap(p, k);
+                positive = !positive;
+            }
+            let pivot = a[k];
+            if pivot[k] < 0.0 {
+                positive = !positive;
+            }
+            let inv = 1.0 / pivot[k];
+            for row in a.iter_mut().skip(k + 1) {
+                let f = row[k] * inv;
+                row[k] = f;
+                for j in k + 1..6 {
+                    row[j] -= f * pivot[j];
+                }
+            }
+        }
+        (self.a, self.perm, self.positive) = (a, perm, positive);
+        true
+    }
+
+    /// Solve `M x = b` with the factorisation.
+    fn solve(&self, b: &Vector6<f64>) -> Vector6<f64> {
+        let a = &self.a;
+        let mut x = [0.0; 6];
+        for i in 0..6 {
+            let mut s = b[self.perm[i]];
+            for j in 0..i {
+                s -= a[i][j] * x[j];
+            }
+            x[i] = s;
+        }
+        for i in (0..6).rev() {
+            let mut s = x[i];
+            for j in i + 1..6 {
+                s -= a[i][j] * x[j];
+            }
+            x[i] = s / a[i][i];
+        }
+        Vector6::from(x)
+    }
+}
+
+/// A pose prepared as a Newton start: its leg lengths and its factorised
+/// leg Jacobian. Preparing costs one Jacobian and one factorisation; a
+/// prepared pose serves any number of rows (every row from home), and each
+/// solution comes prepared for the next row of a trajectory.
+#[derive(Clone)]
+pub struct Prepared {
+    pose: Pose,
+    q3: [f64; 6],
+    lu: Lu6,
+}
+
+impl Prepared {
+    /// Prepare `pose`.
+    pub fn new(kin: &Kinematics, pose: &Pose) -> Result<Prepared, FkError> {
+        let mut lu = Lu6 {
+            a: [[0.0; 6]; 6],
+            perm: [0; 6],
+            positive: true,
+        };
+        let q3 = leg_residuals(kin, &[0.0; 6], pose, Some(&mut lu.a)).map_err(FkError::Start)?;
+        if !lu.factor() {
+            return Err(FkError::Singular { iteration: 0 });
+        }
+        Ok(Prepared {
+            pose: *pose,
+            q3: q3.into(),
+            lu,
+        })
+    }
+
+    /// The pose.
+    pub fn pose(&self) -> &Pose {
+        &self.pose
+    }
+
+    /// The assembly mode: the sign of the leg Jacobian's determinant.
+    pub fn positive(&self) -> bool {
+        self.lu.positive
+    }
+}
+
+/// Pose from the six leg readings by Newton's method from `start` (see
+/// [`newton_from`]).
 pub fn newton(
     kin: &Kinematics,
     legs: &[f64; 6],
@@ -112,63 +253,135 @@ pub fn newton(
     if legs.iter().any(|x| !x.is_finite()) {
         return Err(FkError::NonFinite);
     }
+    let prepared = Prepared::new(kin, start)?;
+    newton_from(kin, legs, &prepared, opts).map(|(s, _)| s)
+}
+
+/// A residual must fall by this factor per step for the Jacobian to be
+/// kept (chord steps); otherwise it is refreshed at the current iterate.
+const CONTRACTION: f64 = 0.25;
+
+/// Above this largest leg residual (mm), every step refreshes the Jacobian
+/// (full Newton); below it, the Jacobian is kept while it contracts.
+const CHORD_BELOW: f64 = 0.5;
+
+/// Pose from the six leg readings by Newton's method from a prepared
+/// start, with an exact rotation update: full Newton steps far from the
+/// solution, then the Jacobian kept while the residual falls fast (chord
+/// steps) and refreshed when it does not; step halving when a fresh
+/// Jacobian's step does not reduce the residual. The solution comes
+/// prepared (its Jacobian factorised), which gives its assembly mode:
+/// `mode_changed` compares the determinant's sign there and at the start.
+/// Divergence is an error, never a wrong pose.
+pub fn newton_from(
+    kin: &Kinematics,
+    legs: &[f64; 6],
+    start: &Prepared,
+    opts: &NewtonOptions,
+) -> Result<(FkSolution, Prepared), FkError> {
+    if legs.iter().any(|x| !x.is_finite()) {
+        return Err(FkError::NonFinite);
+    }
     let targets: [f64; 6] = std::array::from_fn(|i| kin.legs[i].q3_from_reading(legs[i]));
-    let mut pose = *start;
-    let mut jac = Matrix6::zeros();
-    let mut r = leg_residuals(kin, &targets, &pose, Some(&mut jac)).map_err(FkError::Start)?;
+    let mut pose = start.pose;
+    let mut r = Vector6::from_fn(|i, _| start.q3[i] - targets[i]);
     let mut err = max_abs(&r);
-    for it in 0..=opts.max_iterations {
-        if err <= opts.tolerance {
-            return Ok(FkSolution {
-                pose,
+    let mut lu = start.lu.clone();
+    let mut fresh = true;
+    let mut it = 0;
+    while err > opts.tolerance {
+        if it == opts.max_iterations {
+            return Err(FkError::Diverged {
                 iterations: it,
                 residual: err,
             });
         }
-        if it == opts.max_iterations {
-            break;
-        }
-        let step = jac
-            .lu()
-            .solve(&r)
-            .ok_or(FkError::Singular { iteration: it })?;
+        it += 1;
+        let step = lu.solve(&r);
         if !step.iter().all(|x| x.is_finite()) {
             return Err(FkError::Singular { iteration: it });
         }
-        let mut t = 1.0;
-        let mut accepted = false;
-        for _ in 0..12 {
-            let dp = Vector3::new(step[0], step[1], step[2]) * t;
-            let dw = Vector3::new(step[3], step[4], step[5]) * t;
-            let trial = Pose {
-                r: exp_so3(&(-dw)) * pose.r,
-                p: pose.p - dp,
-            };
-            let mut jt = Matrix6::zeros();
-            if let Ok(rt) = leg_residuals(kin, &targets, &trial, Some(&mut jt)) {
-                let et = max_abs(&rt);
-                if et < err || et <= opts.tolerance {
-                    pose = trial;
-                    r = rt;
-                    jac = jt;
-                    err = et;
-                    accepted = true;
-                    break;
+        let full = err > CHORD_BELOW;
+        let trial = update(&pose, &step, 1.0);
+        let mut jac = [[0.0; 6]; 6];
+        if let Ok(rt) = leg_residuals(kin, &targets, &trial, full.then_some(&mut jac)) {
+            let et = max_abs(&rt);
+            if full && et < err {
+                lu.a = jac;
+                if !lu.factor() {
+                    return Err(FkError::Singular { iteration: it });
                 }
+                (pose, r, err, fresh) = (trial, rt, et, true);
+                continue;
             }
-            t *= 0.5;
+            if !full && (et <= opts.tolerance || et <= CONTRACTION * err || (fresh && et < err)) {
+                (pose, r, err, fresh) = (trial, rt, et, false);
+                continue;
+            }
         }
-        if !accepted {
-            return Err(FkError::Diverged {
-                iterations: it + 1,
+        if !fresh {
+            // The kept Jacobian no longer contracts: refresh it here.
+            leg_residuals(kin, &targets, &pose, Some(&mut lu.a)).map_err(FkError::Start)?;
+            if !lu.factor() {
+                return Err(FkError::Singular { iteration: it });
+            }
+            fresh = true;
+            continue;
+        }
+        let (tp, tr, te) =
+            try_steps(kin, &targets, &pose, &step, err, opts).ok_or(FkError::Diverged {
+                iterations: it,
                 residual: err,
-            });
+            })?;
+        leg_residuals(kin, &targets, &tp, Some(&mut lu.a)).map_err(FkError::Start)?;
+        if !lu.factor() {
+            return Err(FkError::Singular { iteration: it });
         }
+        (pose, r, err, fresh) = (tp, tr, te, true);
     }
-    Err(FkError::Diverged {
-        iterations: opts.max_iterations,
-        residual: err,
-    })
+    let solved = Prepared::new(kin, &pose)?;
+    Ok((
+        FkSolution {
+            pose,
+            iterations: it,
+            residual: err,
+            mode_changed: solved.positive() != start.positive(),
+        },
+        solved,
+    ))
+}
+
+/// The pose after a Newton step scaled by `t`.
+fn update(pose: &Pose, step: &Vector6<f64>, t: f64) -> Pose {
+    let dp = Vector3::new(step[0], step[1], step[2]) * t;
+    let dw = Vector3::new(step[3], step[4], step[5]) * t;
+    Pose {
+        r: exp_small(&(-dw)) * pose.r,
+        p: pose.p - dp,
+    }
+}
+
+/// The first of the halved steps that reduces the largest residual.
+fn try_steps(
+    kin: &Kinematics,
+    targets: &[f64; 6],
+    pose: &Pose,
+    step: &Vector6<f64>,
+    err: f64,
+    opts: &NewtonOptions,
+) -> Option<(Pose, Vector6<f64>, f64)> {
+    let mut t = 0.5;
+    for _ in 0..12 {
+        let trial = update(pose, step, t);
+        if let Ok(rt) = leg_residuals(kin, targets, &trial, None) {
+            let et = max_abs(&rt);
+            if et < err || et <= opts.tolerance {
+                return Some((trial, rt, et));
+            }
+        }
+        t *= 0.5;
+    }
+    None
 }
 
 /// Pose in closed form from leg readings (mm) and U-joint encoders (rad):
@@ -193,4 +406,65 @@ pub fn closed_form(
     let local: [Vector3<f64>; 6] = std::array::from_fn(|i| kin.legs[i].b);
     let (r, p) = kabsch(&local, &world).ok_or(FkError::Degenerate)?;
     Ok(Pose { r, p })
+}
+
+/// Where each row's Newton iteration starts.
+#[derive(Clone, Copy, Debug)]
+pub enum Starts<'a> {
+    /// Every row from the robot's home pose.
+    Home,
+    /// Row `k` from pose `k`.
+    PerRow(&'a [Pose]),
+    /// Each row from the previous row's solution, as a controller following
+    /// a trajectory; the first from this pose.
+    Track(Pose),
+}
+
+/// A row whose forward kinematics failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("row {row}: {source}")]
+pub struct RowError {
+    /// 0-based row.
+    pub row: usize,
+    /// Why.
+    pub source: FkError,
+}
+
+/// Rows per chunk of parallel work.
+const FK_CHUNK: usize = 4096;
+
+/// Newton forward kinematics of every row of leg readings; independent
+/// rows run in parallel (deterministic: each row's result does not depend
+/// on the threads), tracked rows in order. The first failing row is the
+/// error.
+pub fn batch(
+    kin: &Kinematics,
+    legs: &[[f64; 6]],
+    starts: Starts,
+    opts: &NewtonOptions,
+) -> Result<Vec<FkSolution>, RowError> {
+    let at = |row: usize| move |source| RowError { row, source };
+    if let Starts::Track(first) = starts {
+        let mut out = Vec::with_capacity(legs.len());
+        let mut from = Prepared::new(kin, &first).map_err(at(0))?;
+        for (row, l) in legs.iter().enumerate() {
+            let (sol, next) = newton_from(kin, l, &from, opts).map_err(at(row))?;
+            from = next;
+            out.push(sol);
+        }
+        return Ok(out);
+    }
+    let home = Prepared::new(kin, &kin.home).map_err(at(0))?;
+    let chunks = crate::parallel::chunks(legs.len(), FK_CHUNK);
+    let parts = crate::parallel::run_chunks(&chunks, |range| {
+        range
+            .map(|row| match starts {
+                Starts::PerRow(p) => newton(kin, &legs[row], &p[row], opts).map_err(at(row)),
+                _ => newton_from(kin, &legs[row], &home, opts)
+                    .map(|(s, _)| s)
+                    .map_err(at(row)),
+            })
+            .collect::<Result<Vec<_>, _>>()
+    })?;
+    Ok(parts.into_iter().flatten().collect())
 }

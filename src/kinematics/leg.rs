@@ -61,6 +61,12 @@ pub struct LegModel {
     pub sin_g: f64,
     /// `cos(pi/2 + beta)`.
     pub cos_g: f64,
+    /// `Ra_i^T`.
+    pub ra_t: Matrix3<f64>,
+    /// `Ra_i^T A_i`.
+    pub ra_t_a: Vector3<f64>,
+    /// `1 / sin(pi/2 + beta)`.
+    pub inv_sin_g: f64,
     /// U-joint axis distance.
     pub d: f64,
     /// Leg-sensor offset.
@@ -78,12 +84,16 @@ impl LegModel {
     /// Precompute a leg from its parameters.
     pub fn new(leg: &Leg) -> LegModel {
         let g = std::f64::consts::FRAC_PI_2 + leg.beta;
+        let ra = euler(&leg.ra);
         LegModel {
             a: leg.a,
-            ra: euler(&leg.ra),
+            ra,
             b: leg.b,
             sin_g: g.sin(),
             cos_g: g.cos(),
+            ra_t: ra.transpose(),
+            ra_t_a: ra.transpose() * leg.a,
+            inv_sin_g: 1.0 / g.sin(),
             d: leg.d,
             l: leg.l,
             gain: leg.gain,
@@ -188,7 +198,7 @@ impl LegModel {
         if self.sin_g.abs() < 1e-9 {
             return Err(LegInverseError::DegenerateUJoint);
         }
-        let s = v[0] / self.sin_g;
+        let s = v[0] * self.inv_sin_g;
         let sc = s * self.cos_g;
         let r2 = v[1] * v[1] + v[2] * v[2] - sc * sc;
         if !(r2 > 0.0) {
@@ -224,11 +234,14 @@ impl LegModel {
         let (s, sc, r) = self.solve_s_r(v)?;
         let c = r - self.d;
         let q3 = (s * s + c * c).sqrt(); // no overflow risk at robot scales
-        let dr_ds = -sc * self.cos_g / r;
+        let inv_q3 = 1.0 / q3;
+        let inv_r = 1.0 / r;
+        let dr_ds = -sc * self.cos_g * inv_r;
+        let k = c * inv_r * inv_q3;
         let g = Vector3::new(
-            (s + c * dr_ds) / (q3 * self.sin_g),
-            c * v[1] / (r * q3),
-            c * v[2] / (r * q3),
+            (s + c * dr_ds) * inv_q3 * self.inv_sin_g,
+            k * v[1],
+            k * v[2],
         );
         Ok((q3, g))
     }

@@ -19,6 +19,10 @@ pub const EXPERIMENT_COLUMN: &str = "experiment";
 /// statistics of `validate`).
 pub const POSE_ID_COLUMN: &str = "pose_id";
 
+/// The column `hexcal fk` writes: 1 where Newton's method ended in another
+/// assembly mode than its start. Readers ignore it.
+pub const ASSEMBLY_MODE_COLUMN: &str = "assembly_mode_changed";
+
 /// Leg-reading column names `L1..L6`.
 pub fn leg_columns() -> Vec<String> {
     (1..=6).map(|i| format!("L{i}")).collect()
@@ -53,7 +57,9 @@ pub(super) fn ignored_column(name: &str) -> bool {
         "timestamp",
         "t",
     ];
-    TIME.contains(&name.to_ascii_lowercase().as_str()) || joint_columns().iter().any(|c| c == name)
+    TIME.contains(&name.to_ascii_lowercase().as_str())
+        || name == ASSEMBLY_MODE_COLUMN
+        || joint_columns().iter().any(|c| c == name)
 }
 
 /// Column names of the device's target-point readings `p1.x, p1.y, p1.z,

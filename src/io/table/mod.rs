@@ -16,7 +16,7 @@ mod writer;
 pub use columns::{
     encoder_columns, joint_columns, leg_columns, measurement_header, measurement_row,
     method_columns, method_row, point_columns, readings_row, required_columns, Group,
-    EXPERIMENT_COLUMN, POSE_COLUMNS, POSE_ID_COLUMN,
+    ASSEMBLY_MODE_COLUMN, EXPERIMENT_COLUMN, POSE_COLUMNS, POSE_ID_COLUMN,
 };
 pub use convention::{
     rotation_from, AngleUnit, Conventions, EulerConvention, LengthUnit, PoseFormat,
