@@ -272,3 +272,53 @@ fn empty_cells_of_occluded_frames_are_errors_with_their_place() {
         "{err}"
     );
 }
+
+/// The parallel reader of large files gives the sequential reader's data
+/// and errors, CRLF, comments and blank lines included.
+#[test]
+fn parallel_and_sequential_readers_agree() {
+    use hexcal::io::table::parse_dataset_bytes;
+    let mut text = String::from("# a comment\r\nL1,L2,L3,L4,L5,L6,x,y,z,qw,qx,qy,qz,pose_id\r\n");
+    for k in 0..5000 {
+        let f = k as f64;
+        text += &format!(
+            "{},{},{},{},{},{},{},{},{},1,0,0,0,{}\r\n",
+            600.0 + f * 1e-3,
+            601.5,
+            602.25,
+            603.0,
+            604.0,
+            605.0 + f,
+            f * 0.1,
+            -f,
+            600.0,
+            k / 10
+        );
+        if k % 997 == 0 {
+            text += "# a comment between rows\r\n\r\n";
+        }
+    }
+    let o = ReadOptions::default();
+    let seq = parse_dataset(text.as_bytes(), "t.csv", &o).unwrap();
+    let par = parse_dataset_bytes(text.as_bytes(), "t.csv", &o).unwrap();
+    assert_eq!(seq.len(), 5000);
+    assert_eq!(seq.lines, par.lines);
+    assert_eq!(seq.legs, par.legs);
+    assert_eq!(seq.pose_id, par.pose_id);
+    assert_eq!(
+        seq.device.as_ref().unwrap()[4321].p,
+        par.device.as_ref().unwrap()[4321].p
+    );
+    // The same first error, with its line.
+    let bad = text
+        .replacen("604,4009,", "604,xyz,", 1)
+        .replacen(",604,605,", ",604,abc,", 1);
+    let e1 = parse_dataset(bad.as_bytes(), "t.csv", &o)
+        .unwrap_err()
+        .to_string();
+    let e2 = parse_dataset_bytes(bad.as_bytes(), "t.csv", &o)
+        .unwrap_err()
+        .to_string();
+    assert_eq!(e1, e2);
+    assert!(e1.contains("'abc'"), "{e1}");
+}

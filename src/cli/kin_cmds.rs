@@ -183,7 +183,7 @@ pub fn fk(a: FkArgs) -> Result<(), CliError> {
         .filter(|(s, _)| s.mode_changed)
         .map(|(_, l)| l.to_string())
         .collect();
-    emit(&a.out, &inputs, &fk_text(&sols, &format))?;
+    super::emit_parts(&a.out, &inputs, &fk_text(&sols, &format))?;
     if !changed.is_empty() {
         super::warn(&format!(
             "{}: {} row{} ended in another assembly mode than {} start (column assembly_mode_changed = 1): line{} {}",
@@ -199,21 +199,28 @@ pub fn fk(a: FkArgs) -> Result<(), CliError> {
     Ok(())
 }
 
-/// The pose file of Newton solutions, with the assembly-mode flag.
-fn fk_text(sols: &[fk::FkSolution], format: &table::PoseFormat) -> String {
+/// The pose file of Newton solutions, with the assembly-mode flag: the
+/// header, then rows formatted in parallel chunks.
+fn fk_text(sols: &[fk::FkSolution], format: &table::PoseFormat) -> Vec<String> {
     let mut t = table::CsvText::new(Some(table::POSE_ROUNDING));
     t.raw(&format.conventions.directives());
     let mut header = format.columns();
     header.push(table::ASSEMBLY_MODE_COLUMN.to_string());
     t.header(&header);
-    let mut cells = Vec::with_capacity(8);
-    for s in sols {
-        cells.clear();
-        format.cells(&s.pose, &mut cells);
-        cells.push(if s.mode_changed { 1.0 } else { 0.0 });
-        t.row(&cells);
-    }
-    t.finish()
+    let chunks = hexcal::parallel::chunks(sols.len(), 16_384);
+    let rows = hexcal::parallel::run_chunks(&chunks, |range| {
+        let mut t = table::CsvText::new(Some(table::POSE_ROUNDING));
+        let mut cells = Vec::with_capacity(8);
+        for s in &sols[range] {
+            cells.clear();
+            format.cells(&s.pose, &mut cells);
+            cells.push(if s.mode_changed { 1.0 } else { 0.0 });
+            t.row(&cells);
+        }
+        Ok::<_, std::convert::Infallible>(t.finish())
+    })
+    .unwrap_or_else(|e| match e {});
+    std::iter::once(t.finish()).chain(rows).collect()
 }
 
 /// `hexcal perturb`

@@ -391,6 +391,24 @@ pub fn emit(out: &Option<PathBuf>, inputs: &[(&str, &Path)], text: &str) -> Resu
     }
 }
 
+/// [`emit`] for a text made of parts (formatted in parallel), written in
+/// order without joining them.
+pub fn emit_parts(
+    out: &Option<PathBuf>,
+    inputs: &[(&str, &Path)],
+    parts: &[String],
+) -> Result<(), CliError> {
+    match out {
+        Some(path) => {
+            atomic::check_not_input(path, inputs)?;
+            let bytes: Vec<&[u8]> = parts.iter().map(|p| p.as_bytes()).collect();
+            atomic::write_atomic_parts(path, &bytes)?;
+            Ok(())
+        }
+        None => parts.iter().try_for_each(|p| print(p)),
+    }
+}
+
 /// Check up front that no output path names an input file, before any work.
 pub fn check_outputs(outs: &[&Option<PathBuf>], inputs: &[(&str, &Path)]) -> Result<(), CliError> {
     for out in outs.iter().copied().flatten() {

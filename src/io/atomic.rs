@@ -51,6 +51,12 @@ pub fn check_writable(output: &Path) -> Result<(), FileError> {
 
 /// Write `bytes` to `path` through a temporary file and a rename.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), FileError> {
+    write_atomic_parts(path, &[bytes])
+}
+
+/// Write the concatenation of `parts` to `path` through a temporary file
+/// and a rename.
+pub fn write_atomic_parts(path: &Path, parts: &[&[u8]]) -> Result<(), FileError> {
     let err = |source| FileError::Write {
         path: path.display().to_string(),
         source,
@@ -65,8 +71,11 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), FileError> {
         .unwrap_or_else(|| "out".into());
     let tmp = dir.join(format!(".{name}.hexcal-tmp-{}", std::process::id()));
     let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
+        let mut f = std::io::BufWriter::with_capacity(1 << 20, std::fs::File::create(&tmp)?);
+        for p in parts {
+            f.write_all(p)?;
+        }
+        let f = f.into_inner().map_err(|e| e.into_error())?;
         f.sync_all()?;
         std::fs::rename(&tmp, path)
     })();

@@ -11,6 +11,7 @@ pub(super) struct Lines<R> {
     reader: R,
     buf: Vec<u8>,
     line: usize,
+    consumed: usize,
     label: String,
 }
 
@@ -21,6 +22,7 @@ impl<R: BufRead> Lines<R> {
             reader,
             buf: Vec::with_capacity(256),
             line: 0,
+            consumed: 0,
             label: label.to_string(),
         }
     }
@@ -38,6 +40,7 @@ impl<R: BufRead> Lines<R> {
         if n == 0 {
             return Ok(false);
         }
+        self.consumed += n;
         self.line += 1;
         if self.buf.last() == Some(&b'\n') {
             self.buf.pop();
@@ -54,6 +57,11 @@ impl<R: BufRead> Lines<R> {
     /// The current line's bytes (without its line end).
     pub fn bytes(&self) -> &[u8] {
         &self.buf
+    }
+
+    /// Bytes read so far, through the current line's end.
+    pub fn consumed(&self) -> usize {
+        self.consumed
     }
 
     /// The current line's 1-based number.

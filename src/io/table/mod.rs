@@ -299,10 +299,62 @@ pub fn read_dataset(path: &Path) -> Result<Dataset, FileError> {
     read_dataset_with(path, &ReadOptions::default())
 }
 
+/// Files at least this large are read whole and parsed in parallel.
+pub const PARALLEL_BYTES: u64 = 4 << 20;
+
 /// Read a measurement file with options.
 pub fn read_dataset_with(path: &Path, opts: &ReadOptions) -> Result<Dataset, FileError> {
     let size = std::fs::metadata(path).ok().map(|m| m.len());
-    parse_dataset_sized(open(path)?, &path.display().to_string(), opts, size)
+    let label = path.display().to_string();
+    if size.is_some_and(|s| s >= PARALLEL_BYTES) {
+        let bytes = std::fs::read(path).map_err(|source| FileError::Read {
+            path: label.clone(),
+            source,
+        })?;
+        return parse_dataset_bytes(&bytes, &label, opts);
+    }
+    parse_dataset_sized(open(path)?, &label, opts, size)
+}
+
+/// Parse a measurement file held in memory: a plain file's rows in
+/// parallel chunks (the same result as [`parse_dataset`]).
+pub fn parse_dataset_bytes(
+    bytes: &[u8],
+    label: &str,
+    opts: &ReadOptions,
+) -> Result<Dataset, FileError> {
+    let mut lines = lines::Lines::new(bytes, label);
+    let layout = header::read_layout(&mut lines, label, opts)?;
+    if layout.source != header::Source::Plain {
+        return parse_dataset(bytes, label, opts);
+    }
+    let conventions = layout.conventions(label, opts)?;
+    let (offset, first_line) = (lines.consumed(), lines.number() + 1);
+    let parts = reader::rows_parallel(
+        &bytes[offset..],
+        first_line,
+        &layout,
+        &conventions,
+        label,
+        |rows| {
+            let mut c = Columns::default();
+            c.lines.reserve_exact(rows);
+            c.reserve(&layout, rows);
+            c
+        },
+        |c, row| c.push(row, label),
+    )?;
+    let mut cols = Columns::default();
+    let rows: usize = parts.iter().map(|p| p.lines.len()).sum();
+    if rows == 0 {
+        return Err(reader::no_rows(label));
+    }
+    cols.lines.reserve_exact(rows);
+    cols.reserve(&layout, rows);
+    for p in parts {
+        cols.append(p);
+    }
+    Ok(dataset(label, layout, conventions, cols))
 }
 
 /// Parse a measurement file from a reader; `label` names it in errors.
@@ -344,6 +396,17 @@ impl Columns {
                 self.whole[k].reserve_exact(est);
             }
         }
+    }
+
+    fn append(&mut self, other: Columns) {
+        self.legs.extend(other.legs);
+        self.encoders.extend(other.encoders);
+        self.device.extend(other.device);
+        self.points.extend(other.points);
+        for (a, b) in self.whole.iter_mut().zip(other.whole) {
+            a.extend(b);
+        }
+        self.lines.extend(other.lines);
     }
 
     fn push(&mut self, row: &Row, label: &str) -> Result<(), FileError> {
@@ -409,8 +472,13 @@ fn parse_dataset_sized<R: std::io::BufRead>(
         }
         cols.push(row, label)
     })?;
+    Ok(dataset(label, h, conventions, cols))
+}
+
+/// The data set of a layout's columns.
+fn dataset(label: &str, h: Layout, conventions: Conventions, cols: Columns) -> Dataset {
     let [experiment, pose_id] = cols.whole;
-    Ok(Dataset {
+    Dataset {
         path: label.to_string(),
         legs: h.any(S_LEGS..S_LEGS + 6).then_some(cols.legs),
         encoders: h.any(S_PHI..S_PHI + 12).then_some(cols.encoders),
@@ -425,5 +493,5 @@ fn parse_dataset_sized<R: std::io::BufRead>(
         header_line: h.line,
         fields: h.fields,
         conventions,
-    })
+    }
 }

@@ -22,6 +22,77 @@ pub(super) struct Row<'a> {
     pub cells: &'a [f64; N_SLOTS],
 }
 
+/// The data-row half of the reader: the fields a layout maps, and the
+/// cells of the current row.
+pub(super) struct RowParser<'a> {
+    layout: &'a Layout,
+    conventions: &'a Conventions,
+    label: &'a str,
+    mapped: Vec<(usize, usize)>,
+    needed: usize,
+    cells: [f64; N_SLOTS],
+    ranges: Vec<(usize, usize)>,
+}
+
+impl<'a> RowParser<'a> {
+    pub fn new(layout: &'a Layout, conventions: &'a Conventions, label: &'a str) -> Self {
+        let mapped: Vec<(usize, usize)> = layout
+            .slot_of
+            .iter()
+            .enumerate()
+            .filter_map(|(k, s)| s.map(|s| (k, s)))
+            .collect();
+        let needed = mapped.iter().map(|m| m.0 + 1).max().unwrap_or(0);
+        RowParser {
+            layout,
+            conventions,
+            label,
+            mapped,
+            needed,
+            cells: [f64::NAN; N_SLOTS],
+            ranges: Vec::with_capacity(layout.fields.len()),
+        }
+    }
+
+    /// Parse one data line (neither blank nor a comment) and hand its
+    /// cells to `on_row`.
+    pub fn line(
+        &mut self,
+        bytes: &[u8],
+        line: usize,
+        on_row: &mut impl FnMut(&Row) -> Result<(), FileError>,
+    ) -> Result<(), FileError> {
+        let layout = self.layout;
+        split(bytes, layout.delim, &mut self.ranges);
+        check_count(layout, self.label, line, self.ranges.len(), self.needed)?;
+        for &(k, slot) in &self.mapped {
+            let (a, b) = self.ranges[k];
+            self.cells[slot] = number(&bytes[a..b]).map_err(|why| {
+                at(
+                    self.label,
+                    line,
+                    Some(k + 1),
+                    format!("column '{}': {why}", layout.fields[k]),
+                )
+            })?;
+        }
+        on_row(&Row {
+            layout,
+            conventions: self.conventions,
+            line,
+            cells: &self.cells,
+        })
+    }
+}
+
+/// The error of a file without data rows.
+pub(super) fn no_rows(label: &str) -> FileError {
+    FileError::Content {
+        path: label.to_string(),
+        message: "no data rows after the header".to_string(),
+    }
+}
+
 /// Parse a file row by row, calling `on_row` with each row's recognised
 /// cells; returns the layout and the conventions used.
 pub(super) fn stream<R: BufRead>(
@@ -31,76 +102,100 @@ pub(super) fn stream<R: BufRead>(
     mut on_row: impl FnMut(&Row) -> Result<(), FileError>,
 ) -> Result<(Layout, Conventions), FileError> {
     let mut lines = Lines::new(reader, label);
-    let layout = read_layout(&mut lines, label, opts)?;
+    let mut layout = read_layout(&mut lines, label, opts)?;
     let conventions = layout.conventions(label, opts)?;
-    let mapped: Vec<(usize, usize)> = layout
-        .slot_of
-        .iter()
-        .enumerate()
-        .filter_map(|(k, s)| s.map(|s| (k, s)))
-        .collect();
-    let needed = mapped.iter().map(|m| m.0 + 1).max().unwrap_or(0);
-    let mut cells = [f64::NAN; N_SLOTS];
-    let mut ranges = Vec::with_capacity(layout.fields.len());
     let mut rows = 0usize;
-    let mut layout = layout;
-    while lines.advance()? {
-        let bytes = lines.bytes();
-        if is_blank_or_comment(bytes) {
-            if layout.source == Source::Vicon && bytes.trim_ascii().is_empty() {
-                skip_rest(&mut lines, &mut layout, label)?;
-                break;
+    let mut trailing = None;
+    {
+        let mut parser = RowParser::new(&layout, &conventions, label);
+        while lines.advance()? {
+            let bytes = lines.bytes();
+            if is_blank_or_comment(bytes) {
+                if layout.source == Source::Vicon && bytes.trim_ascii().is_empty() {
+                    trailing = rest_after_section(&mut lines)?;
+                    break;
+                }
+                continue;
             }
-            continue;
+            parser.line(bytes, lines.number(), &mut on_row)?;
+            rows += 1;
         }
-        split(bytes, layout.delim, &mut ranges);
-        let line = lines.number();
-        check_count(&layout, label, line, ranges.len(), needed)?;
-        for &(k, slot) in &mapped {
-            let (a, b) = ranges[k];
-            cells[slot] = number(&bytes[a..b]).map_err(|why| {
-                at(
-                    label,
-                    line,
-                    Some(k + 1),
-                    format!("column '{}': {why}", layout.fields[k]),
-                )
-            })?;
-        }
-        on_row(&Row {
-            layout: &layout,
-            conventions: &conventions,
-            line,
-            cells: &cells,
-        })?;
-        rows += 1;
+    }
+    if let Some(from) = trailing {
+        layout.warnings.push(format!(
+            "{label}: the rows after the blank line {from} (other sections of the export) are ignored"
+        ));
     }
     if rows == 0 {
-        return Err(FileError::Content {
-            path: label.to_string(),
-            message: "no data rows after the header".to_string(),
-        });
+        return Err(no_rows(label));
     }
     Ok((layout, conventions))
 }
 
-/// After a Vicon section's blank line: other sections are ignored, and
-/// said so.
-fn skip_rest<R: BufRead>(
-    lines: &mut Lines<R>,
-    layout: &mut Layout,
-    label: &str,
-) -> Result<(), FileError> {
+/// After a Vicon section's blank line: the line number of that blank line
+/// when more content follows (other sections, ignored).
+fn rest_after_section<R: BufRead>(lines: &mut Lines<R>) -> Result<Option<usize>, FileError> {
     let from = lines.number();
     while lines.advance()? {
         if !lines.bytes().trim_ascii().is_empty() {
-            layout.warnings.push(format!(
-                "{label}: the rows after the blank line {from} (other sections of the export) are ignored"
-            ));
-            break;
+            return Ok(Some(from));
         }
     }
-    Ok(())
+    Ok(None)
+}
+
+/// A chunk of a file in memory: its bytes, its first line's number, its
+/// line count.
+type LineChunk = (std::ops::Range<usize>, usize, usize);
+
+/// About `pieces` chunks of `data`, cut after line ends.
+fn line_chunks(data: &[u8], first_line: usize, pieces: usize) -> Vec<LineChunk> {
+    let target = data.len().div_ceil(pieces.max(1)).max(1);
+    let mut out = Vec::new();
+    let (mut start, mut line) = (0, first_line);
+    while start < data.len() {
+        let at = (start + target).min(data.len());
+        let end = memchr::memchr(b'\n', &data[at..]).map_or(data.len(), |k| at + k + 1);
+        let count = memchr::memchr_iter(b'\n', &data[start..end]).count()
+            + usize::from(data[end - 1] != b'\n');
+        out.push((start..end, line, count));
+        line += count;
+        start = end;
+    }
+    out
+}
+
+/// Parse the data rows of a plain file held in memory, in parallel chunks
+/// cut at line ends: `push` fills one `T` per chunk (made by `make` from
+/// the chunk's line count), in file order. The first error in file order
+/// is returned.
+pub(super) fn rows_parallel<T: Send>(
+    data: &[u8],
+    first_line: usize,
+    layout: &Layout,
+    conventions: &Conventions,
+    label: &str,
+    make: impl Fn(usize) -> T + Sync,
+    push: impl Fn(&mut T, &Row) -> Result<(), FileError> + Sync,
+) -> Result<Vec<T>, FileError> {
+    let chunks = line_chunks(data, first_line, crate::parallel::threads() * 4);
+    let index: Vec<std::ops::Range<usize>> = (0..chunks.len()).map(|k| k..k + 1).collect();
+    crate::parallel::run_chunks(&index, |k| {
+        let (range, mut line, count) = chunks[k.start].clone();
+        let chunk = &data[range];
+        let mut out = make(count);
+        let mut parser = RowParser::new(layout, conventions, label);
+        let mut push_row = |row: &Row| push(&mut out, row);
+        for raw in chunk.split_inclusive(|b| *b == b'\n') {
+            let bytes = raw.strip_suffix(b"\n").unwrap_or(raw);
+            let bytes = bytes.strip_suffix(b"\r").unwrap_or(bytes);
+            if !is_blank_or_comment(bytes) {
+                parser.line(bytes, line, &mut push_row)?;
+            }
+            line += 1;
+        }
+        Ok(out)
+    })
 }
 
 fn check_count(
