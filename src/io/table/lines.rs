@@ -59,6 +59,11 @@ impl<R: BufRead> Lines<R> {
         &self.buf
     }
 
+    /// The reader, positioned after the current line.
+    pub fn into_inner(self) -> R {
+        self.reader
+    }
+
     /// Bytes read so far, through the current line's end.
     pub fn consumed(&self) -> usize {
         self.consumed

@@ -299,21 +299,87 @@ pub fn read_dataset(path: &Path) -> Result<Dataset, FileError> {
     read_dataset_with(path, &ReadOptions::default())
 }
 
-/// Files at least this large are read whole and parsed in parallel.
+/// Files at least this large are parsed in parallel, in blocks of
+/// [`BLOCK_BYTES`].
 pub const PARALLEL_BYTES: u64 = 4 << 20;
+
+/// Bytes of a large file parsed at a time (memory beyond the typed rows).
+pub const BLOCK_BYTES: usize = 8 << 20;
 
 /// Read a measurement file with options.
 pub fn read_dataset_with(path: &Path, opts: &ReadOptions) -> Result<Dataset, FileError> {
     let size = std::fs::metadata(path).ok().map(|m| m.len());
     let label = path.display().to_string();
-    if size.is_some_and(|s| s >= PARALLEL_BYTES) {
-        let bytes = std::fs::read(path).map_err(|source| FileError::Read {
-            path: label.clone(),
-            source,
-        })?;
-        return parse_dataset_bytes(&bytes, &label, opts);
+    match size {
+        Some(s) if s >= PARALLEL_BYTES => read_blocks(path, &label, opts, s),
+        _ => parse_dataset_sized(open(path)?, &label, opts, size),
     }
-    parse_dataset_sized(open(path)?, &label, opts, size)
+}
+
+/// A large plain file: the header read as usual, then the rows in blocks
+/// cut at line ends, each parsed in parallel chunks. Other layouts are read
+/// row by row.
+fn read_blocks(path: &Path, label: &str, opts: &ReadOptions, size: u64) -> Result<Dataset, FileError> {
+    use std::io::Read;
+    let mut reader = open(path)?;
+    let est = estimate_rows(&mut reader, Some(size));
+    let mut lines = lines::Lines::new(reader, label);
+    let layout = header::read_layout(&mut lines, label, opts)?;
+    if layout.source != header::Source::Plain {
+        return parse_dataset_sized(open(path)?, label, opts, Some(size));
+    }
+    let conventions = layout.conventions(label, opts)?;
+    let mut line = lines.number() + 1;
+    let mut reader = lines.into_inner();
+    let mut cols = Columns::default();
+    cols.lines.reserve_exact(est);
+    cols.reserve(&layout, est);
+    let mut buf: Vec<u8> = Vec::with_capacity(BLOCK_BYTES + (1 << 16));
+    let read_err = |source| FileError::Read {
+        path: label.to_string(),
+        source,
+    };
+    loop {
+        let have = buf.len();
+        buf.resize(BLOCK_BYTES.max(have + (1 << 16)), 0);
+        let n = reader.read(&mut buf[have..]).map_err(read_err)?;
+        buf.truncate(have + n);
+        let eof = n == 0;
+        let cut = if eof {
+            buf.len()
+        } else {
+            match memchr::memrchr(b'\n', &buf) {
+                Some(k) if buf.len() >= BLOCK_BYTES / 2 => k + 1,
+                _ => continue, // a short read, or a line longer than a block
+            }
+        };
+        let parts = reader::rows_parallel(
+            &buf[..cut],
+            line,
+            &layout,
+            &conventions,
+            label,
+            |rows| {
+                let mut c = Columns::default();
+                c.lines.reserve_exact(rows);
+                c.reserve(&layout, rows);
+                c
+            },
+            |c, row| c.push(row, label),
+        )?;
+        line += memchr::memchr_iter(b'\n', &buf[..cut]).count();
+        for p in parts {
+            cols.append(p);
+        }
+        buf.drain(..cut);
+        if eof {
+            break;
+        }
+    }
+    if cols.lines.is_empty() {
+        return Err(reader::no_rows(label));
+    }
+    Ok(dataset(label, layout, conventions, cols))
 }
 
 /// Parse a measurement file held in memory: a plain file's rows in
