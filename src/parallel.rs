@@ -2,17 +2,21 @@
 //! own slot, so the output (and any sum taken over it in chunk order) does
 //! not depend on which thread ran what.
 
-/// Threads to use (`HEXCAL_THREADS`, else the available cores, at most 8).
+/// Threads to use (`HEXCAL_THREADS`, else the available cores, at most 8),
+/// read once per process (the standard library reads cgroup files for it).
 pub fn threads() -> usize {
-    std::env::var("HEXCAL_THREADS")
-        .ok()
-        .and_then(|v| v.parse::<usize>().ok())
-        .filter(|&t| t > 0)
-        .unwrap_or_else(|| {
-            std::thread::available_parallelism()
-                .map_or(1, |n| n.get())
-                .min(8)
-        })
+    static THREADS: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    *THREADS.get_or_init(|| {
+        std::env::var("HEXCAL_THREADS")
+            .ok()
+            .and_then(|v| v.parse::<usize>().ok())
+            .filter(|&t| t > 0)
+            .unwrap_or_else(|| {
+                std::thread::available_parallelism()
+                    .map_or(1, |n| n.get())
+                    .min(8)
+            })
+    })
 }
 
 /// The ranges of `n` items in chunks of `size` (the last one shorter).

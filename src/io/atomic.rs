@@ -71,12 +71,18 @@ pub fn write_atomic_parts(path: &Path, parts: &[&[u8]]) -> Result<(), FileError>
         .unwrap_or_else(|| "out".into());
     let tmp = dir.join(format!(".{name}.hexcal-tmp-{}", std::process::id()));
     let result = (|| {
-        let mut f = std::io::BufWriter::with_capacity(1 << 20, std::fs::File::create(&tmp)?);
+        let size: usize = parts.iter().map(|p| p.len()).sum();
+        let mut f = std::io::BufWriter::with_capacity(
+            size.clamp(8192, 1 << 20),
+            std::fs::File::create(&tmp)?,
+        );
         for p in parts {
             f.write_all(p)?;
         }
-        let f = f.into_inner().map_err(|e| e.into_error())?;
-        f.sync_all()?;
+        // No fsync: the rename makes the write atomic for every reader and
+        // against an interrupted run; flushing to the disk (1 to 2 ms, more
+        // than a small calibration) guards only against a power cut.
+        f.into_inner().map_err(|e| e.into_error())?;
         std::fs::rename(&tmp, path)
     })();
     if let Err(e) = result {

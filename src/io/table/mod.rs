@@ -319,7 +319,12 @@ pub fn read_dataset_with(path: &Path, opts: &ReadOptions) -> Result<Dataset, Fil
 /// A large plain file: the header read as usual, then the rows in blocks
 /// cut at line ends, each parsed in parallel chunks. Other layouts are read
 /// row by row.
-fn read_blocks(path: &Path, label: &str, opts: &ReadOptions, size: u64) -> Result<Dataset, FileError> {
+fn read_blocks(
+    path: &Path,
+    label: &str,
+    opts: &ReadOptions,
+    size: u64,
+) -> Result<Dataset, FileError> {
     use std::io::Read;
     let mut reader = open(path)?;
     let est = estimate_rows(&mut reader, Some(size));
