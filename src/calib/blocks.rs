@@ -254,6 +254,10 @@ impl ConfigWork {
             }
         };
         assert!(n <= 9, "whitening groups have at most 9 rows");
+        if (0..n * n).all(|x| x / n == x % n || w[x] == 0.0) {
+            let diag: [f64; 9] = std::array::from_fn(|a| if a < n { w[a * n + a] } else { 0.0 });
+            return self.scale_group(g, &diag[..n]);
+        }
         mix(&mut self.r[grp.start..grp.start + n], 1, 1);
         let q = self.latent;
         if q > 0 {
@@ -274,6 +278,33 @@ impl ConfigWork {
         if n == 1 {
             for l in self.locks.iter_mut().filter(|l| l.0 == grp.start) {
                 l.2 *= w[0];
+            }
+        }
+    }
+
+    /// [`Self::whiten_group`] for a diagonal matrix: each row scaled by
+    /// its entry of `d`.
+    fn scale_group(&mut self, g: usize, d: &[f64]) {
+        let grp = self.groups[g].clone();
+        let q = self.latent;
+        for (a, &s) in d.iter().enumerate() {
+            let row = grp.start + a;
+            self.r[row] *= s;
+            self.jz[row * q..(row + 1) * q]
+                .iter_mut()
+                .for_each(|v| *v *= s);
+        }
+        for p in grp.pieces.clone() {
+            let piece = self.pieces[p];
+            let len = piece.block.len();
+            let rows = self.jac[piece.at..piece.at + d.len() * len].chunks_mut(len);
+            for (row, &s) in rows.zip(d) {
+                row.iter_mut().for_each(|v| *v *= s);
+            }
+        }
+        for l in self.locks.iter_mut() {
+            if l.0 >= grp.start && l.0 < grp.start + d.len() {
+                l.2 *= d[l.0 - grp.start];
             }
         }
     }
