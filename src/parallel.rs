@@ -5,6 +5,9 @@
 /// Threads to use (`HEXCAL_THREADS`, else the available cores, at most 8),
 /// read once per process (the standard library reads cgroup files for it).
 pub fn threads() -> usize {
+    if let Some(t) = LOCAL_THREADS.with(|c| c.get()) {
+        return t;
+    }
     static THREADS: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
     *THREADS.get_or_init(|| {
         std::env::var("HEXCAL_THREADS")
@@ -17,6 +20,19 @@ pub fn threads() -> usize {
                     .min(8)
             })
     })
+}
+
+thread_local! {
+    static LOCAL_THREADS: std::cell::Cell<Option<usize>> = const { std::cell::Cell::new(None) };
+}
+
+/// Run `f` with [`threads`] returning `n` (at least 1) on this thread, e.g.
+/// one thread per call when a caller runs several calls side by side.
+pub fn with_threads<R>(n: usize, f: impl FnOnce() -> R) -> R {
+    let prev = LOCAL_THREADS.with(|c| c.replace(Some(n.max(1))));
+    let r = f();
+    LOCAL_THREADS.with(|c| c.set(prev));
+    r
 }
 
 /// The ranges of `n` items in chunks of `size` (the last one shorter).

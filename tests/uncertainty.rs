@@ -73,3 +73,34 @@ fn m2_reported_std_matches_monte_carlo_spread() {
 fn m3_reported_std_matches_monte_carlo_spread() {
     check(Method::M3, &["theta*.1"]);
 }
+
+/// The named covariance's diagonal is the reported variance of every
+/// parameter that moves (M-III, 16 noisy poses), it is symmetric, and a
+/// parameter held by the gauge (`b3.z` of the planar platform) is not in it.
+#[test]
+fn named_covariance_diagonal_is_the_reported_variance() {
+    let nominal = example_robot();
+    let truth = common::actual(&nominal, 61, &[]);
+    let poses = common::poses(&truth, 16, 62);
+    let data = common::dataset(&truth, &poses, &NoiseModel::paper(), 7);
+    let cal = calibrate(&nominal, &data, &CalibrationOptions::new(Method::M3)).unwrap();
+    let cov = cal
+        .covariance
+        .as_ref()
+        .expect("full rank: a regular covariance");
+    let mut checked = 0;
+    for p in &cal.parameters {
+        match cov.names.iter().position(|n| *n == p.name) {
+            Some(k) => {
+                let s = cov.matrix[(k, k)].sqrt();
+                assert!((s - p.std).abs() <= 1e-9 * p.std.max(1e-12), "{}", p.name);
+                checked += 1;
+            }
+            None => assert!(!p.identified() || p.std == 0.0, "{} moves", p.name),
+        }
+    }
+    assert_eq!(checked, cov.names.len());
+    assert!(!cov.names.iter().any(|n| n == "b3.z"));
+    let asym = (&cov.matrix - cov.matrix.transpose()).abs().max();
+    assert!(asym <= 1e-12 * cov.matrix.abs().max(), "asymmetry {asym}");
+}

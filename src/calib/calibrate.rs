@@ -325,6 +325,8 @@ pub struct Calibration {
     pub priors: Vec<PriorReport>,
     /// Reasons not to trust the result (empty: every gate passed).
     pub warnings: Vec<super::gates::GateWarning>,
+    /// Covariance of the parameters that move (file units), when regular.
+    pub covariance: Option<uncertainty::ParamCovariance>,
 }
 
 /// Observability of the method's unknowns at the robot file's parameters
@@ -616,6 +618,7 @@ fn assemble(
         .full(solved.report.x.as_slice());
     let pv = setup.param.params(&z);
     let parameters = parameter_results(setup, &ident, &unc, &pv, opts.weights.is_some());
+    let covariance = uncertainty::named_covariance(setup, &ident.active, &unc);
     let count: usize = solved.residuals.iter().map(|r| r.len()).sum();
     let rms_mm = (solved
         .residuals
@@ -669,5 +672,6 @@ fn assemble(
         priors: unc.priors,
         lm: solved.report,
         warnings: Vec::new(),
+        covariance,
     }
 }

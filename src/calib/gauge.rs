@@ -162,6 +162,16 @@ impl Parametrisation {
                     to_file: 1.0,
                 });
             }
+            // A component no gauge direction moves (b3.z of a planar
+            // platform) is held by the gauge.
+            for k in 0..3 {
+                if !coords
+                    .iter()
+                    .any(|c| c.components.iter().any(|&(i, _)| i == o + k))
+                {
+                    roles[o + k] = ParamRole::GaugeFixed;
+                }
+            }
         }
         Parametrisation {
             base,

@@ -129,6 +129,49 @@ pub fn assess(
     })
 }
 
+/// The covariance of the named parameters that move, in file units.
+#[derive(Clone, Debug)]
+pub struct ParamCovariance {
+    /// Parameter names, in the order of the rows and columns.
+    pub names: Vec<String>,
+    /// `s^2 S (J^T J)^-1 S^T`, scaled to file units (mm, deg, 1).
+    pub matrix: DMatrix<f64>,
+}
+
+/// The covariance of every named parameter that moves, `None` when
+/// `(J^T J)^-1` is singular. Its diagonal gives the reported std.
+pub fn named_covariance(
+    setup: &Setup,
+    active: &[usize],
+    unc: &Uncertainty,
+) -> Option<ParamCovariance> {
+    let inv = unc.inverse.as_ref()?;
+    let comps = components(setup, active);
+    let idx: Vec<usize> = (0..comps.len()).filter(|&i| !comps[i].is_empty()).collect();
+    let f: Vec<f64> = idx
+        .iter()
+        .map(|&i| crate::params::param_unit(i).to_file())
+        .collect();
+    let matrix = DMatrix::from_fn(idx.len(), idx.len(), |a, b| {
+        let v: f64 = comps[idx[a]]
+            .iter()
+            .flat_map(|&(p, wp)| {
+                comps[idx[b]]
+                    .iter()
+                    .map(move |&(q, wq)| wp * wq * inv[(p, q)])
+            })
+            .sum();
+        v * unc.s2 * f[a] * f[b]
+    });
+    Some(ParamCovariance {
+        names: idx
+            .iter()
+            .map(|&i| crate::params::param_name(i).to_string())
+            .collect(),
+        matrix,
+    })
+}
+
 /// `Var(P_i) = S_i Cov S_i^T` for `P = base + S z` (noise-model variance).
 fn combined_variance(comps: &[(usize, f64)], inv: Option<&DMatrix<f64>>) -> f64 {
     match inv {

@@ -353,43 +353,6 @@ pub struct SimulateArgs {
     out: Option<PathBuf>,
 }
 
-/// The poses to simulate: as given, or moved onto their experiments'
-/// locks for a method with constrained joints (with a warning naming the
-/// lines replaced by random poses that could be moved).
-fn simulated_poses(
-    a: &SimulateArgs,
-    robot: &hexcal::robot::Robot,
-    kin: &Kinematics,
-    spec: Option<&hexcal::method::MethodSpec>,
-    pf: &table::PoseFile,
-) -> Result<(Vec<Pose>, Option<Vec<i64>>), CliError> {
-    let Some(spec) = spec.filter(|s| s.has_constraints()) else {
-        return Ok((pf.poses.clone(), None));
-    };
-    let mut rng = sim::rng(a.seed.wrapping_add(1));
-    let on = sim::onto_experiments(
-        kin,
-        &robot.workspace,
-        &spec.constrained(),
-        &pf.poses,
-        a.per_experiment,
-        &mut rng,
-    )?;
-    if !on.replaced.is_empty() {
-        let lines: Vec<String> = on
-            .replaced
-            .iter()
-            .map(|&k| pf.lines[k].to_string())
-            .collect();
-        super::warn(&format!(
-            "{}: the poses of lines {} could not be moved onto their experiments' locks within the limits; random poses that could replace them",
-            a.poses.display(),
-            lines.join(", ")
-        ));
-    }
-    Ok((on.poses, Some(on.experiments)))
-}
-
 pub fn simulate(a: SimulateArgs) -> Result<(), CliError> {
     let inputs = [
         ("--robot", a.robot.as_path()),
@@ -405,35 +368,37 @@ pub fn simulate(a: SimulateArgs) -> Result<(), CliError> {
     };
     a.sigma.apply(&mut noise, true)?;
     let spec = a.method.as_deref().map(super::load_method).transpose()?;
-    let kin = Kinematics::new(&robot);
-    let (poses, experiments) = simulated_poses(&a, &robot, &kin, spec.as_ref(), &pf)?;
-    let mut rng = sim::rng(a.seed);
-    let points = robot.geometry.target.points.len();
-    let header = match &spec {
-        Some(s) => table::method_columns(s, points, &format),
-        None => table::measurement_header(&format),
+    let measuring = sim::Measuring {
+        method: spec.as_ref(),
+        noise,
+        seed: a.seed,
+        per_experiment: a.per_experiment,
+        format,
     };
-    let mut rows = Vec::with_capacity(poses.len());
-    for (k, (pose, line)) in poses.iter().zip(&pf.lines).enumerate() {
-        let s = sim::simulate_pose(&kin, pose, &noise, &mut rng).map_err(|e| {
-            CliError(format!(
-                "{}:{line}: pose not reachable: {e}",
-                a.poses.display()
-            ))
-        })?;
-        let raw = hexcal::sensors::raw(&robot.setup.sensors, &s.readings)
-            .map_err(|e| CliError(format!("{}:{line}: {e}", a.poses.display())))?;
-        rows.push(match &spec {
-            Some(m) => table::method_row(
-                m,
-                &raw,
-                &s.device,
-                &s.points,
-                experiments.as_ref().map(|e| e[k]),
-                &format,
-            ),
-            None => table::measurement_row(&raw, &s.device, &format),
-        });
+    let table = sim::measurement_table(&robot, &pf.poses, &measuring).map_err(|e| match e {
+        sim::MeasureError::Unreachable { index, source } => CliError(format!(
+            "{}:{}: pose not reachable: {source}",
+            a.poses.display(),
+            pf.lines[index]
+        )),
+        sim::MeasureError::Sensor { index, source } => CliError(format!(
+            "{}:{}: {source}",
+            a.poses.display(),
+            pf.lines[index]
+        )),
+        e => CliError(e.to_string()),
+    })?;
+    if !table.replaced.is_empty() {
+        let lines: Vec<String> = table
+            .replaced
+            .iter()
+            .map(|&k| pf.lines[k].to_string())
+            .collect();
+        super::warn(&format!(
+            "{}: the poses of lines {} could not be moved onto their experiments' locks within the limits; random poses that could replace them",
+            a.poses.display(),
+            lines.join(", ")
+        ));
     }
     let mut text = table::CsvText::new(None);
     text.comment(&format!(
@@ -445,8 +410,8 @@ pub fn simulate(a: SimulateArgs) -> Result<(), CliError> {
         noise.point,
     ));
     text.raw(&format.conventions.directives());
-    text.header(&header);
-    rows.iter().for_each(|r| text.row(r));
+    text.header(&table.header);
+    table.rows.iter().for_each(|r| text.row(r));
     emit(&a.out, &inputs, &text.finish())
 }
 

@@ -345,15 +345,11 @@ pub fn load_robot(path: &Path) -> Result<Robot, CliError> {
 
 /// A `--method` value: a built-in name, or a method file.
 pub fn load_method(value: &str) -> Result<hexcal::method::MethodSpec, CliError> {
-    match value.parse::<hexcal::method::Method>() {
-        Ok(m) => Ok(m.spec()),
-        Err(_) if Path::new(value).exists() => {
-            Ok(hexcal::io::method_file::read_method(Path::new(value))?)
-        }
-        Err(e) => Err(CliError(format!(
-            "--method: {e} (no file '{value}' exists either)"
-        ))),
-    }
+    use hexcal::io::method_file::{method_by_name_or_file, MethodChoiceError};
+    method_by_name_or_file(value).map_err(|e| match e {
+        MethodChoiceError::File(f) => CliError(f.to_string()),
+        e => CliError(format!("--method: {e}")),
+    })
 }
 
 /// Parameter patterns of an option, parsed once.

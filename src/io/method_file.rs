@@ -199,3 +199,32 @@ mod tests {
         );
     }
 }
+
+/// A method given by name (`m1`, `m2`, `m2-distance`, `m3`) or by a method
+/// file's path, as `--method` takes it.
+pub fn method_by_name_or_file(value: &str) -> Result<MethodSpec, MethodChoiceError> {
+    match value.parse::<crate::method::Method>() {
+        Ok(m) => Ok(m.spec()),
+        Err(_) if Path::new(value).exists() => Ok(read_method(Path::new(value))?),
+        Err(e) => Err(MethodChoiceError::Unknown {
+            name: e,
+            value: value.to_string(),
+        }),
+    }
+}
+
+/// A method that is neither built in nor a readable method file.
+#[derive(Debug, thiserror::Error)]
+pub enum MethodChoiceError {
+    /// Not a built-in name, and no such file.
+    #[error("{name} (no file '{value}' exists either)")]
+    Unknown {
+        /// The name's error.
+        name: crate::method::UnknownMethod,
+        /// The value given.
+        value: String,
+    },
+    /// The method file is wrong.
+    #[error(transparent)]
+    File(#[from] FileError),
+}

@@ -489,3 +489,6 @@ pub fn drawn_dataset(
     }
     Ok(data)
 }
+
+mod measure;
+pub use measure::{measurement_table, MeasureError, MeasurementTable, Measuring};

@@ -1,0 +1,143 @@
+"""Type stub of hexcal's Python API (the implementation: __init__.py and the
+native module hexcal._native)."""
+
+import os
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Union
+
+import numpy as np
+import numpy.typing as npt
+
+PathLike = Union[str, os.PathLike[str]]
+Poses = npt.ArrayLike  # (N, 6) x, y, z, rz, ry, rx (mm, deg) or (N, 4, 4)
+Data = Union[PathLike, Mapping[str, npt.ArrayLike], Any]  # file, dict of columns, DataFrame
+
+__version__: str
+
+class HexcalError(ValueError):
+    """An error with the command line's one-line message."""
+
+class HexcalWarning(UserWarning):
+    """A result hexcal does not trust: a failed sanity gate."""
+
+class LabelledMatrix(np.ndarray):
+    names: List[str]
+    def entry(self, row: str, column: str) -> float: ...
+    def to_frame(self) -> Any: ...
+
+class Robot:
+    @staticmethod
+    def load(path: PathLike) -> Robot: ...
+    @staticmethod
+    def example() -> Robot: ...
+    @staticmethod
+    def from_toml(text: str) -> Robot: ...
+    @staticmethod
+    def from_dict(d: Mapping[str, Any]) -> Robot: ...
+    def to_dict(self) -> Dict[str, Any]: ...
+    def to_toml(self) -> str: ...
+    def save(self, path: PathLike) -> None: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def params(self) -> Dict[str, float]: ...
+    @property
+    def home(self) -> np.ndarray: ...
+    def with_params(self, values: Mapping[str, float]) -> Robot: ...
+    def ik(self, poses: Poses, errors: str = "raise") -> np.ndarray: ...
+    def fk(
+        self,
+        legs: npt.ArrayLike,
+        start: Optional[Poses] = None,
+        track: bool = False,
+        errors: str = "raise",
+        threads: Optional[int] = None,
+    ) -> np.ndarray: ...
+
+class Calibration:
+    @property
+    def robot(self) -> Robot: ...
+    @property
+    def params(self) -> Dict[str, float]: ...
+    @property
+    def std(self) -> Dict[str, float]: ...
+    @property
+    def rank(self) -> int: ...
+    @property
+    def unknowns(self) -> List[str]: ...
+    @property
+    def not_identifiable(self) -> List[Dict[str, Any]]: ...
+    @property
+    def covariance(self) -> Optional[LabelledMatrix]: ...
+    @property
+    def residuals(self) -> np.ndarray: ...
+    @property
+    def warnings(self) -> List[str]: ...
+    @property
+    def status(self) -> str: ...
+    @property
+    def s2(self) -> float: ...
+    def report(self) -> Dict[str, Any]: ...
+    def table(self) -> str: ...
+    def to_html(self, path: PathLike) -> None: ...
+
+def pose_matrices(poses: Poses) -> np.ndarray: ...
+def random_poses(robot: Robot, count: int, seed: int = 1) -> np.ndarray: ...
+def simulate(
+    robot: Robot,
+    poses: Poses,
+    method: Optional[PathLike] = "m1",
+    noise: str = "paper",
+    seed: int = 1,
+    per_experiment: int = 8,
+    device: Optional[str] = None,
+    sigma_leg: Optional[float] = None,
+    sigma_encoder: Optional[float] = None,
+    sigma_device: Optional[float] = None,
+    sigma_point: Optional[float] = None,
+) -> Any: ...
+def calibrate(
+    robot: Robot,
+    data: Data,
+    method: PathLike = "m1",
+    free: Iterable[str] = (),
+    fix: Iterable[str] = (),
+    reject: Optional[float] = None,
+    loss: Optional[str] = None,
+    loss_scale: float = 3.0,
+    weights: str = "paper",
+    device: Optional[str] = None,
+    sigma_leg: Optional[float] = None,
+    sigma_encoder: Optional[float] = None,
+    sigma_device: Optional[float] = None,
+    sigma_point: Optional[float] = None,
+    prior: Optional[PathLike] = None,
+    route: str = "auto",
+    ujoint_defects: bool = True,
+    max_iterations: int = 200,
+    max_s2: float = 25.0,
+    max_change: float = 10.0,
+    restarts: int = 0,
+    seed: int = 1,
+    units: Optional[str] = None,
+    angles: Optional[str] = None,
+    euler: Optional[str] = None,
+) -> Calibration: ...
+def plan(
+    robot: Robot,
+    method: PathLike,
+    count: int,
+    candidates: int = 10000,
+    seed: int = 1,
+    margin: float = 2.0,
+    angle_margin: float = 0.5,
+) -> np.ndarray: ...
+def validate(
+    nominal: Robot,
+    calibrated: Robot,
+    data: Data,
+    reidentify_targets: bool = True,
+    units: Optional[str] = None,
+    angles: Optional[str] = None,
+    euler: Optional[str] = None,
+) -> Dict[str, Any]: ...
+def method_toml(name: str) -> str: ...

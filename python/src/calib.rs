@@ -1,0 +1,446 @@
+//! Simulation, calibration, planning and validation from Python, with the
+//! command line's options and messages.
+
+use crate::data::{dataset, read_options, DataSource};
+use crate::py_err;
+use crate::robot::PyRobot;
+use hexcal::calib::summary::Provenance;
+use hexcal::calib::{
+    calibrate as run_calibration, Calibration, CalibrationOptions, OutlierPolicy, Route,
+};
+use hexcal::io::method_file::{method_by_name_or_file, method_to_toml, MethodChoiceError};
+use hexcal::method::MethodSpec;
+use hexcal::params::ParamSet;
+use hexcal::report::{html, validation};
+use hexcal::robot::Pose;
+use hexcal::sensors::{Device, NoiseModel};
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::prelude::*;
+use std::path::PathBuf;
+
+/// A method by name or method file, with the command line's message.
+fn method(value: &str) -> PyResult<MethodSpec> {
+    method_by_name_or_file(value).map_err(|e| match e {
+        MethodChoiceError::File(f) => py_err(f),
+        e => py_err(format!("method: {e}")),
+    })
+}
+
+/// The text of a built-in method as a method file (`hexcal method show`).
+#[pyfunction]
+pub fn method_toml(name: &str) -> PyResult<String> {
+    Ok(method_to_toml(&method(name)?))
+}
+
+/// The sensor-noise options shared by `simulate` and `calibrate`.
+#[derive(Default, FromPyObject)]
+#[pyo3(from_item_all)]
+pub struct Sigmas {
+    device: Option<String>,
+    leg: Option<f64>,
+    encoder: Option<f64>,
+    device_sigma: Option<f64>,
+    point: Option<f64>,
+}
+
+impl Sigmas {
+    /// Apply the overrides (mm, deg); zero only when `allow_zero`.
+    fn apply(&self, n: &mut NoiseModel, allow_zero: bool) -> PyResult<()> {
+        if let Some(name) = &self.device {
+            let d = [Device::Cmm, Device::LaserTracker, Device::Mocap]
+                .into_iter()
+                .find(|d| d.name() == name)
+                .ok_or_else(|| {
+                    py_err(format!(
+                        "device: expected \"cmm\", \"laser-tracker\" or \"mocap\", found \"{name}\""
+                    ))
+                })?;
+            n.device_point = d.point_sigma();
+            n.point = d.point_sigma();
+            n.device = Some(d);
+        }
+        for (name, v, slot, k) in [
+            ("sigma_leg", self.leg, &mut n.leg, 1.0),
+            (
+                "sigma_encoder",
+                self.encoder,
+                &mut n.encoder,
+                1f64.to_radians(),
+            ),
+            ("sigma_device", self.device_sigma, &mut n.device_point, 1.0),
+            ("sigma_point", self.point, &mut n.point, 1.0),
+        ] {
+            if let Some(v) = v {
+                if !(v.is_finite() && (v > 0.0 || (allow_zero && v == 0.0))) {
+                    let bound = if allow_zero { ">= 0" } else { "> 0" };
+                    return Err(py_err(format!(
+                        "{name}: expected a finite standard deviation {bound}, found {v}"
+                    )));
+                }
+                *slot = v * k;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// `(N, 6)` file rows as poses.
+fn poses_of(a: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<Pose>> {
+    let rows = crate::kin::rows6(a, "poses")?;
+    if let Some(k) = rows.iter().position(|r| r.iter().any(|x| !x.is_finite())) {
+        return Err(py_err(format!("poses: row {k} is not finite")));
+    }
+    Ok(rows.iter().map(Pose::from_file_row).collect())
+}
+
+/// Column names, rows, and the indices of the poses replaced on locks.
+type SimulatedTable<'py> = (Vec<String>, Bound<'py, PyArray2<f64>>, Vec<usize>);
+
+/// Names and a square matrix.
+type NamedMatrix<'py> = (Vec<String>, Bound<'py, PyArray2<f64>>);
+
+/// Simulated measurements of `robot` (the actual robot) at `poses`:
+/// `(column names, rows (N, columns), indices of replaced poses)`.
+#[pyfunction]
+#[pyo3(signature = (robot, poses, method = None, noise = "paper", seed = 1, per_experiment = 8, sigmas = None))]
+pub fn simulate<'py>(
+    py: Python<'py>,
+    robot: &PyRobot,
+    poses: PyReadonlyArray2<'py, f64>,
+    method: Option<&str>,
+    noise: &str,
+    seed: u64,
+    per_experiment: usize,
+    sigmas: Option<Sigmas>,
+) -> PyResult<SimulatedTable<'py>> {
+    let mut n = match noise {
+        "paper" => NoiseModel::paper(),
+        "none" => NoiseModel::none(),
+        other => {
+            return Err(py_err(format!(
+                "noise: expected \"paper\" or \"none\", found \"{other}\""
+            )))
+        }
+    };
+    sigmas.unwrap_or_default().apply(&mut n, true)?;
+    let spec = method.map(self::method).transpose()?;
+    let poses = poses_of(&poses)?;
+    let m = hexcal::sim::Measuring {
+        method: spec.as_ref(),
+        noise: n,
+        seed,
+        per_experiment,
+        format: hexcal::io::table::PoseFormat::default(),
+    };
+    let t = py
+        .detach(|| hexcal::sim::measurement_table(&robot.robot, &poses, &m))
+        .map_err(py_err)?;
+    let (rows, cols) = (t.rows.len(), t.header.len());
+    let flat: Vec<f64> = t.rows.into_iter().flatten().collect();
+    let a = Array2::from_shape_vec((rows, cols), flat).map_err(py_err)?;
+    Ok((t.header, a.into_pyarray(py), t.replaced))
+}
+
+/// `count` reachable poses drawn uniformly in the workspace box (`hexcal poses`).
+#[pyfunction]
+#[pyo3(signature = (robot, count, seed = 1))]
+pub fn random_poses<'py>(
+    py: Python<'py>,
+    robot: &PyRobot,
+    count: usize,
+    seed: u64,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let kin = hexcal::kinematics::Kinematics::new(&robot.robot);
+    let poses = hexcal::sim::random_poses(
+        &kin,
+        &robot.robot.workspace,
+        count,
+        &mut hexcal::sim::rng(seed),
+    )
+    .map_err(py_err)?;
+    crate::kin::array(py, poses.iter().map(Pose::to_file_row).collect())
+}
+
+/// The options of `calibrate`, as keyword arguments.
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+pub struct CalibrateArgs {
+    method: String,
+    route: String,
+    free: Vec<String>,
+    fix: Vec<String>,
+    ujoint_defects: bool,
+    weights: String,
+    sigmas: Sigmas,
+    reject: Option<f64>,
+    loss: Option<String>,
+    loss_scale: f64,
+    prior: Option<PathBuf>,
+    max_s2: f64,
+    max_change: f64,
+    max_iterations: usize,
+    restarts: usize,
+    seed: u64,
+}
+
+fn positive(name: &str, v: f64) -> PyResult<f64> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(py_err(format!(
+            "{name}: expected a positive number, found {v}"
+        )))
+    }
+}
+
+fn outliers(a: &CalibrateArgs) -> PyResult<OutlierPolicy> {
+    use hexcal::calib::robust::Loss;
+    let scale = positive("loss_scale", a.loss_scale)?;
+    match (a.reject, a.loss.as_deref()) {
+        (Some(_), Some(_)) => Err(py_err("reject and loss exclude each other")),
+        (Some(k), None) => Ok(OutlierPolicy::Reject(positive("reject", k)?)),
+        (None, Some("huber")) => Ok(OutlierPolicy::Robust(Loss::Huber(scale))),
+        (None, Some("cauchy")) => Ok(OutlierPolicy::Robust(Loss::Cauchy(scale))),
+        (None, Some(other)) => Err(py_err(format!(
+            "loss: expected \"huber\" or \"cauchy\", found \"{other}\""
+        ))),
+        (None, None) => Ok(OutlierPolicy::None),
+    }
+}
+
+fn param_set(option: &str, patterns: &[String]) -> PyResult<ParamSet> {
+    ParamSet::parse(patterns).map_err(|e| py_err(format!("{option}: {e}")))
+}
+
+/// The calibration options of `a` for `robot` (the CLI's `ProblemArgs`).
+fn options(robot: &hexcal::robot::Robot, a: &CalibrateArgs) -> PyResult<CalibrationOptions> {
+    let mut o = CalibrationOptions::for_spec(method(&a.method)?);
+    o.route = match a.route.as_str() {
+        "auto" => Route::Auto,
+        "general" => Route::General,
+        other => {
+            return Err(py_err(format!(
+                "route: expected \"auto\" or \"general\", found \"{other}\""
+            )))
+        }
+    };
+    o.priors = robot.setup.priors.clone();
+    o.bounds = robot.setup.bounds.clone();
+    if let Some(pf) = &a.prior {
+        let (p, b) =
+            hexcal::io::robot_file::read_priors(pf, &robot.geometry.space()).map_err(py_err)?;
+        o.priors.extend(p);
+        o.bounds.extend(b);
+    }
+    o.outliers = outliers(a)?;
+    o.fix = param_set("fix", &a.fix)?;
+    o.free = param_set("free", &a.free)?;
+    o.ujoint_defects = a.ujoint_defects;
+    o.weights = match a.weights.as_str() {
+        "none" => None,
+        "paper" => {
+            let mut n = NoiseModel::paper();
+            a.sigmas.apply(&mut n, false)?;
+            Some(n)
+        }
+        other => {
+            return Err(py_err(format!(
+                "weights: expected \"paper\" or \"none\", found \"{other}\""
+            )))
+        }
+    };
+    o.gates.max_s2 = positive("max_s2", a.max_s2)?;
+    o.gates.max_change = positive("max_change", a.max_change)?;
+    o.gates.tolerances = robot.setup.tolerances.clone();
+    o.restarts = a.restarts;
+    o.seed = a.seed;
+    o.lm.max_iterations = a.max_iterations;
+    Ok(o)
+}
+
+/// The result of a calibration.
+#[pyclass(name = "Calibration", module = "hexcal._native", frozen)]
+pub struct PyCalibration {
+    cal: Calibration,
+    nominal: hexcal::robot::Robot,
+    provenance: Provenance,
+    data_warnings: Vec<String>,
+}
+
+#[pymethods]
+impl PyCalibration {
+    /// The calibrated robot.
+    #[getter]
+    fn robot(&self) -> PyRobot {
+        PyRobot::new(self.cal.robot.clone())
+    }
+
+    /// The JSON report (`hexcal calibrate --report`) as text.
+    fn report_json(&self) -> String {
+        hexcal::report::calibration_json(&self.cal.summary(&self.provenance))
+    }
+
+    /// The terminal table (`hexcal calibrate`'s output).
+    fn table(&self) -> String {
+        hexcal::report::terminal::calibration(&self.cal.summary(&self.provenance))
+    }
+
+    /// The labels of the unknowns of the fit.
+    #[getter]
+    fn unknowns(&self) -> Vec<String> {
+        self.cal.coordinates.clone()
+    }
+
+    /// `(names, matrix)` of the covariance of the parameters that move, or
+    /// `None` when singular.
+    fn covariance_parts<'py>(&self, py: Python<'py>) -> PyResult<Option<NamedMatrix<'py>>> {
+        let Some(c) = &self.cal.covariance else {
+            return Ok(None);
+        };
+        let n = c.names.len();
+        let a = Array2::from_shape_fn((n, n), |(i, j)| c.matrix[(i, j)]);
+        Ok(Some((c.names.clone(), a.into_pyarray(py))))
+    }
+
+    /// Unweighted residuals per configuration `(N, rows)` (NaN where a
+    /// configuration has fewer rows).
+    fn residual_array<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let r = &self.cal.residuals;
+        let m = r.iter().map(Vec::len).max().unwrap_or(0);
+        let a = Array2::from_shape_fn((r.len(), m), |(k, j)| *r[k].get(j).unwrap_or(&f64::NAN));
+        Ok(a.into_pyarray(py))
+    }
+
+    /// Warnings of the data reader (unknown columns, ...).
+    #[getter]
+    fn data_warnings(&self) -> Vec<String> {
+        self.data_warnings.clone()
+    }
+
+    /// Write the HTML report (`hexcal calibrate --html`).
+    fn to_html(&self, path: PathBuf) -> PyResult<()> {
+        let summary = self.cal.summary(&self.provenance);
+        let name = &self.cal.method.name;
+        let mut page = html::Page::new(&format!(
+            "hexcal calibration: {name} on {}",
+            self.provenance.data
+        ));
+        html::robot_section(&mut page, &self.nominal, "Start robot");
+        html::calibration_section(&mut page, name, &summary);
+        html::cost_plot(&mut page, &[(name.clone(), summary.cost_history)]);
+        html::top_view(&mut page, &self.nominal, &self.cal.robot, name);
+        hexcal::io::atomic::write_atomic(&path, page.finish().as_bytes()).map_err(py_err)
+    }
+}
+
+type Columns<'py> = Option<Vec<(String, PyReadonlyArray1<'py, f64>)>>;
+
+/// Calibrate `robot` on measurement data (a file path, or columns).
+#[pyfunction]
+#[pyo3(signature = (robot, args, path = None, columns = None, units = None, angles = None, euler = None))]
+pub fn calibrate(
+    py: Python<'_>,
+    robot: &PyRobot,
+    args: CalibrateArgs,
+    path: Option<PathBuf>,
+    columns: Columns<'_>,
+    units: Option<&str>,
+    angles: Option<&str>,
+    euler: Option<&str>,
+) -> PyResult<PyCalibration> {
+    let label = path
+        .as_ref()
+        .map_or(crate::data::COLUMNS_LABEL.to_string(), |p| {
+            p.display().to_string()
+        });
+    let o = options(&robot.robot, &args)?;
+    let opts = read_options(units, angles, euler)?;
+    let (data, data_warnings) = dataset(&robot.robot, DataSource::from_py(path, columns)?, &opts)?;
+    let nominal = robot.robot.clone();
+    let cal = py
+        .detach(|| run_calibration(&nominal, &data, &o))
+        .map_err(py_err)?;
+    Ok(PyCalibration {
+        cal,
+        nominal,
+        provenance: Provenance {
+            seed: args.seed,
+            robot: "<hexcal.Robot>".into(),
+            data: label,
+        },
+        data_warnings,
+    })
+}
+
+/// DETMAX-planned poses `(count, 6)` for `method` (`hexcal plan`).
+#[pyfunction]
+#[pyo3(signature = (robot, method, count, candidates = 10000, seed = 1, margin = 2.0, angle_margin = 0.5))]
+pub fn plan<'py>(
+    py: Python<'py>,
+    robot: &PyRobot,
+    method: &str,
+    count: usize,
+    candidates: usize,
+    seed: u64,
+    margin: f64,
+    angle_margin: f64,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    for (name, v) in [("margin", margin), ("angle_margin", angle_margin)] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(py_err(format!(
+                "{name}: expected a finite number >= 0, found {v}"
+            )));
+        }
+    }
+    let mut calib = CalibrationOptions::for_spec(self::method(method)?);
+    calib.weights = Some(NoiseModel::paper());
+    let mut o = hexcal::design::plan::PlanOptions::new(calib, count);
+    o.candidates = candidates;
+    o.seed = seed;
+    o.stroke_margin = margin / 100.0;
+    o.angle_margin = angle_margin.to_radians();
+    let r = &robot.robot;
+    let p = py
+        .detach(|| hexcal::design::plan::plan(r, &o, &mut |_| {}))
+        .map_err(py_err)?;
+    crate::kin::array(py, p.poses.iter().map(Pose::to_file_row).collect())
+}
+
+/// The validation report (`hexcal validate --report`) as JSON text.
+#[pyfunction]
+#[pyo3(signature = (nominal, calibrated, reidentify_targets, path = None, columns = None, units = None, angles = None, euler = None))]
+pub fn validate(
+    py: Python<'_>,
+    nominal: &PyRobot,
+    calibrated: &PyRobot,
+    reidentify_targets: bool,
+    path: Option<PathBuf>,
+    columns: Columns<'_>,
+    units: Option<&str>,
+    angles: Option<&str>,
+    euler: Option<&str>,
+) -> PyResult<String> {
+    use hexcal::validate::{compare, reidentify_targets as reidentify};
+    let opts = read_options(units, angles, euler)?;
+    let (data, _) = dataset(&nominal.robot, DataSource::from_py(path, columns)?, &opts)?;
+    let (n, c) = (&nominal.robot, &calibrated.robot);
+    py.detach(|| {
+        let carried = compare(n, c, &data).map_err(py_err)?;
+        let mut report = serde_json::json!({
+            "format": "hexcal-report/1",
+            "command": "validate",
+            "carried_over": validation::comparison_report(&carried, "carried over"),
+        });
+        if reidentify_targets {
+            let w = Some(NoiseModel::paper());
+            let n2 = reidentify(n, &data, w).map_err(py_err)?;
+            let c2 = reidentify(c, &data, w).map_err(py_err)?;
+            let re = compare(&n2, &c2, &data).map_err(py_err)?;
+            report["targets_reidentified"] =
+                serde_json::to_value(validation::comparison_report(&re, "re-identified"))
+                    .map_err(py_err)?;
+        }
+        Ok(hexcal::report::json_text(&report))
+    })
+}

@@ -1,0 +1,327 @@
+"""The Python bindings: figures checked against the Rust engine and the CLI."""
+
+import json
+import math
+import os
+import pathlib
+import re
+import shutil
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+
+import hexcal
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+
+
+def hexcal_bin():
+    """The CLI: $HEXCAL_BIN, else target/release/hexcal, built if missing."""
+    env = os.environ.get("HEXCAL_BIN")
+    if env:
+        return env
+    exe = ROOT / "target" / "release" / "hexcal"
+    if not exe.exists():
+        subprocess.run(["cargo", "build", "--release", "--bin", "hexcal"], cwd=ROOT, check=True)
+    return str(exe)
+
+
+def run_cli(*args, cwd):
+    return subprocess.run([hexcal_bin(), *map(str, args)], cwd=cwd, capture_output=True, text=True)
+
+
+@pytest.fixture(scope="module")
+def cell(tmp_path_factory):
+    """A noise-free M-I campaign written by the CLI: nominal and actual robots
+    (U-joint defects kept exact, so that M-I models the data exactly),
+    16 poses, the measurement file, and the CLI's calibration report."""
+    d = tmp_path_factory.mktemp("cell")
+    for args in (
+        ["example-robot", "--out", "nominal.toml"],
+        ["perturb", "--robot", "nominal.toml", "--seed", "3", "--keep", "d*", "beta*", "--out", "actual.toml"],
+        ["poses", "--robot", "nominal.toml", "--count", "16", "--seed", "2", "--out", "poses.csv"],
+        ["simulate", "--robot", "actual.toml", "--poses", "poses.csv", "--method", "m1",
+         "--noise", "none", "--out", "data.csv"],
+    ):
+        r = run_cli(*args, cwd=d)
+        assert r.returncode == 0, r.stderr
+    r = run_cli("calibrate", "--robot", "nominal.toml", "--data", "data.csv", "--method", "m1",
+                "--out", "cal.toml", "--report", "report.json", cwd=d)
+    assert r.returncode == 0, r.stderr
+    return d
+
+
+def test_example_robot_and_params():
+    r = hexcal.Robot.example()
+    assert "hexcal example" in repr(r)
+    p = r.params
+    assert len(p) == 102  # 6 legs x 15 + 4 target frames x 3
+    assert p["a1.z"] == 0.0 and p["gain1"] == 1.0
+    assert list(p)[:3] == ["a1.x", "a1.y", "a1.z"]
+
+
+def test_ik_fk_round_trip_10000_poses():
+    r = hexcal.Robot.example()
+    poses = hexcal.random_poses(r, 10_000, seed=7)
+    assert poses.shape == (10_000, 6)
+    legs = r.ik(poses)
+    assert legs.shape == (10_000, 6)
+    back = r.fk(legs)
+    assert np.abs(back - poses).max() < 1e-9
+    tracked = r.fk(legs[:500], track=True)
+    assert np.abs(tracked - poses[:500]).max() < 1e-9
+
+
+def test_homogeneous_matrices_give_the_same_legs():
+    r = hexcal.Robot.example()
+    poses = hexcal.random_poses(r, 100, seed=3)
+    m = hexcal.pose_matrices(poses)
+    assert m.shape == (100, 4, 4)
+    assert np.abs(r.ik(m) - r.ik(poses)).max() < 1e-9
+
+
+def test_ik_matches_the_cli(cell):
+    r = hexcal.Robot.load(cell / "actual.toml")
+    out = run_cli("ik", "--robot", "actual.toml", "--poses", "poses.csv", cwd=cell)
+    assert out.returncode == 0, out.stderr
+    rows = [l for l in out.stdout.splitlines() if l and not l.startswith("#")]
+    header = rows[0].split(",")
+    cli = np.array([[float(x) for x in l.split(",")] for l in rows[1:]])
+    cli_legs = cli[:, [header.index(f"L{i}") for i in range(1, 7)]]
+    poses = np.loadtxt(cell / "poses.csv", delimiter=",", comments="#", skiprows=1 + _comment_lines(cell / "poses.csv"))
+    assert np.abs(r.ik(poses) - cli_legs).max() < 1e-9
+
+
+def _comment_lines(path):
+    n = 0
+    for line in open(path):
+        if line.startswith("#"):
+            n += 1
+        else:
+            break
+    return n
+
+
+def test_noise_free_m1_equals_the_cli(cell):
+    nominal = hexcal.Robot.load(cell / "nominal.toml")
+    cli = json.load(open(cell / "report.json"))
+    cli_values = {p["name"]: p["value"] for p in cli["parameters"]}
+    cal = hexcal.calibrate(nominal, cell / "data.csv", method="m1")
+    assert cal.status == "trusted"
+    assert cal.rank == cli["rank"] == 42
+    assert len(cal.unknowns) == cli["unknowns"] == 42
+    for name, v in cal.params.items():
+        assert abs(v - cli_values[name]) < 1e-9, name
+    # The calibrated robot explains the noise-free readings (the actual
+    # robot itself is in another gauge, so its parameters differ).
+    assert np.abs(cal.residuals).max() < 1e-9
+    assert cal.report()["rms_residual_mm"] == cli["rms_residual_mm"]
+
+
+def test_dataframe_and_dict_paths_give_the_file_result(cell):
+    pd = pytest.importorskip("pandas")
+    nominal = hexcal.Robot.load(cell / "nominal.toml")
+    frame = pd.read_csv(cell / "data.csv", comment="#")
+    from_file = hexcal.calibrate(nominal, cell / "data.csv", method="m1").params
+    from_frame = hexcal.calibrate(nominal, frame, method="m1").params
+    from_dict = hexcal.calibrate(nominal, {c: frame[c].to_numpy() for c in frame.columns}, method="m1").params
+    assert max(abs(from_frame[k] - from_file[k]) for k in from_file) < 1e-12
+    assert max(abs(from_dict[k] - from_file[k]) for k in from_file) < 1e-12
+
+
+def test_simulate_equals_the_cli_file(cell):
+    pd = pytest.importorskip("pandas")
+    actual = hexcal.Robot.load(cell / "actual.toml")
+    poses = pd.read_csv(cell / "poses.csv", comment="#").to_numpy()
+    sim = hexcal.simulate(actual, poses, method="m1", noise="none")
+    cli = pd.read_csv(cell / "data.csv", comment="#")
+    assert list(sim.columns) == list(cli.columns)
+    assert np.abs(sim.to_numpy() - cli.to_numpy()).max() < 1e-9
+
+
+def test_simulate_without_pandas_returns_a_dict(monkeypatch):
+    monkeypatch.setitem(sys.modules, "pandas", None)
+    r = hexcal.Robot.example()
+    d = hexcal.simulate(r, hexcal.random_poses(r, 4, seed=1), method="m2", noise="none")
+    assert isinstance(d, dict)
+    assert "phi1.1" in d and d["L1"].shape == (4,)
+
+
+def test_covariance_matches_std_and_monte_carlo_spread():
+    """Reported standard deviations against the spread of 40 noisy
+    calibrations of the same poses (within 35 %, the sampling error of a
+    standard deviation from 40 draws being about 11 %)."""
+    nominal = hexcal.Robot.example()
+    actual = nominal.with_params({"l1": nominal.params["l1"] + 0.2, "b4.z": nominal.params["b4.z"] - 0.1})
+    poses = hexcal.random_poses(nominal, 30, seed=5)
+    first = None
+    values = []
+    for seed in range(1, 41):
+        data = hexcal.simulate(actual, poses, method="m1", seed=seed)
+        cal = hexcal.calibrate(nominal, data, method="m1")
+        if first is None:
+            first = cal
+        values.append([cal.params["l1"], cal.params["b4.z"]])
+    cov = first.covariance
+    assert cov.shape == (len(cov.names), len(cov.names))
+    for name, s in first.std.items():
+        if name in cov.names:
+            assert math.isclose(math.sqrt(cov.entry(name, name)), s, rel_tol=1e-9, abs_tol=1e-15)
+    spread = np.std(np.array(values), axis=0, ddof=1)
+    for k, name in enumerate(["l1", "b4.z"]):
+        model = first.report()["parameters"][list(first.params).index(name)]["std_model"]
+        assert 0.65 < spread[k] / model < 1.35, (name, spread[k], model)
+
+
+def test_method_file_gives_the_builtin_result(cell, tmp_path):
+    nominal = hexcal.Robot.load(cell / "nominal.toml")
+    f = tmp_path / "m1.toml"
+    f.write_text(hexcal.method_toml("m1"))
+    a = hexcal.calibrate(nominal, cell / "data.csv", method="m1").params
+    b = hexcal.calibrate(nominal, cell / "data.csv", method=f).params
+    assert max(abs(a[k] - b[k]) for k in a) < 1e-12
+
+
+def test_report_html_and_table(cell, tmp_path):
+    nominal = hexcal.Robot.load(cell / "nominal.toml")
+    cal = hexcal.calibrate(nominal, cell / "data.csv", method="m1")
+    rep = cal.report()
+    assert rep["format"] == "hexcal-report/1" and rep["command"] == "calibrate"
+    assert cal.residuals.shape == (16, 6)
+    assert np.abs(cal.residuals).max() < 1e-9
+    cal.to_html(tmp_path / "r.html")
+    assert "<svg" in (tmp_path / "r.html").read_text()
+    assert "l1 " in cal.table() and "rank: 42 of 42 unknowns" in cal.table()
+
+
+def test_robot_dict_and_file_round_trips(tmp_path):
+    r = hexcal.Robot.example().with_params({"b2.y": 12.5})
+    again = hexcal.Robot.from_dict(r.to_dict())
+    assert again.params == r.params
+    r.save(tmp_path / "r.toml")
+    assert hexcal.Robot.load(tmp_path / "r.toml").params == r.params
+
+
+def test_validate_held_out_data(cell):
+    pd = pytest.importorskip("pandas")
+    nominal = hexcal.Robot.load(cell / "nominal.toml")
+    actual = hexcal.Robot.load(cell / "actual.toml")
+    cal = hexcal.calibrate(nominal, cell / "data.csv", method="m1")
+    held_out = hexcal.simulate(actual, hexcal.random_poses(nominal, 20, seed=9), method="m1", noise="none")
+    v = hexcal.validate(nominal, cal.robot, held_out)
+    after = v["targets_reidentified"]
+    assert after["leg_rms_after_mm"] < 1e-6 < after["leg_rms_before_mm"]
+
+
+def test_plan_returns_reachable_distinct_poses():
+    r = hexcal.Robot.example()
+    p = hexcal.plan(r, "m1", 16, candidates=600, seed=2)
+    assert p.shape == (16, 6)
+    assert len({tuple(row) for row in p}) == 16
+    assert np.isfinite(r.ik(p)).all()
+
+
+# --- errors: the CLI's one-line messages, as exceptions ---------------------------------
+
+
+def test_unreachable_pose_names_its_row():
+    r = hexcal.Robot.example()
+    poses = hexcal.random_poses(r, 5, seed=1)
+    poses[3, 2] = 5000.0
+    with pytest.raises(hexcal.HexcalError, match=r"^row 3: pose not reachable: leg \d: stroke"):
+        r.ik(poses)
+    legs = r.ik(poses, errors="nan")
+    assert np.isnan(legs[3]).all() and np.isfinite(legs[[0, 1, 2, 4]]).all()
+    assert isinstance(hexcal.HexcalError("x"), ValueError)
+
+
+def test_fk_failure_names_its_row():
+    r = hexcal.Robot.example()
+    legs = r.ik(hexcal.random_poses(r, 4, seed=1))
+    legs[2] = [1e6, 1.0, 1.0, 1e6, 1.0, 1.0]
+    with pytest.raises(hexcal.HexcalError, match=r"^row 2: forward kinematics failed"):
+        r.fk(legs)
+    out = r.fk(legs, errors="nan")
+    assert np.isnan(out[2]).all() and np.isfinite(out[[0, 1, 3]]).all()
+
+
+@pytest.mark.parametrize(
+    "call, message",
+    [
+        (lambda r: r.ik(np.zeros((3, 5))), r"poses: expected an array of shape \(N, 6\)"),
+        (lambda r: r.fk(np.zeros((3, 7))), r"legs: expected an array of shape \(N, 6\)"),
+        (lambda r: r.ik(np.zeros((1, 6)), errors="ignore"), r'errors: expected "raise" or "nan"'),
+        (lambda r: hexcal.calibrate(r, {"L1": [1.0]}, method="m9"), r"^method: unknown method 'm9'"),
+        (lambda r: hexcal.calibrate(r, {"L1": [1.0, 2.0]}), r"the file lacks L2,L3"),
+        (lambda r: hexcal.calibrate(r, 42), r"data: expected a measurement file path"),
+        (lambda r: hexcal.calibrate(r, "/nonexistent/data.csv"), r"/nonexistent/data.csv"),
+        (lambda r: hexcal.calibrate(r, {"L1": [1.0]}, loss="l1"), r'loss: expected "huber" or "cauchy"'),
+        (lambda r: hexcal.calibrate(r, {"L1": [1.0]}, units="inch"), r"units: expected mm, cm or m"),
+        (lambda r: r.with_params({"a9.x": 1.0}), r"unknown parameter 'a9.x'"),
+        (lambda r: hexcal.Robot.from_toml("format = 3"), r"<robot>"),
+    ],
+)
+def test_errors_are_hexcal_errors(call, message):
+    with pytest.raises(hexcal.HexcalError, match=message):
+        call(hexcal.Robot.example())
+
+
+def test_unknown_parameter_pattern_is_the_cli_message(cell):
+    nominal = hexcal.Robot.load(cell / "nominal.toml")
+    with pytest.raises(hexcal.HexcalError, match=r"^--free: 'nope\*' matches no parameter name"):
+        hexcal.calibrate(nominal, cell / "data.csv", free=["nope*"])
+
+
+def test_too_few_poses_is_an_error_saying_how_many_more():
+    r = hexcal.Robot.example()
+    data = hexcal.simulate(r, hexcal.random_poses(r, 7, seed=1), method="m1", noise="none")
+    with pytest.raises(hexcal.HexcalError, match=r"add at least \d+ more pose"):
+        hexcal.calibrate(r, data, method="m1")
+
+
+def test_data_in_metres_read_as_mm_is_untrusted(cell):
+    pd = pytest.importorskip("pandas")
+    nominal = hexcal.Robot.load(cell / "nominal.toml")
+    frame = pd.read_csv(cell / "data.csv", comment="#")
+    for c in ("x", "y", "z"):
+        frame[c] = frame[c] / 1000.0
+    with pytest.warns(hexcal.HexcalWarning):
+        cal = hexcal.calibrate(nominal, frame, method="m1")
+    assert cal.status == "untrusted"
+    assert any("units" in w for w in cal.warnings)
+    # Declared, the same frame is right.
+    ok = hexcal.calibrate(nominal, frame, method="m1", units="m")
+    assert ok.status == "trusted"
+
+
+def test_fk_releases_the_gil():
+    """Two FK calls of one thread each, side by side, take about the time of
+    one (under 1.6x; 2x if the GIL were held)."""
+    if (os.cpu_count() or 1) < 2:
+        pytest.skip("needs two cores")
+    r = hexcal.Robot.example()
+    legs = r.ik(hexcal.random_poses(r, 2_000, seed=1))
+    legs = np.tile(legs, (100, 1))  # 200,000 rows
+    r.fk(legs[:1000], threads=1)
+    t = time.perf_counter()
+    r.fk(legs, threads=1)
+    one = time.perf_counter() - t
+    with ThreadPoolExecutor(2) as pool:
+        t = time.perf_counter()
+        list(pool.map(lambda _: r.fk(legs, threads=1), range(2)))
+        two = time.perf_counter() - t
+    assert two < 1.6 * one, (one, two)
+
+
+def test_readme_example_runs():
+    """The README's "From Python" example, as written."""
+    text = (ROOT / "README.md").read_text()
+    section = text.split("## From Python", 1)[1]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    lines = [l for l in code.splitlines() if l.strip()]
+    assert len(lines) <= 15, len(lines)
+    exec(compile(code, "README.md", "exec"), {})
