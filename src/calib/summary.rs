@@ -246,7 +246,7 @@ impl ParamFlag {
     /// The remark in words.
     pub fn text(self) -> &'static str {
         match self {
-            ParamFlag::StdExceedsChange => "standard deviation exceeds the deviation from nominal: not identifiable from this data",
+            ParamFlag::StdExceedsChange => "standard deviation exceeds the change from nominal: the data do not resolve the change",
             ParamFlag::SignUndetermined => "determined only up to its sign: the readings are even in it (free first U-joint axis)",
         }
     }
@@ -254,7 +254,7 @@ impl ParamFlag {
     /// The remark in a few words, for tables.
     pub fn short(self) -> &'static str {
         match self {
-            ParamFlag::StdExceedsChange => "std > |change|",
+            ParamFlag::StdExceedsChange => "std exceeds the change",
             ParamFlag::SignUndetermined => "sign undetermined",
         }
     }

@@ -3,7 +3,9 @@
 use super::{check_outputs, emit, load_method, load_robot, param_set, CliError, Outcome};
 use clap::{Args, ValueEnum};
 use hexcal::calib::summary::{ObservabilityReport, Provenance};
-use hexcal::calib::{calibrate, observe, CalibrationOptions, OutlierPolicy, Route};
+use hexcal::calib::{
+    calibrate, calibrate_observed, observe, CalibrationOptions, OutlierPolicy, Route,
+};
 use hexcal::io::robot_file::robot_to_toml;
 use hexcal::report::{self, html, terminal};
 use hexcal::sensors::NoiseModel;
@@ -164,6 +166,9 @@ impl ProblemArgs {
     }
 }
 
+/// Configurations above which `calibrate` shows its progress.
+const LARGE: usize = 10_000;
+
 /// `hexcal calibrate`
 #[derive(Args)]
 pub struct CalibrateArgs {
@@ -211,14 +216,24 @@ pub fn calibrate_cmd(a: CalibrateArgs) -> Result<Outcome, CliError> {
     o.restarts = a.restarts;
     o.seed = a.seed;
     o.lm.max_iterations = a.max_iterations;
-    eprintln!(
-        "hexcal: calibrating with {} on {} poses ...",
+    super::progress::info(&format!(
+        "calibrating with {} on {} poses ...",
         o.method.name,
         data.len()
-    );
+    ));
     let t0 = std::time::Instant::now();
-    let cal = calibrate(&robot, &data, &o)?;
-    eprintln!("hexcal: done in {:.3} s", t0.elapsed().as_secs_f64());
+    let cal = if data.len() > LARGE {
+        let progress = super::progress::Progress::new("calibrate");
+        calibrate_observed(
+            &robot,
+            &data,
+            &o,
+            &mut super::progress::LmProgress(&progress),
+        )?
+    } else {
+        calibrate(&robot, &data, &o)?
+    };
+    super::progress::info(&format!("done in {:.3} s", t0.elapsed().as_secs_f64()));
     let summary = cal.summary(&Provenance {
         seed: a.seed,
         robot: p.robot.display().to_string(),

@@ -7,7 +7,6 @@ use hexcal::io::{atomic::write_atomic, robot_file::robot_to_toml, table};
 use hexcal::report::{self, study as render};
 use hexcal::study::{self, Study, StudyOptions};
 use std::path::Path;
-use std::time::Instant;
 
 fn write(dir: &Path, name: &str, text: &str) -> Result<(), CliError> {
     write_atomic(&dir.join(name), text.as_bytes())?;
@@ -87,12 +86,14 @@ fn write_files(s: &Study, out: &Path) -> Result<(), CliError> {
 }
 
 pub fn run(seed: u64, out: &Path, candidates: usize) -> Result<(), CliError> {
-    let t0 = Instant::now();
     std::fs::create_dir_all(out)
         .map_err(|e| CliError(format!("{}: cannot create folder: {e}", out.display())))?;
-    let mut progress = |msg: &str| eprintln!("[{:6.2} s] {msg}", t0.elapsed().as_secs_f64());
-    let s = study::run(&StudyOptions { seed, candidates }, &mut progress)?;
+    let mut progress = super::progress::Progress::new("demo");
+    let s = study::run(&StudyOptions { seed, candidates }, &mut |msg| {
+        progress.step(msg)
+    })?;
     write_files(&s, out)?;
-    progress(&format!("wrote {}", out.join("report.html").display()));
+    progress.step(&format!("wrote {}", out.join("report.html").display()));
+    drop(progress);
     super::print(&render::terminal(&s, &out.display().to_string()))
 }

@@ -7,6 +7,7 @@ mod kin_cmds;
 mod method_cmd;
 mod new_robot_cmd;
 mod plan_cmd;
+pub mod progress;
 mod validate_cmd;
 
 use clap::{Parser, Subcommand};
@@ -18,6 +19,10 @@ use std::path::{Path, PathBuf};
 #[derive(Parser)]
 #[command(name = "hexcal", version, about, long_about = None)]
 pub struct Cli {
+    /// No progress or informational lines on stderr (warnings and errors
+    /// are still printed).
+    #[arg(long, global = true)]
+    quiet: bool,
     #[command(subcommand)]
     command: Command,
 }
@@ -231,6 +236,7 @@ impl<E: std::error::Error> From<E> for CliError {
 /// Parse the arguments, run the command, return the exit status.
 pub fn run() -> i32 {
     let cli = Cli::parse();
+    progress::set_quiet(cli.quiet);
     let done = |r: Result<(), CliError>| r.map(|()| Outcome::Trusted);
     let result = match cli.command {
         Command::ExampleRobot(a) => done(kin_cmds::example_robot(a)),

@@ -69,10 +69,9 @@ pub fn plan_cmd(a: PlanArgs) -> Result<(), CliError> {
     }
     o.stroke_margin = a.margin / 100.0;
     o.angle_margin = a.angle_margin.to_radians();
-    let t0 = std::time::Instant::now();
-    let p = plan(&robot, &o, &mut |msg| {
-        eprintln!("[{:6.2} s] {msg}", t0.elapsed().as_secs_f64())
-    })?;
+    let mut progress = super::progress::Progress::new("plan");
+    let p = plan(&robot, &o, &mut |msg| progress.step(msg))?;
+    drop(progress);
     let med = |v: &mut Vec<f64>| {
         v.sort_by(|a, b| a.total_cmp(b));
         v[v.len() / 2]

@@ -57,14 +57,22 @@ pub struct Page {
 const STYLE: &str = "body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}\
 table{border-collapse:collapse;margin:1em 0;font-size:0.9em}td,th{border:1px solid #ccc;padding:2px 8px;text-align:right}\
 th{background:#f0f0f0}td.l,th.l{text-align:left}.flag{color:#b00;font-weight:bold}figure{margin:1em 0}\
-.plot svg{max-width:100%;height:auto;border:1px solid #ddd}code{background:#f4f4f4;padding:0 3px}";
+.plot svg{max-width:100%;height:auto;border:1px solid #ddd}.warnings{border:2px solid #b00;padding:0 1em;margin:1em 0}code{background:#f4f4f4;padding:0 3px}";
 
 /// Script run on load: counts the plots that were laid out with a
-/// non-empty size and records the count (and any error) on the body, so
-/// a headless browser can check that the report rendered.
-const CHECK: &str = "window.addEventListener('load',function(){try{var n=0;\
-document.querySelectorAll('.plot svg').forEach(function(s){var b=s.getBBox();if(b.width>0&&b.height>0)n++;});\
-document.body.setAttribute('data-plots-rendered',String(n));}catch(e){document.body.setAttribute('data-error',String(e));}});";
+/// non-empty size and records the count on the body, with an error for a
+/// plot narrower than 900 px, text below 11 px or overlapping labels, so
+/// a headless browser can check that the report rendered readably.
+const CHECK: &str = "window.addEventListener('load',function(){try{var n=0,bad=[];\
+document.querySelectorAll('.plot svg').forEach(function(s,k){var b=s.getBBox();if(b.width>0&&b.height>0)n++;\
+if(parseFloat(s.getAttribute('width'))<900)bad.push('plot '+(k+1)+' narrower than 900 px');\
+var t=Array.prototype.slice.call(s.querySelectorAll('text')).filter(function(e){return e.textContent.trim().length>0;});\
+var r=t.map(function(e){if(parseFloat(getComputedStyle(e).fontSize)<11)bad.push('plot '+(k+1)+': text \"'+e.textContent.trim()+'\" below 11 px');return e.getBoundingClientRect();});\
+for(var i=0;i<r.length;i++)for(var j=i+1;j<r.length;j++){var a=r[i],c=r[j];\
+var w=Math.min(a.right,c.right)-Math.max(a.left,c.left),h=Math.min(a.bottom,c.bottom)-Math.max(a.top,c.top);\
+if(w>1&&h>1)bad.push('plot '+(k+1)+': labels \"'+t[i].textContent.trim()+'\" and \"'+t[j].textContent.trim()+'\" overlap');}});\
+document.body.setAttribute('data-plots-rendered',String(n));\
+if(bad.length)document.body.setAttribute('data-error',bad.join('; '));}catch(e){document.body.setAttribute('data-error',String(e));}});";
 
 impl Page {
     /// A new page.
@@ -179,6 +187,7 @@ pub fn calibration_section(page: &mut Page, name: &str, cal: &CalibrationSummary
         cal.rms_residual_mm,
         cal.s2,
     ));
+    warnings_list(page, cal);
     let o = &cal.observability;
     page.p(&format!(
         "Observability: rank {} of {} unknowns; condition number {:.3e}; Borm-Menq O1 {:.3e}; noise amplification O4 {:.3e}.",
@@ -218,17 +227,66 @@ pub fn calibration_section(page: &mut Page, name: &str, cal: &CalibrationSummary
     );
 }
 
+/// The sanity gates that failed, with their likely causes and advice.
+fn warnings_list(page: &mut Page, cal: &CalibrationSummary) {
+    if cal.warnings.is_empty() {
+        page.p("Sanity gates: all passed.");
+        return;
+    }
+    page.body.push_str("<div class=\"warnings\"><p class=\"flag\">Do not trust this result without checking:</p><ul>");
+    for w in cal.warnings {
+        let causes: Vec<&str> = w.likely_causes.iter().map(|c| c.text()).collect();
+        let _ = write!(
+            page.body,
+            "<li><span class=\"flag\">{}</span>",
+            esc(&w.message)
+        );
+        if !causes.is_empty() {
+            let _ = write!(page.body, "<br>likely causes: {}", esc(&causes.join("; ")));
+        }
+        for a in &w.advice {
+            let _ = write!(page.body, "<br>{}", esc(a));
+        }
+        page.body.push_str("</li>");
+    }
+    page.body.push_str("</ul></div>\n");
+}
+
+/// How a parameter took part, in words.
+fn status_text(s: crate::calib::ParamStatus) -> &'static str {
+    use crate::calib::ParamStatus;
+    match s {
+        ParamStatus::Identified => "identified",
+        ParamStatus::GaugeFixed => "fixed by the gauge",
+        ParamStatus::Held => "held (not an unknown)",
+        ParamStatus::Dependent => "held: not identifiable from this data",
+    }
+}
+
+/// Every parameter with its status; a standard deviation only where the
+/// parameter was identified.
 fn parameter_table(page: &mut Page, cal: &CalibrationSummary) {
+    use crate::calib::ParamStatus;
     let rows: Vec<Vec<Cell>> = cal
-        .identified_parameters()
+        .parameters
+        .iter()
         .map(|p| {
+            let identified = p.param_status == ParamStatus::Identified;
             vec![
                 Cell::text(&p.name),
                 Cell::text(p.unit),
                 Cell::text(&fmt(p.nominal)),
                 Cell::text(&fmt(p.value)),
                 Cell::text(&fmt(p.value - p.nominal)),
-                Cell::text(&fmt(p.std)),
+                Cell::text(&if identified {
+                    fmt(p.std)
+                } else {
+                    String::new()
+                }),
+                match p.param_status {
+                    ParamStatus::Dependent => Cell::flag(status_text(p.param_status)),
+                    s => Cell::text(status_text(s)),
+                },
                 match p.flag_kind {
                     Some(f) => Cell::flag(f.short()),
                     None => Cell::text(""),
@@ -244,7 +302,8 @@ fn parameter_table(page: &mut Page, cal: &CalibrationSummary) {
             "calibrated",
             "change",
             "std",
-            "flag",
+            "status",
+            "remark",
         ],
         &rows,
     );
@@ -368,6 +427,16 @@ pub fn validation_section(page: &mut Page, name: &str, c: &Comparison) {
         ),
         "Orientation error.",
     );
+    axis_plot(page, c);
+    let map: Vec<(f64, f64, f64)> = c
+        .poses
+        .iter()
+        .map(|(_, a)| (a.measured.p.x, a.measured.p.y, a.pose.position))
+        .collect();
+    page.plot(
+        &plots::error_map("position error after calibration over the workspace", &map, "mm"),
+        "Each validation pose at its measured position (top view), coloured by the calibrated robot's position error.",
+    );
     let rows: Vec<Vec<Cell>> = c
         .poses
         .iter()
@@ -396,5 +465,34 @@ pub fn validation_section(page: &mut Page, name: &str, c: &Comparison) {
             "improvement orientation",
         ],
         &rows,
+    );
+}
+
+/// RMS error per axis, before and after.
+fn axis_plot(page: &mut Page, c: &Comparison) {
+    let rms = |after: bool| -> Vec<f64> {
+        let st = c.stats(after);
+        let (p, o) = (&st.position_mm, &st.orientation_deg);
+        vec![p.x.rms, p.y.rms, p.z.rms, o.x.rms, o.y.rms, o.z.rms]
+    };
+    let groups: Vec<String> = [
+        "x (mm)",
+        "y (mm)",
+        "z (mm)",
+        "about x (deg)",
+        "about y (deg)",
+        "about z (deg)",
+    ]
+    .iter()
+    .map(|g| g.to_string())
+    .collect();
+    page.plot(
+        &plots::bars(
+            "RMS error per axis",
+            "RMS error (mm, deg)",
+            &groups,
+            &[("before".into(), rms(false)), ("after".into(), rms(true))],
+        ),
+        "Root-mean-square position error along each base axis (mm) and orientation error about it (deg), before and after calibration.",
     );
 }

@@ -103,7 +103,7 @@ fn parameters(c: &CalibrationSummary, s: &mut String) {
     if !flagged.is_empty() {
         let _ = writeln!(
             s,
-            "{} parameters have a standard deviation larger than their change from nominal (not identifiable from this data): {}",
+            "{} parameters have a standard deviation larger than their change from nominal (the data do not resolve their change): {}",
             flagged.len(),
             flagged.join(" ")
         );
