@@ -82,6 +82,23 @@ pub struct StudyOptions {
     pub seed: u64,
     /// Candidate poses for planning each method's 16 poses.
     pub candidates: usize,
+    /// Planning margin from each stroke end (fraction of the stroke).
+    pub stroke_margin: f64,
+    /// Planning margin from each joint-angle limit (rad).
+    pub angle_margin: f64,
+}
+
+impl StudyOptions {
+    /// Plan options for 16 poses of `calib`, with this study's candidates
+    /// and margins.
+    fn plan_options(&self, calib: CalibrationOptions, seed: u64) -> PlanOptions {
+        let mut po = PlanOptions::new(calib, 16);
+        po.candidates = self.candidates;
+        po.seed = seed;
+        po.stroke_margin = self.stroke_margin;
+        po.angle_margin = self.angle_margin;
+        po
+    }
 }
 
 /// One method's measurement campaign.
@@ -228,9 +245,10 @@ fn tracker_run(
             })
         })
         .collect();
-    let mut po = PlanOptions::new(CalibrationOptions::for_spec(method.clone()), 16);
-    po.candidates = opts.candidates;
-    po.seed = opts.seed.wrapping_add(30 + k as u64);
+    let po = opts.plan_options(
+        CalibrationOptions::for_spec(method.clone()),
+        opts.seed.wrapping_add(30 + k as u64),
+    );
     let planned = plan(&nom, &po, &mut |_| {})?;
     let kin = Kinematics::new(&act);
     let mut srng = sim::rng(opts.seed.wrapping_add(50 + k as u64));
@@ -378,9 +396,10 @@ fn campaigns(
 ) -> Result<Vec<Campaign>, StudyError> {
     let mut out = Vec::new();
     for (k, m) in [Method::M1, Method::M2, Method::M3].into_iter().enumerate() {
-        let mut po = PlanOptions::new(CalibrationOptions::new(m), 16);
-        po.candidates = opts.candidates;
-        po.seed = opts.seed.wrapping_add(10 + k as u64);
+        let po = opts.plan_options(
+            CalibrationOptions::new(m),
+            opts.seed.wrapping_add(10 + k as u64),
+        );
         let p = plan(nominal, &po, &mut |_| {})?;
         let name = format!("data-{}.csv", m.name());
         let mut c = simulated(

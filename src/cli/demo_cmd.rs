@@ -85,13 +85,11 @@ fn write_files(s: &Study, out: &Path) -> Result<(), CliError> {
     write(out, "report.html", &render::page(s))
 }
 
-pub fn run(seed: u64, out: &Path, candidates: usize) -> Result<(), CliError> {
+pub fn run(opts: &StudyOptions, out: &Path) -> Result<(), CliError> {
     std::fs::create_dir_all(out)
         .map_err(|e| CliError(format!("{}: cannot create folder: {e}", out.display())))?;
     let mut progress = super::progress::Progress::new("demo");
-    let s = study::run(&StudyOptions { seed, candidates }, &mut |msg| {
-        progress.step(msg)
-    })?;
+    let s = study::run(opts, &mut |msg| progress.step(msg))?;
     write_files(&s, out)?;
     progress.step(&format!("wrote {}", out.join("report.html").display()));
     drop(progress);

@@ -427,8 +427,27 @@ pub struct DemoArgs {
     /// Candidate poses for planning each method's 16 poses.
     #[arg(long, default_value_t = 10_000)]
     candidates: usize,
+    /// Planning margin from each stroke end, % of the stroke (as `plan --margin`).
+    #[arg(long, default_value_t = 2.0)]
+    margin: f64,
+    /// Planning margin from each joint limit, deg (as `plan --angle-margin`).
+    #[arg(long, default_value_t = 0.5)]
+    angle_margin: f64,
 }
 
 pub fn demo(a: DemoArgs) -> Result<(), CliError> {
-    crate::cli::demo_cmd::run(a.seed, &a.out, a.candidates)
+    for (flag, v) in [("--margin", a.margin), ("--angle-margin", a.angle_margin)] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(CliError(format!(
+                "{flag}: expected a finite number >= 0, found {v}"
+            )));
+        }
+    }
+    let opts = hexcal::study::StudyOptions {
+        seed: a.seed,
+        candidates: a.candidates,
+        stroke_margin: a.margin / 100.0,
+        angle_margin: a.angle_margin.to_radians(),
+    };
+    crate::cli::demo_cmd::run(&opts, &a.out)
 }
