@@ -16,15 +16,9 @@ fn peak_rss_mib() -> f64 {
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let method = match args.get(1).map(String::as_str) {
-        Some("m1") => Method::M1,
-        Some("m2") => Method::M2,
-        Some("m2-distance") => Method::M2Distance,
-        Some("m3") => Method::M3,
-        _ => {
-            eprintln!("usage: scale m1|m2|m2-distance|m3 POSES");
-            std::process::exit(2);
-        }
+    let Some(method) = args.get(1).and_then(|s| s.parse::<Method>().ok()) else {
+        eprintln!("usage: scale m1|m2|m2-distance|m3 POSES");
+        std::process::exit(2);
     };
     let n: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(100_000);
     let nominal = example_robot();

@@ -242,16 +242,10 @@ impl ConfigWork {
     pub fn whiten_group(&mut self, g: usize, w: &[f64]) {
         let grp = self.groups[g].clone();
         let n = grp.rows;
-        let mix = |v: &mut [f64], stride: usize, cols: usize| {
-            let mut out = [0.0; 9];
-            for c in 0..cols {
-                for a in 0..n {
-                    out[a] = (0..n).map(|b| w[a * n + b] * v[b * stride + c]).sum();
-                }
-                for a in 0..n {
-                    v[a * stride + c] = out[a];
-                }
-            }
+        let mix = |v: &mut [f64], stride: usize, cols: usize| match n {
+            3 => mix_rows::<3>(w, v, stride, cols),
+            6 => mix_rows::<6>(w, v, stride, cols),
+            _ => mix_rows_any(n, w, v, stride, cols),
         };
         assert!(n <= 9, "whitening groups have at most 9 rows");
         if (0..n * n).all(|x| x / n == x % n || w[x] == 0.0) {
@@ -312,6 +306,41 @@ impl ConfigWork {
     /// The sum of squared whitened residuals.
     pub fn sum_squares(&self) -> f64 {
         self.r.iter().map(|r| r * r).sum()
+    }
+}
+
+/// `v <- W v` for the `N` rows of `v` (row stride `stride`, `cols`
+/// columns), `W` row-major `N x N`; fixed-size so that it unrolls. The
+/// sums run in the same order as [`mix_rows_any`], so both give the same
+/// bits.
+fn mix_rows<const N: usize>(w: &[f64], v: &mut [f64], stride: usize, cols: usize) {
+    let w: [[f64; N]; N] = std::array::from_fn(|a| std::array::from_fn(|b| w[a * N + b]));
+    for c in 0..cols {
+        let x: [f64; N] = std::array::from_fn(|b| v[b * stride + c]);
+        for a in 0..N {
+            let mut acc = 0.0;
+            for b in 0..N {
+                acc += w[a][b] * x[b];
+            }
+            v[a * stride + c] = acc;
+        }
+    }
+}
+
+/// [`mix_rows`] for any `n <= 9`.
+fn mix_rows_any(n: usize, w: &[f64], v: &mut [f64], stride: usize, cols: usize) {
+    let mut out = [0.0; 9];
+    for c in 0..cols {
+        for a in 0..n {
+            let mut acc = 0.0;
+            for b in 0..n {
+                acc += w[a * n + b] * v[b * stride + c];
+            }
+            out[a] = acc;
+        }
+        for a in 0..n {
+            v[a * stride + c] = out[a];
+        }
     }
 }
 
