@@ -249,11 +249,7 @@ pub fn calibrate_cmd(a: CalibrateArgs) -> Result<Outcome, CliError> {
     );
     emit(&out, &inputs, &text)?;
     if let Some(rp) = &a.report {
-        emit(
-            &Some(rp.clone()),
-            &inputs,
-            &report::calibration_json(&summary),
-        )?;
+        super::emit_json(rp, &inputs, &summary)?;
     }
     if let Some(hp) = &a.html {
         let name = &cal.method.name;

@@ -393,6 +393,17 @@ pub fn emit(out: &Option<PathBuf>, inputs: &[(&str, &Path)], text: &str) -> Resu
     }
 }
 
+/// A JSON report to `path` (atomically, never over an input), streamed.
+pub fn emit_json<T: serde::Serialize>(
+    path: &Path,
+    inputs: &[(&str, &Path)],
+    value: &T,
+) -> Result<(), CliError> {
+    atomic::check_not_input(path, inputs)?;
+    atomic::write_atomic_streamed(path, |w| hexcal::report::write_json(w, value))?;
+    Ok(())
+}
+
 /// [`emit`] for a text made of parts (formatted in parallel), written in
 /// order without joining them.
 pub fn emit_parts(

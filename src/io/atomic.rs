@@ -57,6 +57,26 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), FileError> {
 /// Write the concatenation of `parts` to `path` through a temporary file
 /// and a rename.
 pub fn write_atomic_parts(path: &Path, parts: &[&[u8]]) -> Result<(), FileError> {
+    let size: usize = parts.iter().map(|p| p.len()).sum();
+    write_atomic_with(path, size.clamp(8192, 1 << 20), |f| {
+        parts.iter().try_for_each(|p| f.write_all(p))
+    })
+}
+
+/// Write to `path` through a temporary file and a rename, streaming what
+/// `write` produces (a large report is never held as text).
+pub fn write_atomic_streamed(
+    path: &Path,
+    write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+) -> Result<(), FileError> {
+    write_atomic_with(path, 1 << 16, |f| write(f))
+}
+
+fn write_atomic_with(
+    path: &Path,
+    buffer: usize,
+    write: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>,
+) -> Result<(), FileError> {
     let err = |source| FileError::Write {
         path: path.display().to_string(),
         source,
@@ -71,14 +91,8 @@ pub fn write_atomic_parts(path: &Path, parts: &[&[u8]]) -> Result<(), FileError>
         .unwrap_or_else(|| "out".into());
     let tmp = dir.join(format!(".{name}.hexcal-tmp-{}", std::process::id()));
     let result = (|| {
-        let size: usize = parts.iter().map(|p| p.len()).sum();
-        let mut f = std::io::BufWriter::with_capacity(
-            size.clamp(8192, 1 << 20),
-            std::fs::File::create(&tmp)?,
-        );
-        for p in parts {
-            f.write_all(p)?;
-        }
+        let mut f = std::io::BufWriter::with_capacity(buffer, std::fs::File::create(&tmp)?);
+        write(&mut f)?;
         // No fsync: the rename makes the write atomic for every reader and
         // against an interrupted run; flushing to the disk (1 to 2 ms, more
         // than a small calibration) guards only against a power cut.
