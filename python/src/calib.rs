@@ -47,41 +47,36 @@ pub struct Sigmas {
 impl Sigmas {
     /// Apply the overrides (mm, deg); zero only when `allow_zero`.
     fn apply(&self, n: &mut NoiseModel, allow_zero: bool) -> PyResult<()> {
-        if let Some(name) = &self.device {
-            let d = [Device::Cmm, Device::LaserTracker, Device::Mocap]
-                .into_iter()
-                .find(|d| d.name() == name)
-                .ok_or_else(|| {
-                    py_err(format!(
-                        "device: expected \"cmm\", \"laser-tracker\" or \"mocap\", found \"{name}\""
-                    ))
-                })?;
-            n.device_point = d.point_sigma();
-            n.point = d.point_sigma();
-            n.device = Some(d);
-        }
-        for (name, v, slot, k) in [
-            ("sigma_leg", self.leg, &mut n.leg, 1.0),
-            (
-                "sigma_encoder",
-                self.encoder,
-                &mut n.encoder,
-                1f64.to_radians(),
+        use hexcal::sensors::{Sigma, SigmaOverrides};
+        let device = match &self.device {
+            None => None,
+            Some(name) => Some(
+                [Device::Cmm, Device::LaserTracker, Device::Mocap]
+                    .into_iter()
+                    .find(|d| d.name() == name)
+                    .ok_or_else(|| {
+                        py_err(format!(
+                            "device: expected \"cmm\", \"laser-tracker\" or \"mocap\", found \"{name}\""
+                        ))
+                    })?,
             ),
-            ("sigma_device", self.device_sigma, &mut n.device_point, 1.0),
-            ("sigma_point", self.point, &mut n.point, 1.0),
-        ] {
-            if let Some(v) = v {
-                if !(v.is_finite() && (v > 0.0 || (allow_zero && v == 0.0))) {
-                    let bound = if allow_zero { ">= 0" } else { "> 0" };
-                    return Err(py_err(format!(
-                        "{name}: expected a finite standard deviation {bound}, found {v}"
-                    )));
-                }
-                *slot = v * k;
-            }
-        }
-        Ok(())
+        };
+        let o = SigmaOverrides {
+            device,
+            leg: self.leg,
+            encoder: self.encoder,
+            device_point: self.device_sigma,
+            point: self.point,
+        };
+        o.apply(n, allow_zero).map_err(|e| {
+            let name = match e.which {
+                Sigma::Leg => "sigma_leg",
+                Sigma::Encoder => "sigma_encoder",
+                Sigma::DevicePoint => "sigma_device",
+                Sigma::Point => "sigma_point",
+            };
+            py_err(format!("{name}: {e}"))
+        })
     }
 }
 

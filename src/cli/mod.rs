@@ -189,38 +189,23 @@ impl SigmaArgs {
         n: &mut hexcal::sensors::NoiseModel,
         allow_zero: bool,
     ) -> Result<(), CliError> {
-        if let Some(d) = self.device {
-            n.device_point = d.point_sigma();
-            n.point = d.point_sigma();
-            n.device = Some(d);
-        }
-        for (name, v, slot, to_internal) in [
-            ("--sigma-leg", self.sigma_leg, &mut n.leg, 1.0),
-            (
-                "--sigma-encoder",
-                self.sigma_encoder,
-                &mut n.encoder,
-                1f64.to_radians(),
-            ),
-            (
-                "--sigma-device",
-                self.sigma_device,
-                &mut n.device_point,
-                1.0,
-            ),
-            ("--sigma-point", self.sigma_point, &mut n.point, 1.0),
-        ] {
-            if let Some(v) = v {
-                if !(v.is_finite() && (v > 0.0 || (allow_zero && v == 0.0))) {
-                    let bound = if allow_zero { ">= 0" } else { "> 0" };
-                    return Err(CliError(format!(
-                        "{name}: expected a finite standard deviation {bound}, found {v}"
-                    )));
-                }
-                *slot = v * to_internal;
-            }
-        }
-        Ok(())
+        use hexcal::sensors::{Sigma, SigmaOverrides};
+        let o = SigmaOverrides {
+            device: self.device,
+            leg: self.sigma_leg,
+            encoder: self.sigma_encoder,
+            device_point: self.sigma_device,
+            point: self.sigma_point,
+        };
+        o.apply(n, allow_zero).map_err(|e| {
+            let flag = match e.which {
+                Sigma::Leg => "--sigma-leg",
+                Sigma::Encoder => "--sigma-encoder",
+                Sigma::DevicePoint => "--sigma-device",
+                Sigma::Point => "--sigma-point",
+            };
+            CliError(format!("{flag}: {e}"))
+        })
     }
 }
 

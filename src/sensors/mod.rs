@@ -5,7 +5,7 @@
 
 pub mod noise;
 
-pub use noise::{Device, DevicePoseNoise, NoiseModel};
+pub use noise::{BadSigma, Device, DevicePoseNoise, NoiseModel, Sigma, SigmaOverrides};
 
 use crate::kinematics::Readings;
 use crate::robot::SensorMaps;

@@ -169,3 +169,85 @@ mod tests {
         assert!((d.rotation[2] - s2 / (3.0 * r2)).abs() < 1e-20);
     }
 }
+
+/// User overrides of a noise model: a device preset, then standard
+/// deviations (mm; the encoder's in deg), as `--device` and `--sigma-*`
+/// give them.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SigmaOverrides {
+    /// Device preset (sets the device and point accuracies).
+    pub device: Option<Device>,
+    /// Leg sensor (sensor units; mm for gain 1).
+    pub leg: Option<f64>,
+    /// Encoders (deg).
+    pub encoder: Option<f64>,
+    /// Pose device, per target-point coordinate (mm).
+    pub device_point: Option<f64>,
+    /// Position-only device, per point coordinate (mm).
+    pub point: Option<f64>,
+}
+
+/// Which standard deviation an override sets.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Sigma {
+    /// The leg sensor's.
+    Leg,
+    /// The encoders'.
+    Encoder,
+    /// The pose device's.
+    DevicePoint,
+    /// The position-only device's.
+    Point,
+}
+
+/// An override that is not a usable standard deviation.
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+#[error("expected a finite standard deviation {}, found {value}", if *allow_zero { ">= 0" } else { "> 0" })]
+pub struct BadSigma {
+    /// Which one.
+    pub which: Sigma,
+    /// The value given.
+    pub value: f64,
+    /// Whether zero was allowed.
+    pub allow_zero: bool,
+}
+
+impl SigmaOverrides {
+    /// Apply the preset, then the values; zero is accepted only when
+    /// `allow_zero` (exact simulated readings, never as weights).
+    pub fn apply(&self, n: &mut NoiseModel, allow_zero: bool) -> Result<(), BadSigma> {
+        if let Some(d) = self.device {
+            n.device_point = d.point_sigma();
+            n.point = d.point_sigma();
+            n.device = Some(d);
+        }
+        for (which, v, slot, to_internal) in [
+            (Sigma::Leg, self.leg, &mut n.leg, 1.0),
+            (
+                Sigma::Encoder,
+                self.encoder,
+                &mut n.encoder,
+                1f64.to_radians(),
+            ),
+            (
+                Sigma::DevicePoint,
+                self.device_point,
+                &mut n.device_point,
+                1.0,
+            ),
+            (Sigma::Point, self.point, &mut n.point, 1.0),
+        ] {
+            if let Some(value) = v {
+                if !(value.is_finite() && (value > 0.0 || (allow_zero && value == 0.0))) {
+                    return Err(BadSigma {
+                        which,
+                        value,
+                        allow_zero,
+                    });
+                }
+                *slot = value * to_internal;
+            }
+        }
+        Ok(())
+    }
+}
