@@ -552,3 +552,57 @@ fn rejection_and_prior_files() {
         &["bad-prior.toml:2:", "'a9.z' matches no parameter name"],
     );
 }
+
+/// Progress goes to stderr as timestamped steps when stderr is not a
+/// terminal (a spinner on one), and `--quiet` silences it and the
+/// informational lines, but never a warning.
+#[test]
+fn progress_lines_and_quiet() {
+    let d = calibration_campaign("progress");
+    let plan = |extra: &[&str]| {
+        let mut args = vec![
+            "plan",
+            "--robot",
+            "nom.toml",
+            "--method",
+            "m1",
+            "--count",
+            "8",
+            "--candidates",
+            "300",
+            "--out",
+            "planned.csv",
+        ];
+        args.extend_from_slice(extra);
+        let o = hexcal(&args, &d);
+        assert!(o.status.success(), "{}", stderr(&o));
+        stderr(&o)
+    };
+    let steps = |s: &str| {
+        s.lines()
+            .filter(|l| l.starts_with('[') && l.contains(" s] "))
+            .count()
+    };
+    assert!(steps(&plan(&[])) >= 2, "{}", plan(&[]));
+    assert_eq!(steps(&plan(&["--quiet"])), 0, "{}", plan(&["--quiet"]));
+    let calibrate = |extra: &[&str]| {
+        let mut args = vec![
+            "calibrate",
+            "--robot",
+            "nom.toml",
+            "--data",
+            "d.csv",
+            "--method",
+            "m1",
+            "--out",
+            "cal.toml",
+        ];
+        args.extend_from_slice(extra);
+        stderr(&hexcal(&args, &d))
+    };
+    assert!(calibrate(&[]).contains("hexcal: calibrating with M-I on 16 poses"));
+    assert!(!calibrate(&["--quiet"]).contains("calibrating"));
+    // Warnings stay: an unreachable --max-s2 fails the residual gate.
+    let quiet_bad = calibrate(&["--quiet", "--max-s2", "1e-12"]);
+    assert!(quiet_bad.contains("warning:"), "{quiet_bad}");
+}
