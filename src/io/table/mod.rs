@@ -358,20 +358,7 @@ fn read_blocks(
                 _ => continue, // a short read, or a line longer than a block
             }
         };
-        let parts = reader::rows_parallel(
-            &buf[..cut],
-            line,
-            &layout,
-            &conventions,
-            label,
-            |rows| {
-                let mut c = Columns::default();
-                c.lines.reserve_exact(rows);
-                c.reserve(&layout, rows);
-                c
-            },
-            |c, row| c.push(row, label),
-        )?;
+        let parts = column_parts(&buf[..cut], line, &layout, &conventions, label)?;
         line += memchr::memchr_iter(b'\n', &buf[..cut]).count();
         for p in parts {
             cols.append(p);
@@ -385,6 +372,31 @@ fn read_blocks(
         return Err(reader::no_rows(label));
     }
     Ok(dataset(label, layout, conventions, cols))
+}
+
+/// The typed columns of the plain rows in `bytes` (first line number
+/// `first_line`), parsed in parallel chunks, one part per chunk in order.
+fn column_parts(
+    bytes: &[u8],
+    first_line: usize,
+    layout: &header::Layout,
+    conventions: &Conventions,
+    label: &str,
+) -> Result<Vec<Columns>, FileError> {
+    reader::rows_parallel(
+        bytes,
+        first_line,
+        layout,
+        conventions,
+        label,
+        |rows| {
+            let mut c = Columns::default();
+            c.lines.reserve_exact(rows);
+            c.reserve(layout, rows);
+            c
+        },
+        |c, row| c.push(row, label),
+    )
 }
 
 /// Parse a measurement file held in memory: a plain file's rows in
@@ -401,20 +413,7 @@ pub fn parse_dataset_bytes(
     }
     let conventions = layout.conventions(label, opts)?;
     let (offset, first_line) = (lines.consumed(), lines.number() + 1);
-    let parts = reader::rows_parallel(
-        &bytes[offset..],
-        first_line,
-        &layout,
-        &conventions,
-        label,
-        |rows| {
-            let mut c = Columns::default();
-            c.lines.reserve_exact(rows);
-            c.reserve(&layout, rows);
-            c
-        },
-        |c, row| c.push(row, label),
-    )?;
+    let parts = column_parts(&bytes[offset..], first_line, &layout, &conventions, label)?;
     let mut cols = Columns::default();
     let rows: usize = parts.iter().map(|p| p.lines.len()).sum();
     if rows == 0 {
