@@ -290,6 +290,7 @@ impl<'p, P: LeastSquares + ?Sized> LevenbergMarquardt<'p, P> {
         let pred = self.predicted_reduction(&dx);
         let (accepted, done) = match self.evaluate(&xt) {
             Trial::Better(n) => (true, self.accept(xt, n, pred)),
+            Trial::Worse if self.model_converged() => (false, Some(Termination::CostConverged)),
             Trial::Worse => (false, self.increase_damping()),
             Trial::NotComputable => {
                 self.rejected += 1;
@@ -319,9 +320,24 @@ impl<'p, P: LeastSquares + ?Sized> LevenbergMarquardt<'p, P> {
         self.diag.iter().map(|d| 1.0 / d.sqrt()).collect()
     }
 
+    /// Whether no step can lower the cost by more than `ftol` of it: the
+    /// reduction of the quadratic model at its own minimum (the
+    /// Gauss-Newton step) is below `ftol * cost`. Asked after a rejected
+    /// trial, it ends the search where further damped trials could only
+    /// move the cost by its rounding (each trial costs a full pass).
+    fn model_converged(&self) -> bool {
+        self.step_with_damping(1e-12)
+            .is_some_and(|dx| self.predicted_reduction(&dx) <= self.opts.ftol * self.normal.cost)
+    }
+
     /// Solve `(A + mu D) dx = -g` in scaled variables and project onto the
     /// bounds; `None` when the damped matrix is not positive definite.
     fn damped_step(&self) -> Option<DVector<f64>> {
+        self.step_with_damping(self.mu)
+    }
+
+    /// [`Self::damped_step`] with damping `mu`.
+    fn step_with_damping(&self, mu: f64) -> Option<DVector<f64>> {
         let n = self.x.len();
         let s = self.scales();
         let (a, g) = (&self.normal.jtj, &self.normal.jtr);
@@ -330,7 +346,7 @@ impl<'p, P: LeastSquares + ?Sized> LevenbergMarquardt<'p, P> {
             for j in 0..n {
                 m[(i, j)] = a[(i, j)] * s[i] * s[j];
             }
-            m[(i, i)] += self.mu;
+            m[(i, i)] += mu;
         }
         let rhs = DVector::from_fn(n, |i, _| -g[i] * s[i]);
         let dy = m.cholesky()?.solve(&rhs);
