@@ -70,7 +70,11 @@ impl General<'_> {
             self.solve_unit(model, u, &mut st, work)?;
             st.stamp = model.stamp;
         }
-        Ok((st.poses[pos], st.locks.clone()))
+        let pose = match st.single {
+            Some(p) => p,
+            None => st.poses[pos],
+        };
+        Ok((pose, st.locks.clone()))
     }
 
     fn solve_unit(
@@ -80,28 +84,22 @@ impl General<'_> {
         st: &mut UnitState,
         work: &mut ConfigWork,
     ) -> Result<(), EvalFailure> {
-        let configs: Vec<usize> = match &self.experiments {
-            Some(e) => e.groups[u].clone(),
-            None => vec![u],
+        let Some(e) = &self.experiments else {
+            let x0 = st.single.unwrap_or_else(|| self.initial_pose(model, u));
+            st.single = Some(self.fit_config(model, u, x0, work)?);
+            return Ok(());
         };
+        let configs = &e.groups[u];
         if st.poses.len() != configs.len() {
             st.poses = configs
                 .iter()
                 .map(|&k| self.initial_pose(model, k))
                 .collect();
         }
-        match &self.experiments {
-            None => {
-                st.poses[0] = self.fit_config(model, configs[0], st.poses[0], work)?;
-            }
-            Some(e) => {
-                if st.locks.len() != e.slots {
-                    st.locks = self.initial_locks(model, &configs, &st.poses)?;
-                }
-                self.fit_experiment(model, &configs, st, work)?;
-            }
+        if st.locks.len() != e.slots {
+            st.locks = self.initial_locks(model, configs, &st.poses)?;
         }
-        Ok(())
+        self.fit_experiment(model, configs, st, work)
     }
 
     /// A first guess of configuration `k`'s pose from its readings: through

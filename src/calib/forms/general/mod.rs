@@ -48,6 +48,10 @@ enum RowKind {
 #[derive(Clone, Debug, Default)]
 struct UnitState {
     stamp: u64,
+    /// The pose of a unit of one configuration, held inline (no allocation
+    /// per configuration).
+    single: Option<Pose>,
+    /// The poses of an experiment's configurations.
     poses: Vec<Pose>,
     locks: Vec<f64>,
 }
