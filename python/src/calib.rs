@@ -316,16 +316,14 @@ impl PyCalibration {
     /// Write the HTML report (`hexcal calibrate --html`).
     fn to_html(&self, path: PathBuf) -> PyResult<()> {
         let summary = self.cal.summary(&self.provenance);
-        let name = &self.cal.method.name;
-        let mut page = html::Page::new(&format!(
-            "hexcal calibration: {name} on {}",
-            self.provenance.data
-        ));
-        html::robot_section(&mut page, &self.nominal, "Start robot");
-        html::calibration_section(&mut page, name, &summary);
-        html::cost_plot(&mut page, &[(name.clone(), summary.cost_history)]);
-        html::top_view(&mut page, &self.nominal, &self.cal.robot, name);
-        hexcal::io::atomic::write_atomic(&path, page.finish().as_bytes()).map_err(py_err)
+        let page = html::calibration_page(
+            &self.nominal,
+            &self.cal.robot,
+            &self.cal.method.name,
+            &self.provenance.data,
+            &summary,
+        );
+        hexcal::io::atomic::write_atomic(&path, page.as_bytes()).map_err(py_err)
     }
 }
 

@@ -252,16 +252,14 @@ pub fn calibrate_cmd(a: CalibrateArgs) -> Result<Outcome, CliError> {
         super::emit_json(rp, &inputs, &summary)?;
     }
     if let Some(hp) = &a.html {
-        let name = &cal.method.name;
-        let mut page = html::Page::new(&format!(
-            "hexcal calibration: {name} on {}",
-            a.data.display()
-        ));
-        html::robot_section(&mut page, &robot, "Start robot");
-        html::calibration_section(&mut page, name, &summary);
-        html::cost_plot(&mut page, &[(name.clone(), summary.cost_history)]);
-        html::top_view(&mut page, &robot, &cal.robot, name);
-        emit(&Some(hp.clone()), &inputs, &page.finish())?;
+        let page = html::calibration_page(
+            &robot,
+            &cal.robot,
+            &cal.method.name,
+            &a.data.display().to_string(),
+            &summary,
+        );
+        emit(&Some(hp.clone()), &inputs, &page)?;
     }
     super::print(&terminal::calibration(&summary))?;
     super::warn_gates(&cal.warnings);

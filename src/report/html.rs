@@ -362,6 +362,23 @@ fn prior_table(page: &mut Page, cal: &CalibrationSummary) {
     page.table(&["parameter", "prior std", "pull", "share", ""], &rows);
 }
 
+/// The page of one calibration (`calibrate --html`): the start robot, the
+/// calibration, its cost history and the top view of the attachment points.
+pub fn calibration_page(
+    start: &Robot,
+    calibrated: &Robot,
+    name: &str,
+    data: &str,
+    summary: &CalibrationSummary,
+) -> String {
+    let mut page = Page::new(&format!("hexcal calibration: {name} on {data}"));
+    robot_section(&mut page, start, "Start robot");
+    calibration_section(&mut page, name, summary);
+    cost_plot(&mut page, &[(name.to_string(), summary.cost_history)]);
+    top_view(&mut page, start, calibrated, name);
+    page.finish()
+}
+
 /// Cost histories of several calibrations on one plot.
 pub fn cost_plot(page: &mut Page, runs: &[(String, &[f64])]) {
     let series: Vec<(String, Vec<f64>)> =
