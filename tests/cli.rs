@@ -606,3 +606,79 @@ fn progress_lines_and_quiet() {
     let quiet_bad = calibrate(&["--quiet", "--max-s2", "1e-12"]);
     assert!(quiet_bad.contains("warning:"), "{quiet_bad}");
 }
+
+fn header(dir: &Path, file: &str) -> Vec<String> {
+    std::fs::read_to_string(dir.join(file))
+        .unwrap()
+        .lines()
+        .find(|l| !l.starts_with('#'))
+        .unwrap()
+        .split(',')
+        .map(String::from)
+        .collect()
+}
+
+/// `ik --rotation` adds the device's reading in the writer's conventions:
+/// the same legs and device columns as `simulate --noise none` writes with
+/// the same options (to 1e-9), so the file is a noise-free measurement file.
+#[test]
+fn ik_with_rotation_writes_the_device_reading() {
+    let d = calibration_campaign("ik-rotation");
+    for (cmd, out) in [("ik", "ik.csv"), ("simulate", "sim.csv")] {
+        let mut args = vec![
+            cmd,
+            "--robot",
+            "act.toml",
+            "--poses",
+            "p.csv",
+            "--rotation",
+            "quaternion",
+            "--units",
+            "m",
+            "--out",
+            out,
+        ];
+        if cmd == "simulate" {
+            args.extend(["--noise", "none"]);
+        }
+        let o = hexcal(&args, &d);
+        assert!(o.status.success(), "{cmd}: {}", stderr(&o));
+    }
+    let (hi, hs) = (header(&d, "ik.csv"), header(&d, "sim.csv"));
+    let (ri, rs) = (read_csv(&d, "ik.csv"), read_csv(&d, "sim.csv"));
+    assert_eq!(ri.len(), 16);
+    let mut compared = 0;
+    for name in ["L1", "L6", "x", "y", "z", "qw", "qx", "qy", "qz"] {
+        let (ci, cs) = (
+            hi.iter()
+                .position(|h| h == name)
+                .unwrap_or_else(|| panic!("ik lacks {name}")),
+            hs.iter().position(|h| h == name).unwrap(),
+        );
+        for (a, b) in ri.iter().zip(&rs) {
+            assert!(
+                (a[ci] - b[cs]).abs() < 1e-9,
+                "{name}: {} vs {}",
+                a[ci],
+                b[cs]
+            );
+            compared += 1;
+        }
+    }
+    assert_eq!(compared, 9 * 16);
+    // Without --rotation the columns are as before: no device columns.
+    let o = hexcal(
+        &[
+            "ik",
+            "--robot",
+            "act.toml",
+            "--poses",
+            "p.csv",
+            "--out",
+            "plain.csv",
+        ],
+        &d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!header(&d, "plain.csv").iter().any(|h| h == "x"));
+}

@@ -38,6 +38,11 @@ pub struct IkArgs {
     poses: PathBuf,
     #[command(flatten)]
     files: super::FileArgs,
+    /// Also write the device's reading at each pose (target frame b0 in
+    /// a0: x, y, z and these rotation columns), as a noise-free
+    /// measurement file has it.
+    #[command(flatten)]
+    rotation: super::RotationArg,
     /// Output file (default: stdout).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -51,11 +56,14 @@ pub fn ik(a: IkArgs) -> Result<(), CliError> {
     check_outputs(&[&a.out], &inputs)?;
     let robot = load_robot(&a.robot)?;
     let pf = super::load_poses(&a.poses, &a.files.read_inputs_of_writer())?;
-    let format = a.files.format(None);
+    let format = a.files.format(a.rotation.rotation);
     let kin = Kinematics::new(&robot);
     let mut header = leg_columns();
     header.extend(encoder_columns());
     header.extend(joint_columns());
+    if a.rotation.rotation.is_some() {
+        header.extend(format.columns());
+    }
     let mut rows = Vec::with_capacity(pf.poses.len());
     for (pose, line) in pf.poses.iter().zip(&pf.lines) {
         let j = kin.inverse_checked(pose).map_err(|e| {
@@ -72,6 +80,9 @@ pub fn ik(a: IkArgs) -> Result<(), CliError> {
             row.extend([q[0] * k, q[1] * k, q[2]]);
         }
         row.extend(j.sphere.iter().map(|s| s * k));
+        if a.rotation.rotation.is_some() {
+            format.cells(&kin.device_reading(pose), &mut row);
+        }
         rows.push(row);
     }
     let mut text = table::CsvText::new(None);
