@@ -1,27 +1,11 @@
 //! The command line on good and bad input: one-line errors naming the file,
 //! line and column or key, a non-zero exit status, and nothing written.
 
+mod common;
+use common::run::{hexcal, stderr, tmpdir};
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn hexcal(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_hexcal"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("run hexcal")
-}
-
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("hexcal-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+use std::process::Output;
 
 fn fails_with(o: &Output, parts: &[&str]) {
     assert!(

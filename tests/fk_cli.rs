@@ -2,27 +2,14 @@
 //! row, or tracking the previous row's solution; rows ending in another
 //! assembly mode than their start are flagged in a column and a warning.
 
+mod common;
+use common::run::{hexcal, tmpdir};
+
 use hexcal::io::table::{parse_poses, poses_to_csv, ReadOptions};
 use hexcal::kinematics::{fk, Kinematics};
 use hexcal::robot::{example_robot, Pose};
 use nalgebra::Vector3;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn hexcal(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_hexcal"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("run hexcal")
-}
-
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("hexcal-fk-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+use std::process::Output;
 
 fn ok(o: &Output) -> String {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

@@ -5,20 +5,11 @@
 //! degrees of freedom exits 2 with nothing written; a closed stdout and
 //! CRLF files are handled.
 
+mod common;
+use common::run::{hexcal, stderr};
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
-
-fn hexcal(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_hexcal"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("run hexcal")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
 
 /// A folder with a nominal robot, an actual one, 30 poses and M-I data.
 fn campaign(name: &str) -> PathBuf {

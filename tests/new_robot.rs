@@ -2,24 +2,11 @@
 //! `hexcal example-robot` to 1e-9; explicit angles equal pairs; leg frames
 //! that do not point along the legs at home are named in a warning.
 
+mod common;
+use common::run::{hexcal, tmpdir};
+
 use hexcal::io::robot_file::read_robot;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn hexcal(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_hexcal"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("run hexcal")
-}
-
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("hexcal-newrobot-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+use std::process::Output;
 
 fn ok(o: &Output) {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

@@ -1,6 +1,8 @@
 //! Shared helpers of the integration tests: simulated campaigns.
 #![allow(dead_code)]
 
+pub mod run;
+
 use hexcal::io::table::Dataset;
 use hexcal::kinematics::Kinematics;
 use hexcal::params::{match_params, N_PARAMS};
