@@ -414,26 +414,22 @@ pub fn validate(
     angles: Option<&str>,
     euler: Option<&str>,
 ) -> PyResult<String> {
-    use hexcal::validate::{compare, reidentify_targets as reidentify};
     let opts = read_options(units, angles, euler)?;
     let (data, _) = dataset(&nominal.robot, DataSource::from_py(path, columns)?, &opts)?;
     let (n, c) = (&nominal.robot, &calibrated.robot);
-    py.detach(|| {
-        let carried = compare(n, c, &data).map_err(py_err)?;
-        let mut report = serde_json::json!({
-            "format": "hexcal-report/1",
-            "command": "validate",
-            "carried_over": validation::comparison_report(&carried, "carried over"),
-        });
-        if reidentify_targets {
-            let w = Some(NoiseModel::paper());
-            let n2 = reidentify(n, &data, w).map_err(py_err)?;
-            let c2 = reidentify(c, &data, w).map_err(py_err)?;
-            let re = compare(&n2, &c2, &data).map_err(py_err)?;
-            report["targets_reidentified"] =
-                serde_json::to_value(validation::comparison_report(&re, "re-identified"))
-                    .map_err(py_err)?;
-        }
-        Ok(hexcal::report::json_text(&report))
-    })
+    let weights = reidentify_targets.then_some(Some(NoiseModel::paper()));
+    let (carried, reidentified) = py
+        .detach(|| hexcal::validate::comparisons(n, c, &data, weights))
+        .map_err(py_err)?;
+    let mut report = serde_json::json!({
+        "format": "hexcal-report/1",
+        "command": "validate",
+        "carried_over": validation::comparison_report(&carried, "carried over"),
+    });
+    if let Some(re) = &reidentified {
+        report["targets_reidentified"] =
+            serde_json::to_value(validation::comparison_report(re, "re-identified"))
+                .map_err(py_err)?;
+    }
+    Ok(hexcal::report::json_text(&report))
 }

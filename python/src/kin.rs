@@ -160,14 +160,21 @@ fn fk_nan(
             })
             .collect();
     }
+    // Home is prepared (its Jacobian factorised) once for every row.
+    let home = fk::Prepared::new(kin, &kin.home).ok();
     let chunks = hexcal::parallel::chunks(legs.len(), 8192);
     let parts = hexcal::parallel::run_chunks(&chunks, |range| {
         Ok::<_, std::convert::Infallible>(
             range
                 .map(|row| {
-                    let start = starts.map_or(kin.home, |s| s[row]);
-                    fk::newton(kin, &legs[row], &start, opts)
-                        .map_or([f64::NAN; 6], |s| s.pose.to_file_row())
+                    let sol = match (starts, &home) {
+                        (Some(s), _) => fk::newton(kin, &legs[row], &s[row], opts),
+                        (None, Some(h)) => {
+                            fk::newton_from(kin, &legs[row], h, opts).map(|(s, _)| s)
+                        }
+                        (None, None) => fk::newton(kin, &legs[row], &kin.home, opts),
+                    };
+                    sol.map_or([f64::NAN; 6], |s| s.pose.to_file_row())
                 })
                 .collect::<Vec<_>>(),
         )

@@ -4,7 +4,7 @@ use super::calib_cmds::WeightsArg;
 use super::{check_outputs, emit, load_robot, CliError};
 use clap::Args;
 use hexcal::report::validation;
-use hexcal::validate::{compare, reidentify_targets};
+use hexcal::validate::comparisons;
 use serde_json::json;
 use std::path::PathBuf;
 
@@ -83,7 +83,15 @@ pub fn validate_cmd(a: ValidateArgs) -> Result<(), CliError> {
     let calibrated = load_robot(&a.calibrated)?;
     let data = super::load_data(&nominal, &a.data, &a.files.read())?;
     let (reid, why) = reidentify(&a, &calibrated)?;
-    let carried = compare(&nominal, &calibrated, &data)?;
+    if let (true, Some(why)) = (reid, &why) {
+        super::warn(why);
+    }
+    let weights = if reid {
+        Some(a.weights.noise(&a.sigma)?)
+    } else {
+        None
+    };
+    let (carried, reidentified) = comparisons(&nominal, &calibrated, &data, weights)?;
     let mut page =
         hexcal::report::html::Page::new(&format!("hexcal validation on {}", a.data.display()));
     hexcal::report::html::robot_section(&mut page, &calibrated, "Calibrated robot");
@@ -105,23 +113,16 @@ pub fn validate_cmd(a: ValidateArgs) -> Result<(), CliError> {
         "target frames CARRIED OVER from the robot files (nominal and calibrated):",
     );
     hexcal::report::html::validation_section(&mut page, "(target frames carried over)", &carried);
-    if reid {
-        if let Some(why) = &why {
-            super::warn(why);
-        }
-        let w = a.weights.noise(&a.sigma)?;
-        let n2 = reidentify_targets(&nominal, &data, w)?;
-        let c2 = reidentify_targets(&calibrated, &data, w)?;
-        let re = compare(&n2, &c2, &data)?;
+    if let Some(re) = &reidentified {
         text += "\n";
         text += &validation::text(
-            &re,
+            re,
             "target frames RE-IDENTIFIED on this data (both robots), other parameters carried over:",
         );
         report["targets_reidentified"] =
-            serde_json::to_value(validation::comparison_report(&re, "re-identified"))
+            serde_json::to_value(validation::comparison_report(re, "re-identified"))
                 .expect("the report serialises");
-        hexcal::report::html::validation_section(&mut page, "(target frames re-identified)", &re);
+        hexcal::report::html::validation_section(&mut page, "(target frames re-identified)", re);
     }
     if let Some(rp) = &a.report {
         emit(

@@ -298,3 +298,21 @@ pub fn reidentify_targets(
     r.geometry.target = cal.robot.geometry.target;
     Ok(r)
 }
+
+/// `validate`'s two comparisons: with the robots' own target frames, and,
+/// with `reidentify = Some(weights)`, with the target frames of both
+/// robots re-identified on this data (everything else carried over).
+pub fn comparisons(
+    nominal: &Robot,
+    calibrated: &Robot,
+    data: &Dataset,
+    reidentify: Option<Option<NoiseModel>>,
+) -> Result<(Comparison, Option<Comparison>), ValidateError> {
+    let carried = compare(nominal, calibrated, data)?;
+    let Some(weights) = reidentify else {
+        return Ok((carried, None));
+    };
+    let n2 = reidentify_targets(nominal, data, weights)?;
+    let c2 = reidentify_targets(calibrated, data, weights)?;
+    Ok((carried, Some(compare(&n2, &c2, data)?)))
+}
