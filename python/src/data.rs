@@ -114,20 +114,3 @@ impl DataSource {
         }
     }
 }
-
-/// Read measurement data (a file or columns) as the calibration sees it:
-/// returns `(columns present, rows, warnings)`.
-#[pyfunction]
-#[pyo3(signature = (robot, path = None, columns = None, units = None, angles = None, euler = None))]
-pub fn read_data(
-    robot: &crate::robot::PyRobot,
-    path: Option<PathBuf>,
-    columns: Option<Vec<(String, PyReadonlyArray1<'_, f64>)>>,
-    units: Option<&str>,
-    angles: Option<&str>,
-    euler: Option<&str>,
-) -> PyResult<(Vec<String>, usize, Vec<String>)> {
-    let opts = read_options(units, angles, euler)?;
-    let (data, warnings) = dataset(&robot.robot, DataSource::from_py(path, columns)?, &opts)?;
-    Ok((data.columns.clone(), data.len(), warnings))
-}

@@ -36,6 +36,5 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(calib::plan, m)?)?;
     m.add_function(wrap_pyfunction!(calib::validate, m)?)?;
     m.add_function(wrap_pyfunction!(calib::method_toml, m)?)?;
-    m.add_function(wrap_pyfunction!(data::read_data, m)?)?;
     Ok(())
 }
