@@ -1,12 +1,16 @@
 //! Analytic Jacobians equal central finite differences (relative 1e-6,
 //! column by column) at random parameters, weighted and not: the parameter
 //! pieces of every closed form, and of the general formulation for several
-//! tables, with its pose (latent) derivatives too.
+//! tables; for the formulations with the pose as a latent (M-II and the
+//! general one), at a fixed pose, with the pose derivatives too, and the
+//! reduced gradient against differences of the cost with the pose
+//! eliminated.
 
 mod common;
 
 use hexcal::calib::blocks::{ConfigWork, Eval};
 use hexcal::calib::forms::general::General;
+use hexcal::calib::forms::m2::M2;
 use hexcal::calib::forms::{Formulation, Weighting};
 use hexcal::calib::model::CalibModel;
 use hexcal::calib::setup::formulation;
@@ -150,12 +154,6 @@ fn m1_jacobian_matches_finite_differences() {
 }
 
 #[test]
-fn m2_jacobian_matches_finite_differences() {
-    check_closed(Method::M2, false);
-    check_closed(Method::M2, true);
-}
-
-#[test]
 fn m2_distance_jacobian_matches_finite_differences() {
     check_closed(Method::M2Distance, false);
     check_closed(Method::M2Distance, true);
@@ -207,43 +205,132 @@ fn check_general(spec: &MethodSpec, nominal: &Robot, weighted: bool) {
             .unwrap();
             scratch.r.clone()
         });
-        for z in 0..6 {
-            // Steps well above the rounding of the residuals: 600 mm
-            // predictions, and device orientations whitened by 5e-5 rad
-            // (their rounding, 1e-16 rad, becomes 2e-12, which a 1e-6 rad
-            // step would turn into a 1e-6 error on a derivative of about 2).
-            // The truncation error of a 1e-5 rad step is about 1e-10.
-            let h = if z < 3 { 1e-4 } else { 1e-5 };
-            let moved = |s: f64| {
-                let mut d = Vector3::zeros();
-                d[z % 3] = s * h;
-                if z < 3 {
-                    Pose {
-                        r: pose.r,
-                        p: pose.p + d,
-                    }
-                } else {
-                    Pose {
-                        r: exp_so3(&d) * pose.r,
-                        p: pose.p,
-                    }
+        compare_pose_derivatives(&label, &work, &pose, |x| {
+            form.rows_at(&model, k, x, &locks, &mut scratch, Eval::Residuals)
+                .unwrap();
+            scratch.r.clone()
+        });
+    }
+}
+
+/// The latent derivatives `work.jz` (pose `(p + dp, exp(dw) R)`) against
+/// central differences of `eval(pose)`.
+fn compare_pose_derivatives(
+    label: &str,
+    work: &ConfigWork,
+    pose: &Pose,
+    mut eval: impl FnMut(&Pose) -> Vec<f64>,
+) {
+    for z in 0..6 {
+        // Steps well above the rounding of the residuals: 600 mm
+        // predictions, and device orientations whitened by 5e-5 rad
+        // (their rounding, 1e-16 rad, becomes 2e-12, which a 1e-6 rad
+        // step would turn into a 1e-6 error on a derivative of about 2).
+        // The truncation error of a 1e-5 rad step is about 1e-10.
+        let h = if z < 3 { 1e-4 } else { 1e-5 };
+        let moved = |s: f64| {
+            let mut d = Vector3::zeros();
+            d[z % 3] = s * h;
+            if z < 3 {
+                Pose {
+                    r: pose.r,
+                    p: pose.p + d,
                 }
-            };
-            let mut eval = |x: Pose| {
-                form.rows_at(&model, k, &x, &locks, &mut scratch, Eval::Residuals)
-                    .unwrap();
-                scratch.r.clone()
-            };
-            let (rp, rm) = (eval(moved(1.0)), eval(moved(-1.0)));
-            for row in 0..work.m() {
-                let fd = (rp[row] - rm[row]) / (2.0 * h);
-                let an = work.jz[row * 6 + z];
-                assert!(
-                    (fd - an).abs() <= 1e-6 * fd.abs().max(an.abs()).max(1e-3),
-                    "{label}: row {row} pose coordinate {z}: {an} vs {fd}"
-                );
+            } else {
+                Pose {
+                    r: exp_so3(&d) * pose.r,
+                    p: pose.p,
+                }
             }
+        };
+        let (rp, rm) = (eval(&moved(1.0)), eval(&moved(-1.0)));
+        for row in 0..work.m() {
+            let fd = (rp[row] - rm[row]) / (2.0 * h);
+            let an = work.jz[row * 6 + z];
+            assert!(
+                (fd - an).abs() <= 1e-6 * fd.abs().max(an.abs()).max(1e-3),
+                "{label}: row {row} pose coordinate {z}: {an} vs {fd}"
+            );
         }
+    }
+}
+
+/// M-II's pieces at its fitted pose (held), and its pose derivatives.
+fn check_m2_rows(weighted: bool) {
+    let nominal = example_robot();
+    let (_, data, at) = data_and_point(&nominal);
+    let base = nominal.geometry.to_vector();
+    let w = weighted.then(|| Weighting::new(NoiseModel::paper(), &base));
+    let form = M2::new(
+        data.legs.as_deref().unwrap(),
+        data.encoders.as_deref().unwrap(),
+        w,
+    );
+    let model = CalibModel::new(&at);
+    let mut work = ConfigWork::default();
+    let mut scratch = ConfigWork::default();
+    for k in 0..form.configs() {
+        let pose = form.fitted(&model, k).unwrap();
+        form.rows_at(&model, k, &pose, &mut work, Eval::WithJacobian)
+            .unwrap();
+        let label = format!("m2 weighted={weighted} config {k}");
+        compare_pieces(&label, &at, &work, |v| {
+            form.rows_at(&CalibModel::new(v), k, &pose, &mut scratch, Eval::Residuals)
+                .unwrap();
+            scratch.r.clone()
+        });
+        compare_pose_derivatives(&label, &work, &pose, |x| {
+            form.rows_at(&model, k, x, &mut scratch, Eval::Residuals)
+                .unwrap();
+            scratch.r.clone()
+        });
+    }
+}
+
+/// The reduced gradient `J^T M r` of a method (its latent eliminated at
+/// the fitted pose) equals half the central difference of the cost with
+/// the pose fitted again at every point: within 1e-6 of the largest
+/// component, at the nominal parameters against a perturbed robot's data.
+fn check_reduced_gradient(method: Method, route: Route, weighted: bool) {
+    use hexcal::calib::setup::Setup;
+    use hexcal::calib::CalibrationOptions;
+    let nominal = example_robot();
+    let t = truth(&nominal);
+    let data = common::dataset(&t, &common::poses(&t, 12, 5), &NoiseModel::paper(), 9);
+    let mut o = CalibrationOptions::new(method);
+    o.route = route;
+    if !weighted {
+        o.weights = None;
+    }
+    let setup = Setup::new(&nominal, &data, &o).unwrap();
+    let p = setup.problem(setup.all()).unwrap();
+    let x = vec![0.0; p.dim()];
+    let n = p.normal(&x, Eval::WithJacobian).unwrap();
+    let cost = |v: &[f64]| p.normal(v, Eval::Residuals).unwrap().cost;
+    let largest = n.jtr.amax();
+    assert!(largest > 0.0);
+    for j in 0..p.dim() {
+        let h = 1e-4;
+        let (mut xp, mut xm) = (x.clone(), x.clone());
+        xp[j] += h;
+        xm[j] -= h;
+        let fd = (cost(&xp) - cost(&xm)) / (4.0 * h);
+        assert!(
+            (fd - n.jtr[j]).abs() <= 1e-6 * largest,
+            "{} {route:?} weighted={weighted}: gradient {j}: {} vs {fd} (largest {largest:e})",
+            method.name(),
+            n.jtr[j]
+        );
+    }
+}
+
+#[test]
+fn m2_rows_and_reduced_gradient_match_finite_differences() {
+    check_m2_rows(false);
+    check_m2_rows(true);
+    for route in [Route::Auto, Route::General] {
+        check_reduced_gradient(Method::M2, route, false);
+        check_reduced_gradient(Method::M2, route, true);
     }
 }
 

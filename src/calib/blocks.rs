@@ -127,10 +127,6 @@ pub struct ConfigWork {
     /// Information (inverse covariance) of the latent's prior, `latent x
     /// latent` row-major; zero for a free latent such as the platform pose.
     pub prior: [f64; MAX_LATENT * MAX_LATENT],
-    /// The prior's covariance, when the formulation knows it (then a
-    /// configuration with no more rows than its latent is whitened by its
-    /// full covariance `I + U Sigma U^T` instead).
-    pub prior_cov: Option<[f64; MAX_LATENT * MAX_LATENT]>,
     /// Derivatives with respect to per-experiment lock values: `(row, lock
     /// slot, derivative)` (whitened).
     pub locks: Vec<(usize, usize, f64)>,
@@ -147,7 +143,6 @@ impl Default for ConfigWork {
             latent: 0,
             jz: Vec::new(),
             prior: [0.0; MAX_LATENT * MAX_LATENT],
-            prior_cov: None,
             locks: Vec::new(),
         }
     }
@@ -166,7 +161,6 @@ impl ConfigWork {
         self.locks.clear();
         self.latent = latent;
         self.prior = [0.0; MAX_LATENT * MAX_LATENT];
-        self.prior_cov = None;
     }
 
     /// Number of residuals.

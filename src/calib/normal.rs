@@ -154,10 +154,17 @@ struct BlockMap {
     /// When every unknown is one parameter with weight 1 (no gauge
     /// direction): its offset in the block, so mapping is a gather.
     gather: Option<Vec<usize>>,
+    /// The first column when the columns are consecutive, so that rows
+    /// over them are added as slices.
+    contiguous: Option<usize>,
 }
 
 impl BlockMap {
     fn finish(&mut self) {
+        self.contiguous = match self.cols.as_slice() {
+            [first, ..] if self.cols.windows(2).all(|w| w[1] == w[0] + 1) => Some(*first),
+            _ => None,
+        };
         self.gather = self
             .comps
             .iter()
@@ -449,6 +456,12 @@ impl<'a> Problem<'a> {
             return Ok(j);
         }
         latent_factor(&work, j).map_err(|f| f.at(k))
+    }
+
+    /// The first active column of the block with id `id` when its columns
+    /// are consecutive.
+    pub(crate) fn contiguous_start(&self, id: usize) -> Option<usize> {
+        self.maps[id].contiguous
     }
 
     /// The active columns of the parameter block with id `id`.

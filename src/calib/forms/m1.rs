@@ -6,30 +6,104 @@
 //! earlier M-II) it stays exact. `ra_i`, `beta_i`, `d_i` are not identified
 //! by default (they are not observable when `d_i = 0`).
 //!
-//! Each leg's residual is one row group touching `Leg(i)` and `Target`;
-//! when weighted, the device's noise is the configuration's latent.
+//! Unweighted, each leg's residual is one row group touching `Leg(i)` and
+//! `Target`. Weighted, the device's noise is shared by the six legs: their
+//! covariance `D^-1 (I + U Sigma U^T) D^-1` (leg noise `D`, device
+//! covariance `Sigma` through its measurement rows `U`) is fixed at the
+//! reference parameters, so its whitening `W = L^-1 D` (`L L^T = I + U
+//! Sigma U^T`) is computed once per configuration and the six rows are one
+//! group over all legs and the target, lower-triangular in the legs.
 
 use super::{device_at, EvalError, EvalFailure, Formulation, RowInfo, Weighting};
-use crate::calib::blocks::{ConfigWork, Eval, ParamBlock, MAX_LATENT};
-use crate::calib::model::{CalibModel, DeviceFrame};
-use crate::params::leg_offset;
+use crate::calib::blocks::{ConfigWork, Eval, ParamBlock};
+use crate::calib::model::{CalibModel, DeviceFrame, DeviceJacobian};
+use crate::params::{leg_offset, LEG_PARAMS};
 use crate::robot::Pose;
+use nalgebra::Matrix6;
+
+/// A configuration's whitening `W` (6x6 lower-triangular, packed by rows:
+/// `W[a][b]` at `a (a + 1) / 2 + b`).
+type Whitening = [f64; 21];
+
+/// Index of `W[a][b]` (`b <= a`) in a packed [`Whitening`].
+fn tri(a: usize, b: usize) -> usize {
+    a * (a + 1) / 2 + b
+}
+
+/// One leg's residual and, when asked, its rows over the leg's parameters
+/// and the target frames.
+struct LegRow {
+    residual: f64,
+    leg: [f64; LEG_PARAMS],
+    target: [f64; 12],
+}
+
+/// The blocks of the weighted group: every leg, then the target frames.
+const ALL_BLOCKS: [ParamBlock; 7] = [
+    ParamBlock::Leg(0),
+    ParamBlock::Leg(1),
+    ParamBlock::Leg(2),
+    ParamBlock::Leg(3),
+    ParamBlock::Leg(4),
+    ParamBlock::Leg(5),
+    ParamBlock::Target,
+];
 
 /// The M-I equations over a data set (needs legs and device).
 pub struct M1<'a> {
     legs: &'a [[f64; 6]],
     device: &'a [Pose],
     weights: Option<Weighting>,
+    /// Per configuration, its whitening (when weighted).
+    whitening: Vec<Result<Whitening, EvalFailure>>,
 }
 
 impl<'a> M1<'a> {
     /// Equations over leg and device readings, optionally weighted.
     pub fn new(legs: &'a [[f64; 6]], device: &'a [Pose], weights: Option<Weighting>) -> M1<'a> {
-        M1 {
+        let mut m1 = M1 {
             legs,
             device,
             weights,
+            whitening: Vec::new(),
+        };
+        if let Some(w) = &m1.weights {
+            let chunks = crate::parallel::chunks(legs.len(), 4096);
+            let parts = crate::parallel::run_chunks(&chunks, |range| {
+                Ok::<_, ()>(range.map(|k| m1.whitening_at(w, k)).collect::<Vec<_>>())
+            });
+            m1.whitening = parts.expect("failures are kept per configuration").concat();
         }
+        m1
+    }
+
+    /// Configuration `k`'s whitening `W = L^-1 D` at the reference
+    /// parameters of `w`.
+    fn whitening_at(&self, w: &Weighting, k: usize) -> Result<Whitening, EvalFailure> {
+        let dev = device_at(Some(self.device), k);
+        let frame = w.reference.device_frame(dev);
+        let mut u = Matrix6::zeros();
+        let mut scale = [0.0; 6];
+        for (i, s) in scale.iter_mut().enumerate() {
+            let (si, row) = self.weight_row(w, &frame, i)?;
+            *s = si;
+            for (z, v) in row.iter().enumerate() {
+                u[(i, z)] = si * v;
+            }
+        }
+        let c = Matrix6::identity() + u * w.device_covariance(&dev.r) * u.transpose();
+        let l = c
+            .cholesky()
+            .ok_or(EvalFailure::SingularCovariance)?
+            .unpack();
+        let li = l.try_inverse().ok_or(EvalFailure::SingularCovariance)?;
+        let mut out = [0.0; 21];
+        for a in 0..6 {
+            for b in 0..=a {
+                out[tri(a, b)] = li[(a, b)] * scale[b];
+            }
+        }
+        Ok(out)
     }
 
     /// The weights' row scale and latent row of leg `i`, at the reference
@@ -79,67 +153,115 @@ impl Formulation for M1<'_> {
         work: &mut ConfigWork,
         mode: Eval,
     ) -> Result<(), EvalError> {
-        let legs = &self.legs[k];
         let dev = device_at(Some(self.device), k);
-        let jac = mode.jacobian();
-        work.begin(if self.weights.is_some() {
-            MAX_LATENT
-        } else {
-            0
-        });
         let frame = model.device_frame(dev);
-        let dj = jac.then(|| model.device_jacobian(dev));
-        let reference = self
-            .weights
-            .as_ref()
-            .map(|w| (w, w.reference.device_frame(dev)));
-        for i in 0..6 {
-            let g = work.group(1, &[ParamBlock::Leg(i), ParamBlock::Target], jac);
-            let leg = &model.legs[i];
-            let d = frame.point(&leg.b);
-            let rel = d - leg.a;
-            let v = leg.ra.transpose() * rel;
-            let failed = |source| EvalFailure::Leg { leg: i + 1, source }.at(k);
-            let Some(dj) = &dj else {
-                let q3 = leg.q3(&v).map_err(failed)?;
-                work.set_residual(i, q3 - leg.q3_from_reading(legs[i]));
-                if let Some((w, rf)) = &reference {
-                    let (scale, u) = self.weight_row(w, rf, i).map_err(|f| f.at(k))?;
-                    work.jz_row_mut(i).copy_from_slice(&u);
-                    work.whiten_group(g, &[scale]);
-                }
-                continue;
-            };
-            let (q3, grad, dq_dd, dq_dbeta) = leg.q3_derivatives(&v).map_err(failed)?;
-            work.set_residual(i, q3 - leg.q3_from_reading(legs[i]));
-            {
-                let n = leg.ra * grad; // d q3 / d D_i in o
-                let row = work.piece_mut(g, 0);
-                let dbn = frame.db.transpose() * n;
-                for c in 0..3 {
-                    row[leg_offset::A + c] = -n[c];
-                    row[leg_offset::B + c] = dbn[c];
-                    row[leg_offset::RA + c] = grad.dot(&(model.dra[i][c].transpose() * rel));
-                }
-                row[leg_offset::L] = -1.0;
-                row[leg_offset::GAIN] = -legs[i];
-                row[leg_offset::D] = dq_dd;
-                row[leg_offset::BETA] = dq_dbeta;
-                let dt = dj.target(model, &frame, &leg.b, &d);
-                let row = work.piece_mut(g, 1);
-                for (c, dtc) in dt.iter().enumerate() {
-                    row[c] = n.dot(dtc);
-                }
-            }
-            if let Some((w, rf)) = &reference {
-                let (scale, u) = self.weight_row(w, rf, i).map_err(|f| f.at(k))?;
-                work.jz_row_mut(i).copy_from_slice(&u);
-                work.whiten_group(g, &[scale]);
-            }
+        let dj = mode.jacobian().then(|| model.device_jacobian(dev));
+        let mut rows: [LegRow; 6] = std::array::from_fn(|_| LegRow {
+            residual: 0.0,
+            leg: [0.0; LEG_PARAMS],
+            target: [0.0; 12],
+        });
+        for (i, row) in rows.iter_mut().enumerate() {
+            self.leg_row(model, &frame, dj.as_ref(), k, i, row)
+                .map_err(|f| f.at(k))?;
         }
-        if let Some(w) = &self.weights {
-            w.device_prior(&dev.r, work);
+        work.begin(0);
+        match self.whitening.get(k) {
+            None => unweighted(work, &rows, mode.jacobian()),
+            Some(Ok(w)) => whitened(work, &rows, w, mode.jacobian()),
+            Some(Err(f)) => return Err(f.clone().at(k)),
         }
         Ok(())
+    }
+}
+
+impl M1<'_> {
+    /// Leg `i`'s residual at configuration `k` and, with the device
+    /// Jacobian `dj`, its rows.
+    fn leg_row(
+        &self,
+        model: &CalibModel,
+        frame: &DeviceFrame,
+        dj: Option<&DeviceJacobian>,
+        k: usize,
+        i: usize,
+        out: &mut LegRow,
+    ) -> Result<(), EvalFailure> {
+        let reading = self.legs[k][i];
+        let leg = &model.legs[i];
+        let d = frame.point(&leg.b);
+        let rel = d - leg.a;
+        let v = leg.ra.transpose() * rel;
+        let failed = |source| EvalFailure::Leg { leg: i + 1, source };
+        let Some(dj) = dj else {
+            out.residual = leg.q3(&v).map_err(failed)? - leg.q3_from_reading(reading);
+            return Ok(());
+        };
+        let (q3, grad, dq_dd, dq_dbeta) = leg.q3_derivatives(&v).map_err(failed)?;
+        out.residual = q3 - leg.q3_from_reading(reading);
+        let n = leg.ra * grad; // d q3 / d D_i in o
+        let dbn = frame.db.transpose() * n;
+        let row = &mut out.leg;
+        for c in 0..3 {
+            row[leg_offset::A + c] = -n[c];
+            row[leg_offset::B + c] = dbn[c];
+            row[leg_offset::RA + c] = grad.dot(&(model.dra[i][c].transpose() * rel));
+        }
+        row[leg_offset::L] = -1.0;
+        row[leg_offset::GAIN] = -reading;
+        row[leg_offset::D] = dq_dd;
+        row[leg_offset::BETA] = dq_dbeta;
+        let dt = dj.target(model, frame, &leg.b, &d);
+        for (t, dtc) in out.target.iter_mut().zip(dt.iter()) {
+            *t = n.dot(dtc);
+        }
+        Ok(())
+    }
+}
+
+/// One row group per leg, over the leg and the target frames.
+fn unweighted(work: &mut ConfigWork, rows: &[LegRow; 6], jac: bool) {
+    for (i, row) in rows.iter().enumerate() {
+        let g = work.group(1, &[ParamBlock::Leg(i), ParamBlock::Target], jac);
+        work.set_residual(i, row.residual);
+        if jac {
+            work.piece_mut(g, 0).copy_from_slice(&row.leg);
+            work.piece_mut(g, 1).copy_from_slice(&row.target);
+        }
+    }
+}
+
+/// One group of six rows `W G` over every leg and the target frames:
+/// row `a` touches the legs `0..=a` (`W` is lower-triangular).
+fn whitened(work: &mut ConfigWork, rows: &[LegRow; 6], w: &Whitening, jac: bool) {
+    let g = work.group(6, &ALL_BLOCKS, jac);
+    for a in 0..6 {
+        let r = (0..=a).map(|b| w[tri(a, b)] * rows[b].residual).sum();
+        work.set_whitened(a, rows[a].residual, r);
+    }
+    if !jac {
+        return;
+    }
+    for (i, row) in rows.iter().enumerate() {
+        let piece = work.piece_mut(g, i);
+        for a in i..6 {
+            let f = w[tri(a, i)];
+            for (dst, v) in piece[a * LEG_PARAMS..(a + 1) * LEG_PARAMS]
+                .iter_mut()
+                .zip(&row.leg)
+            {
+                *dst = f * v;
+            }
+        }
+    }
+    let piece = work.piece_mut(g, 6);
+    for a in 0..6 {
+        let dst = &mut piece[a * 12..(a + 1) * 12];
+        for (b, row) in rows.iter().enumerate().take(a + 1) {
+            let f = w[tri(a, b)];
+            for (d, v) in dst.iter_mut().zip(&row.target) {
+                *d += f * v;
+            }
+        }
     }
 }

@@ -1,45 +1,34 @@
 //! M-II, Procrustes form (preferred): per configuration, the free platform
-//! pose is eliminated by fitting `(R, p)` to the six leg points
-//! `P_i = a_i + Ra_i T_i(q)` (proper-rotation Procrustes, then weighted
-//! Gauss-Newton when weighted), and the 18 residuals are
-//! `P_i - (p + R b_i)`. The Jacobian is exact: the implicit function
-//! theorem on the six optimality conditions of the pose fit gives the
-//! pose's response to every parameter (one 6x6 inverse per configuration),
-//! so each leg's row group depends on every leg's block.
+//! pose is fitted to the six leg points `P_i = a_i + Ra_i T_i(q)`
+//! (proper-rotation Procrustes, then weighted Gauss-Newton when weighted),
+//! and the 18 residuals are `P_i - (p + R b_i)`.
+//!
+//! The fitted pose is the configuration's latent (a free one), eliminated
+//! by the Schur complement in the normal equations: each leg's three rows
+//! are one group over its own block, with their pose derivatives. At the
+//! fitted pose `U^T r = 0`, so the reduced gradient `J^T M r` is the exact
+//! gradient of the cost with the pose eliminated (variable projection),
+//! and `J^T M J` is its Gauss-Newton matrix (without the second-order term
+//! in the residuals that the implicit function theorem would add). The
+//! minimum is the same; the rows stay sparse per leg.
 
 use super::{EvalError, EvalFailure, Formulation, RowInfo, Weighting};
-use crate::calib::blocks::{ConfigWork, Eval, ParamBlock};
+use crate::calib::blocks::{ConfigWork, Eval, ParamBlock, MAX_LATENT};
 use crate::calib::model::{CalibModel, LegPoint};
 use crate::params::{leg_offset, LEG_PARAMS};
+use crate::robot::Pose;
 use crate::rotation::{exp_so3, kabsch, skew};
 use nalgebra::{Matrix3, Matrix6, SMatrix, Vector3, Vector6};
-use std::ops::AddAssign;
 
 /// A leg point's weight `W_i` and the transposed factor `L_i^T` of
 /// `W_i = L_i L_i^T`.
 type LegWeight = (Matrix3<f64>, Matrix3<f64>);
-
-const ALL_LEGS: [ParamBlock; 6] = [
-    ParamBlock::Leg(0),
-    ParamBlock::Leg(1),
-    ParamBlock::Leg(2),
-    ParamBlock::Leg(3),
-    ParamBlock::Leg(4),
-    ParamBlock::Leg(5),
-];
 
 /// The Procrustes-form M-II equations (needs legs and encoders).
 pub struct M2<'a> {
     legs: &'a [[f64; 6]],
     phi: &'a [[[f64; 2]; 6]],
     weights: Option<Weighting>,
-}
-
-/// The fitted pose of one configuration and what its derivatives need.
-struct PoseFit {
-    r: Matrix3<f64>,
-    p: Vector3<f64>,
-    weights: [LegWeight; 6],
 }
 
 impl<'a> M2<'a> {
@@ -70,35 +59,50 @@ impl<'a> M2<'a> {
         Ok(out)
     }
 
-    /// Kabsch, then weighted Gauss-Newton when weighted.
+    /// The pose fitted to the leg points `lp`: Kabsch, then weighted
+    /// Gauss-Newton when weighted.
     fn fit(
         &self,
-        bs: &[Vector3<f64>; 6],
-        pts: &[Vector3<f64>; 6],
-        weights: [LegWeight; 6],
-    ) -> Result<PoseFit, EvalFailure> {
-        let (mut r, mut p) = kabsch(bs, pts).ok_or(EvalFailure::DegeneratePoints)?;
+        model: &CalibModel,
+        lp: &[LegPoint; 6],
+        weights: &[LegWeight; 6],
+    ) -> Result<Pose, EvalFailure> {
+        let pts: [Vector3<f64>; 6] = std::array::from_fn(|i| lp[i].p);
+        let bs: [Vector3<f64>; 6] = std::array::from_fn(|i| model.legs[i].b);
+        let (mut r, mut p) = kabsch(&bs, &pts).ok_or(EvalFailure::DegeneratePoints)?;
         if self.weights.is_some() {
+            // Gauss-Newton from the unweighted fit. It stops once a step
+            // lowers the weighted cost by less than its rounding (1e-16 of
+            // it): what is left of the pose error then moves the cost far
+            // below that, and the normal equations eliminate the pose's
+            // first-order response anyway.
             for _ in 0..20 {
                 let mut h = Matrix6::zeros();
                 let mut g = Vector6::zeros();
+                let mut cost = 0.0;
                 for i in 0..6 {
                     let c = r * bs[i];
                     let e = pts[i] - p - c;
                     let jx = pose_jacobian(&c);
                     let w = &weights[i].0;
+                    let we = w * e;
                     h += jx.transpose() * w * jx;
-                    g += jx.transpose() * (w * e);
+                    g += jx.transpose() * we;
+                    cost += e.dot(&we);
                 }
-                let step = h.lu().solve(&(-g)).ok_or(EvalFailure::SingularPoseFit)?;
+                let step = h
+                    .cholesky()
+                    .ok_or(EvalFailure::SingularPoseFit)?
+                    .solve(&(-g));
                 p += Vector3::new(step[0], step[1], step[2]);
                 r = exp_so3(&Vector3::new(step[3], step[4], step[5])) * r;
-                if step.norm() < 1e-15 * (1.0 + p.norm()) {
+                let reduction = -g.dot(&step);
+                if reduction <= 1e-16 * cost || step.norm() < 1e-15 * (1.0 + p.norm()) {
                     break;
                 }
             }
         }
-        Ok(PoseFit { r, p, weights })
+        Ok(Pose { r, p })
     }
 }
 
@@ -108,27 +112,6 @@ fn pose_jacobian(c: &Vector3<f64>) -> SMatrix<f64, 3, 6> {
         .copy_from(&(-Matrix3::identity()));
     j.fixed_view_mut::<3, 3>(0, 3).copy_from(&skew(c));
     j
-}
-
-/// Derivative of the optimality conditions `g = sum J_x^T W e = 0` with
-/// respect to the pose `(p + dp, exp(dw) R)`, inverted.
-fn optimality_inverse(
-    fit: &PoseFit,
-    c: &[Vector3<f64>; 6],
-    f: &[Vector3<f64>; 6],
-) -> Result<Matrix6<f64>, EvalFailure> {
-    let mut a = Matrix6::zeros();
-    for i in 0..6 {
-        let w = &fit.weights[i].0;
-        let cx = skew(&c[i]);
-        let fx = skew(&f[i]);
-        a.fixed_view_mut::<3, 3>(0, 0).add_assign(w);
-        a.fixed_view_mut::<3, 3>(0, 3).add_assign(&(-(w * cx)));
-        a.fixed_view_mut::<3, 3>(3, 0).add_assign(&(cx * w));
-        a.fixed_view_mut::<3, 3>(3, 3)
-            .add_assign(&(-(cx * w * cx + fx * cx)));
-    }
-    a.try_inverse().ok_or(EvalFailure::SingularPoseFit)
 }
 
 impl Formulation for M2<'_> {
@@ -152,58 +135,79 @@ impl Formulation for M2<'_> {
         mode: Eval,
     ) -> Result<(), EvalError> {
         let (legs, phi) = (&self.legs[k], &self.phi[k]);
-        let jac = mode.jacobian();
-        work.begin(0);
         let lp: [LegPoint; 6] = std::array::from_fn(|i| model.leg_point(i, legs[i], phi[i]));
-        let pts: [Vector3<f64>; 6] = std::array::from_fn(|i| lp[i].p);
-        let bs: [Vector3<f64>; 6] = std::array::from_fn(|i| model.legs[i].b);
         let weights = self.leg_weights(k).map_err(|f| f.at(k))?;
-        let fit = self.fit(&bs, &pts, weights).map_err(|f| f.at(k))?;
-        let c: [Vector3<f64>; 6] = std::array::from_fn(|i| fit.r * bs[i]);
-        let e: [Vector3<f64>; 6] = std::array::from_fn(|i| pts[i] - fit.p - c[i]);
-        let f: [Vector3<f64>; 6] = std::array::from_fn(|i| fit.weights[i].0 * e[i]);
-        for i in 0..6 {
-            work.group(3, &ALL_LEGS, jac);
-            let re = fit.weights[i].1 * e[i];
-            for q in 0..3 {
-                work.set_whitened(3 * i + q, e[i][q], re[q]);
-            }
-        }
-        if !jac {
-            return Ok(());
-        }
-        let ainv = optimality_inverse(&fit, &c, &f).map_err(|fl| fl.at(k))?;
-        for i in 0..6 {
-            let w = &fit.weights[i].0;
-            for col in 0..LEG_PARAMS {
-                let (de, dc) = if (leg_offset::B..leg_offset::B + 3).contains(&col) {
-                    let rb = fit.r.column(col - leg_offset::B).into_owned();
-                    (-rb, rb)
-                } else {
-                    (lp[i].dparam[col], Vector3::zeros())
-                };
-                if de == Vector3::zeros() && dc == Vector3::zeros() {
-                    continue;
-                }
-                let wde = w * de;
-                let dg_p = -wde;
-                let dg_w = wde.cross(&c[i]) + f[i].cross(&dc);
-                let x =
-                    -(ainv * Vector6::new(dg_p[0], dg_p[1], dg_p[2], dg_w[0], dg_w[1], dg_w[2]));
-                let xp = Vector3::new(x[0], x[1], x[2]);
-                let xw = Vector3::new(x[3], x[4], x[5]);
-                for l in 0..6 {
-                    let mut d = c[l].cross(&xw) - xp;
-                    if l == i {
-                        d += de;
-                    }
-                    let wd = fit.weights[l].1 * d;
-                    for q in 0..3 {
-                        work.add_jac(l, i, q, col, wd[q]);
-                    }
-                }
-            }
-        }
+        let pose = self.fit(model, &lp, &weights).map_err(|f| f.at(k))?;
+        rows(model, &lp, &weights, &pose, work, mode);
         Ok(())
+    }
+}
+
+impl M2<'_> {
+    /// Configuration `k`'s platform pose fitted to its leg points at the
+    /// parameters of `model`.
+    pub fn fitted(&self, model: &CalibModel, k: usize) -> Result<Pose, EvalError> {
+        let (legs, phi) = (&self.legs[k], &self.phi[k]);
+        let lp: [LegPoint; 6] = std::array::from_fn(|i| model.leg_point(i, legs[i], phi[i]));
+        let weights = self.leg_weights(k).map_err(|f| f.at(k))?;
+        self.fit(model, &lp, &weights).map_err(|f| f.at(k))
+    }
+
+    /// Configuration `k`'s rows at platform pose `pose` (the latent).
+    pub fn rows_at(
+        &self,
+        model: &CalibModel,
+        k: usize,
+        pose: &Pose,
+        work: &mut ConfigWork,
+        mode: Eval,
+    ) -> Result<(), EvalError> {
+        let (legs, phi) = (&self.legs[k], &self.phi[k]);
+        let lp: [LegPoint; 6] = std::array::from_fn(|i| model.leg_point(i, legs[i], phi[i]));
+        let weights = self.leg_weights(k).map_err(|f| f.at(k))?;
+        rows(model, &lp, &weights, pose, work, mode);
+        Ok(())
+    }
+}
+
+/// The rows at platform pose `pose`: per leg, `P_i - (p + R b_i)`
+/// whitened, its piece over the leg's block and its derivatives in the
+/// pose `(p + dp, exp(dw) R)`.
+fn rows(
+    model: &CalibModel,
+    lp: &[LegPoint; 6],
+    weights: &[LegWeight; 6],
+    pose: &Pose,
+    work: &mut ConfigWork,
+    mode: Eval,
+) {
+    let jac = mode.jacobian();
+    work.begin(MAX_LATENT);
+    for (i, (lp, (_, lt))) in lp.iter().zip(weights).enumerate() {
+        let g = work.group(3, &[ParamBlock::Leg(i)], jac);
+        let c = pose.r * model.legs[i].b;
+        let e = lp.p - pose.p - c;
+        let re = lt * e;
+        let jx = lt * pose_jacobian(&c);
+        for q in 0..3 {
+            work.set_whitened(3 * i + q, e[q], re[q]);
+            for (z, v) in work.jz_row_mut(3 * i + q).iter_mut().enumerate() {
+                *v = jx[(q, z)];
+            }
+        }
+        if jac {
+            let piece = work.piece_mut(g, 0);
+            for col in 0..LEG_PARAMS {
+                let de = if (leg_offset::B..leg_offset::B + 3).contains(&col) {
+                    -pose.r.column(col - leg_offset::B).into_owned()
+                } else {
+                    lp.dparam[col]
+                };
+                let wd = lt * de;
+                for q in 0..3 {
+                    piece[q * LEG_PARAMS + col] = wd[q];
+                }
+            }
+        }
     }
 }

@@ -29,7 +29,7 @@ use super::model::CalibModel;
 use crate::kinematics::leg::LegInverseError;
 use crate::robot::Pose;
 use crate::sensors::{DevicePoseNoise, NoiseModel};
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, Matrix6, Vector3};
 
 /// Why a configuration's residuals cannot be evaluated.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -183,19 +183,29 @@ impl Weighting {
     /// inverse of its covariance.
     pub fn device_prior(&self, r0: &Matrix3<f64>, work: &mut ConfigWork) {
         let q = MAX_LATENT;
-        let mut cov = [0.0; MAX_LATENT * MAX_LATENT];
-        let rot = self.device.rotation_in_a0(r0);
         let inv = Vector3::from(self.device.rotation).map(|v| 1.0 / v);
         let rot_inv = r0 * Matrix3::from_diagonal(&inv) * r0.transpose();
         for a in 0..3 {
             work.prior[a * q + a] = 1.0 / self.device.position;
-            cov[a * q + a] = self.device.position;
             for b in 0..3 {
                 work.prior[(3 + a) * q + 3 + b] = rot_inv[(a, b)];
-                cov[(3 + a) * q + 3 + b] = rot[(a, b)];
             }
         }
-        work.prior_cov = Some(cov);
+    }
+
+    /// The covariance of a device reading with rotation `r0` in the
+    /// latent's coordinates (position in `a0`, small rotation): the
+    /// inverse of [`Self::device_prior`].
+    pub fn device_covariance(&self, r0: &Matrix3<f64>) -> Matrix6<f64> {
+        let mut cov = Matrix6::zeros();
+        let rot = self.device.rotation_in_a0(r0);
+        for a in 0..3 {
+            cov[(a, a)] = self.device.position;
+            for b in 0..3 {
+                cov[(3 + a, 3 + b)] = rot[(a, b)];
+            }
+        }
+        cov
     }
 }
 

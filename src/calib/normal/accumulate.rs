@@ -49,17 +49,11 @@ pub(super) struct Accumulator<'p, 'a> {
     work: ConfigWork,
     signatures: Vec<Signature>,
     scratch: Vec<f64>,
-    /// Mapped rows of the current configuration and their segments.
-    mapped: Vec<f64>,
-    segs: Vec<(usize, &'p [usize], usize)>,
     /// `V = U L^-T` (m x latent, row-major) of the current configuration.
     v: Vec<f64>,
     /// `M r` of the current configuration.
     reduced_r: Vec<f64>,
     neg: Batch,
-    /// Fully whitened rows of configurations with no more rows than their
-    /// latent (M-I): added as dense rows.
-    dense: Batch,
     locks: Option<LockBlock>,
     lock_diag: DVector<f64>,
 }
@@ -76,12 +70,9 @@ impl<'p, 'a> Accumulator<'p, 'a> {
             work: ConfigWork::default(),
             signatures: Vec::new(),
             scratch: Vec::new(),
-            mapped: Vec::new(),
-            segs: Vec::new(),
             v: Vec::new(),
             reduced_r: Vec::new(),
             neg: Batch::new(n, BATCH_ROWS),
-            dense: Batch::new(n, BATCH_ROWS),
             locks: (slots > 0).then(|| LockBlock {
                 slots,
                 hc: vec![0.0; n * slots],
@@ -127,8 +118,6 @@ impl<'p, 'a> Accumulator<'p, 'a> {
             }
         }
         self.neg.flush(&mut self.out.jtj, None, -1.0);
-        self.dense
-            .flush(&mut self.out.jtj, Some(self.out.jtr.as_mut_slice()), 1.0);
         for c in 0..self.n {
             self.out.diag_after_latent[c] = self.out.jtj[(c, c)] + self.lock_diag[c];
         }
@@ -149,13 +138,6 @@ impl<'p, 'a> Accumulator<'p, 'a> {
         let m = self.work.m();
         self.out.residuals += m;
         let sw = w.sqrt();
-        if let (true, Some(cov), None) = (
-            self.work.latent > 0 && m <= MAX_LATENT,
-            self.work.prior_cov,
-            &self.locks,
-        ) {
-            return self.whitened_config(sw, &cov).map_err(|f| f.at(k));
-        }
         for r in &self.work.r {
             let r = r * sw;
             self.out.cost += r * r;
@@ -174,83 +156,6 @@ impl<'p, 'a> Accumulator<'p, 'a> {
             self.groups(sw);
         }
         Ok(())
-    }
-
-    /// A configuration with no more rows than its latent whose prior
-    /// covariance `Sigma` is known (M-I's device noise): whitened by the
-    /// Cholesky factor `L` of its rows' covariance `I + U Sigma U^T`; its
-    /// rows `L^-1 J` are added as dense rows (one product, no separate
-    /// elimination) and its cost is `|L^-1 r|^2`.
-    fn whitened_config(&mut self, sw: f64, cov: &[f64; 36]) -> Result<(), EvalFailure> {
-        use nalgebra::{Matrix6, Vector6};
-        let (m, q) = (self.work.m(), MAX_LATENT);
-        let sigma = Matrix6::from_row_slice(cov);
-        // Rows past m are padding: zero in U, identity in the covariance.
-        let mut u = Matrix6::zeros();
-        for row in 0..m {
-            for z in 0..q {
-                u[(row, z)] = self.work.jz[row * q + z];
-            }
-        }
-        let c = Matrix6::identity() + u * sigma * u.transpose();
-        let l = c
-            .cholesky()
-            .ok_or(EvalFailure::SingularCovariance)?
-            .unpack();
-        let mut r = Vector6::zeros();
-        r.rows_mut(0, m).copy_from_slice(&self.work.r);
-        l.solve_lower_triangular_mut(&mut r);
-        self.out.cost += sw * sw * r.rows(0, m).norm_squared();
-        if !self.mode.jacobian() {
-            return Ok(());
-        }
-        self.segments(sw);
-        if !self.dense.fits(m) {
-            self.dense
-                .flush(&mut self.out.jtj, Some(self.out.jtr.as_mut_slice()), 1.0);
-        }
-        let base = self.dense.push_zeroed(m);
-        // Forward substitution on sparse rows: B_a = (J_a - sum_b L_ab B_b) / L_aa
-        // as B = L^-1 J = sum_b (L^-1)_ab J_b.
-        let li = l.try_inverse().ok_or(EvalFailure::SingularCovariance)?;
-        for a in 0..m {
-            let dst = self.dense.row_mut(base + a);
-            for &(row, cols, off) in &self.segs {
-                let f = li[(a, row)];
-                if f != 0.0 {
-                    for (&c, v) in cols.iter().zip(&self.mapped[off..off + cols.len()]) {
-                        dst[c] += f * v;
-                    }
-                }
-            }
-            self.dense.r[base + a] = sw * r[a];
-        }
-        Ok(())
-    }
-
-    /// Every group's rows mapped to the active unknowns, scaled by
-    /// `sqrt(w)`: `(row, columns, offset in mapped)` per piece row, and
-    /// the diagonal before elimination.
-    fn segments(&mut self, sw: f64) {
-        self.segs.clear();
-        self.mapped.clear();
-        for g in 0..self.work.groups.len() {
-            let grp = self.work.groups[g].clone();
-            for p in grp.pieces.clone() {
-                let cols = self
-                    .problem
-                    .map_piece(&self.work, grp.rows, p, &mut self.scratch);
-                for row in 0..grp.rows {
-                    let off = self.mapped.len();
-                    for (&c, v) in cols.iter().zip(&self.scratch[row * cols.len()..]) {
-                        let x = sw * v;
-                        self.mapped.push(x);
-                        self.out.diag_before[c] += x * x;
-                    }
-                    self.segs.push((grp.start + row, cols, off));
-                }
-            }
-        }
     }
 
     /// `V = U L^-T` and `M r = r - V y` of the current configuration.
@@ -320,18 +225,47 @@ impl<'p, 'a> Accumulator<'p, 'a> {
                     for (d, v) in dst.iter_mut().zip(vals) {
                         *d = sw * v;
                     }
-                    if q > 0 {
-                        let vr = &self.v[(grp.start + row) * q..(grp.start + row + 1) * q];
-                        for z in 0..q {
-                            let f = sw * vr[z];
-                            let neg = self.neg.row_mut(neg_base + z);
-                            for (&c, v) in cols.iter().zip(vals) {
-                                neg[c] += f * v;
-                            }
+                }
+                if q > 0 {
+                    let first = self
+                        .problem
+                        .contiguous_start(self.work.pieces[p].block.id());
+                    self.latent_products(sw, neg_base, &grp, cols, first);
+                }
+                col0 += width;
+            }
+        }
+    }
+
+    /// The rows `sqrt(w) V^T J` of one piece (in `scratch`, over `cols`,
+    /// consecutive from `first` when given) added to the subtracted batch.
+    /// Each element sums the group's rows in row order.
+    fn latent_products(
+        &mut self,
+        sw: f64,
+        neg_base: usize,
+        grp: &crate::calib::blocks::RowGroup,
+        cols: &[usize],
+        first: Option<usize>,
+    ) {
+        let (q, width) = (self.work.latent, cols.len());
+        for z in 0..q {
+            let neg = self.neg.row_mut(neg_base + z);
+            for row in 0..grp.rows {
+                let f = sw * self.v[(grp.start + row) * q + z];
+                let vals = &self.scratch[row * width..(row + 1) * width];
+                match first {
+                    Some(c0) => {
+                        for (d, v) in neg[c0..c0 + width].iter_mut().zip(vals) {
+                            *d += f * v;
+                        }
+                    }
+                    None => {
+                        for (&c, v) in cols.iter().zip(vals) {
+                            neg[c] += f * v;
                         }
                     }
                 }
-                col0 += width;
             }
         }
     }
