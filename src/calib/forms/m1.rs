@@ -38,24 +38,30 @@ struct LegRow {
     target: [f64; 12],
 }
 
-/// The blocks of the weighted group: every leg, then the target frames.
-const ALL_BLOCKS: [ParamBlock; 7] = [
-    ParamBlock::Leg(0),
-    ParamBlock::Leg(1),
-    ParamBlock::Leg(2),
-    ParamBlock::Leg(3),
-    ParamBlock::Leg(4),
-    ParamBlock::Leg(5),
-    ParamBlock::Target,
-];
+/// The blocks of weighted row `a`: the legs `0..=a`, then the target
+/// frames.
+const ALL_BLOCKS_BY_ROW: [&[ParamBlock]; 6] = {
+    use ParamBlock::{Leg, Target};
+    [
+        &[Leg(0), Target],
+        &[Leg(0), Leg(1), Target],
+        &[Leg(0), Leg(1), Leg(2), Target],
+        &[Leg(0), Leg(1), Leg(2), Leg(3), Target],
+        &[Leg(0), Leg(1), Leg(2), Leg(3), Leg(4), Target],
+        &[Leg(0), Leg(1), Leg(2), Leg(3), Leg(4), Leg(5), Target],
+    ]
+};
 
 /// The M-I equations over a data set (needs legs and device).
 pub struct M1<'a> {
     legs: &'a [[f64; 6]],
     device: &'a [Pose],
     weights: Option<Weighting>,
-    /// Per configuration, its whitening (when weighted).
-    whitening: Vec<Result<Whitening, EvalFailure>>,
+    /// Per configuration, its whitening (when weighted; NaN where it
+    /// cannot be computed).
+    whitening: Vec<Whitening>,
+    /// Why, for those configurations, in configuration order.
+    failures: Vec<(usize, EvalFailure)>,
 }
 
 impl<'a> M1<'a> {
@@ -66,13 +72,28 @@ impl<'a> M1<'a> {
             device,
             weights,
             whitening: Vec::new(),
+            failures: Vec::new(),
         };
         if let Some(w) = &m1.weights {
             let chunks = crate::parallel::chunks(legs.len(), 4096);
             let parts = crate::parallel::run_chunks(&chunks, |range| {
-                Ok::<_, ()>(range.map(|k| m1.whitening_at(w, k)).collect::<Vec<_>>())
+                let mut ws = Vec::with_capacity(range.len());
+                let mut failed = Vec::new();
+                for k in range {
+                    ws.push(m1.whitening_at(w, k).unwrap_or_else(|f| {
+                        failed.push((k, f));
+                        [f64::NAN; 21]
+                    }));
+                }
+                Ok::<_, ()>((ws, failed))
             });
-            m1.whitening = parts.expect("failures are kept per configuration").concat();
+            let mut whitening = Vec::with_capacity(legs.len());
+            let mut failures = Vec::new();
+            for (ws, failed) in parts.expect("failures are kept per configuration") {
+                whitening.extend_from_slice(&ws);
+                failures.extend(failed);
+            }
+            (m1.whitening, m1.failures) = (whitening, failures);
         }
         m1
     }
@@ -168,14 +189,23 @@ impl Formulation for M1<'_> {
         work.begin(0);
         match self.whitening.get(k) {
             None => unweighted(work, &rows, mode.jacobian()),
-            Some(Ok(w)) => whitened(work, &rows, w, mode.jacobian()),
-            Some(Err(f)) => return Err(f.clone().at(k)),
+            Some(w) if !w[0].is_nan() => whitened(work, &rows, w, mode.jacobian()),
+            Some(_) => return Err(self.failure(k).at(k)),
         }
         Ok(())
     }
 }
 
 impl M1<'_> {
+    /// Why configuration `k`'s whitening could not be computed.
+    fn failure(&self, k: usize) -> EvalFailure {
+        let i = self
+            .failures
+            .binary_search_by_key(&k, |(c, _)| *c)
+            .expect("a NaN whitening has its failure recorded");
+        self.failures[i].1.clone()
+    }
+
     /// Leg `i`'s residual at configuration `k` and, with the device
     /// Jacobian `dj`, its rows.
     fn leg_row(
@@ -231,32 +261,25 @@ fn unweighted(work: &mut ConfigWork, rows: &[LegRow; 6], jac: bool) {
     }
 }
 
-/// One group of six rows `W G` over every leg and the target frames:
-/// row `a` touches the legs `0..=a` (`W` is lower-triangular).
+/// The six rows `W G`, lower-triangular in the legs: row `a` is its own
+/// group over the legs `0..=a` and the target frames, so that no zero of
+/// `W` is stored, mapped or multiplied.
 fn whitened(work: &mut ConfigWork, rows: &[LegRow; 6], w: &Whitening, jac: bool) {
-    let g = work.group(6, &ALL_BLOCKS, jac);
     for a in 0..6 {
+        let blocks = &ALL_BLOCKS_BY_ROW[a];
+        let g = work.group(1, blocks, jac);
         let r = (0..=a).map(|b| w[tri(a, b)] * rows[b].residual).sum();
         work.set_whitened(a, rows[a].residual, r);
-    }
-    if !jac {
-        return;
-    }
-    for (i, row) in rows.iter().enumerate() {
-        let piece = work.piece_mut(g, i);
-        for a in i..6 {
-            let f = w[tri(a, i)];
-            for (dst, v) in piece[a * LEG_PARAMS..(a + 1) * LEG_PARAMS]
-                .iter_mut()
-                .zip(&row.leg)
-            {
+        if !jac {
+            continue;
+        }
+        for (b, row) in rows.iter().enumerate().take(a + 1) {
+            let f = w[tri(a, b)];
+            for (dst, v) in work.piece_mut(g, b).iter_mut().zip(&row.leg) {
                 *dst = f * v;
             }
         }
-    }
-    let piece = work.piece_mut(g, 6);
-    for a in 0..6 {
-        let dst = &mut piece[a * 12..(a + 1) * 12];
+        let dst = work.piece_mut(g, a + 1);
         for (b, row) in rows.iter().enumerate().take(a + 1) {
             let f = w[tri(a, b)];
             for (d, v) in dst.iter_mut().zip(&row.target) {
