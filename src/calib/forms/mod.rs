@@ -14,9 +14,11 @@
 //! weights are evaluated at fixed reference parameters, so that the cost
 //! function does not change during a fit and the analytic Jacobian stays
 //! exact. Sensor noise that is independent per row group is whitened in
-//! the group; the device's noise, shared by all legs of a configuration, is
-//! a latent with a prior, eliminated with the pose (the Woodbury identity:
-//! the same cost as whitening by the full covariance).
+//! the group. The device's noise, shared by all legs of a configuration,
+//! is either whitened with the legs' full covariance, computed once per
+//! configuration (M-I, six rows), or a latent with a prior, eliminated
+//! with the pose (M-III and the general formulation; the Woodbury
+//! identity: the same cost as whitening by the full covariance).
 
 pub mod general;
 pub mod m1;
