@@ -134,9 +134,7 @@ impl Formulation for M2<'_> {
         work: &mut ConfigWork,
         mode: Eval,
     ) -> Result<(), EvalError> {
-        let (legs, phi) = (&self.legs[k], &self.phi[k]);
-        let lp: [LegPoint; 6] = std::array::from_fn(|i| model.leg_point(i, legs[i], phi[i]));
-        let weights = self.leg_weights(k).map_err(|f| f.at(k))?;
+        let (lp, weights) = self.points_and_weights(model, k)?;
         let pose = self.fit(model, &lp, &weights).map_err(|f| f.at(k))?;
         rows(model, &lp, &weights, &pose, work, mode);
         Ok(())
@@ -144,12 +142,22 @@ impl Formulation for M2<'_> {
 }
 
 impl M2<'_> {
+    /// Configuration `k`'s leg points at the parameters of `model` and
+    /// their weights.
+    fn points_and_weights(
+        &self,
+        model: &CalibModel,
+        k: usize,
+    ) -> Result<([LegPoint; 6], [LegWeight; 6]), EvalError> {
+        let (legs, phi) = (&self.legs[k], &self.phi[k]);
+        let lp = std::array::from_fn(|i| model.leg_point(i, legs[i], phi[i]));
+        Ok((lp, self.leg_weights(k).map_err(|f| f.at(k))?))
+    }
+
     /// Configuration `k`'s platform pose fitted to its leg points at the
     /// parameters of `model`.
     pub fn fitted(&self, model: &CalibModel, k: usize) -> Result<Pose, EvalError> {
-        let (legs, phi) = (&self.legs[k], &self.phi[k]);
-        let lp: [LegPoint; 6] = std::array::from_fn(|i| model.leg_point(i, legs[i], phi[i]));
-        let weights = self.leg_weights(k).map_err(|f| f.at(k))?;
+        let (lp, weights) = self.points_and_weights(model, k)?;
         self.fit(model, &lp, &weights).map_err(|f| f.at(k))
     }
 
@@ -162,9 +170,7 @@ impl M2<'_> {
         work: &mut ConfigWork,
         mode: Eval,
     ) -> Result<(), EvalError> {
-        let (legs, phi) = (&self.legs[k], &self.phi[k]);
-        let lp: [LegPoint; 6] = std::array::from_fn(|i| model.leg_point(i, legs[i], phi[i]));
-        let weights = self.leg_weights(k).map_err(|f| f.at(k))?;
+        let (lp, weights) = self.points_and_weights(model, k)?;
         rows(model, &lp, &weights, pose, work, mode);
         Ok(())
     }
