@@ -1,7 +1,7 @@
 //! Simulation, calibration, planning and validation from Python, with the
 //! command line's options and messages.
 
-use crate::data::{dataset, read_options, DataSource};
+use crate::data::load;
 use crate::py_err;
 use crate::robot::PyRobot;
 use hexcal::calib::summary::Provenance;
@@ -348,8 +348,8 @@ pub fn calibrate(
             p.display().to_string()
         });
     let o = options(&robot.robot, &args)?;
-    let opts = read_options(units, angles, euler)?;
-    let (data, data_warnings) = dataset(&robot.robot, DataSource::from_py(path, columns)?, &opts)?;
+    let data = load(&robot.robot, path, columns, units, angles, euler)?;
+    let data_warnings = data.warnings.clone();
     let nominal = robot.robot.clone();
     let cal = py
         .detach(|| run_calibration(&nominal, &data, &o))
@@ -414,8 +414,7 @@ pub fn validate(
     angles: Option<&str>,
     euler: Option<&str>,
 ) -> PyResult<String> {
-    let opts = read_options(units, angles, euler)?;
-    let (data, _) = dataset(&nominal.robot, DataSource::from_py(path, columns)?, &opts)?;
+    let data = load(&nominal.robot, path, columns, units, angles, euler)?;
     let (n, c) = (&nominal.robot, &calibrated.robot);
     let weights = reidentify_targets.then_some(Some(NoiseModel::paper()));
     let (carried, reidentified) = py

@@ -15,7 +15,7 @@ use std::path::PathBuf;
 pub const COLUMNS_LABEL: &str = "data (columns; line 2 is row 0)";
 
 /// Reading conventions from keyword arguments.
-pub fn read_options(
+fn read_options(
     units: Option<&str>,
     angles: Option<&str>,
     euler: Option<&str>,
@@ -69,12 +69,22 @@ fn columns_text(names: &[String], columns: &[Vec<f64>]) -> PyResult<String> {
     Ok(t.finish())
 }
 
-/// A data set from columns, or from a measurement file at `path`.
-pub fn dataset(
+/// A data set from a file path or columns (exactly one), read with the
+/// conventions of the keyword arguments, its sensor maps applied.
+pub fn load(
     robot: &Robot,
-    source: DataSource,
-    opts: &ReadOptions,
-) -> PyResult<(Dataset, Vec<String>)> {
+    path: Option<PathBuf>,
+    columns: Option<Vec<(String, PyReadonlyArray1<'_, f64>)>>,
+    units: Option<&str>,
+    angles: Option<&str>,
+    euler: Option<&str>,
+) -> PyResult<Dataset> {
+    let opts = read_options(units, angles, euler)?;
+    dataset(robot, DataSource::from_py(path, columns)?, &opts)
+}
+
+/// A data set from columns, or from a measurement file at `path`.
+fn dataset(robot: &Robot, source: DataSource, opts: &ReadOptions) -> PyResult<Dataset> {
     let mut data = match source {
         DataSource::Path(p) => hexcal::io::table::read_dataset_with(&p, opts).map_err(py_err)?,
         DataSource::Columns(names, columns) => {
@@ -83,12 +93,11 @@ pub fn dataset(
         }
     };
     data.apply_sensor_maps(&robot.setup.sensors);
-    let warnings = data.warnings.clone();
-    Ok((data, warnings))
+    Ok(data)
 }
 
 /// Where measurement data comes from.
-pub enum DataSource {
+enum DataSource {
     /// A measurement file.
     Path(PathBuf),
     /// Named columns.
@@ -97,7 +106,7 @@ pub enum DataSource {
 
 impl DataSource {
     /// From the Python side: a path, or `(names, arrays)`.
-    pub fn from_py(
+    fn from_py(
         path: Option<PathBuf>,
         columns: Option<Vec<(String, PyReadonlyArray1<'_, f64>)>>,
     ) -> PyResult<DataSource> {

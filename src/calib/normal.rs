@@ -410,9 +410,7 @@ impl<'a> Problem<'a> {
     pub fn config_residuals(&self, x: &[f64]) -> Vec<Result<ConfigResiduals, EvalError>> {
         let model = self.model(x);
         let n = self.form.configs();
-        let chunks: Vec<_> = (0..n.div_ceil(CHUNK))
-            .map(|c| c * CHUNK..((c + 1) * CHUNK).min(n))
-            .collect();
+        let chunks = crate::parallel::chunks(n, CHUNK);
         let parts = run_chunks(&chunks, |range| {
             let mut work = ConfigWork::default();
             Ok(range
@@ -595,9 +593,7 @@ impl<'e> Units<'e> {
     /// Chunks of units of about [`CHUNK`] configurations each.
     fn chunks(&self) -> Vec<std::ops::Range<usize>> {
         match self {
-            Units::Configs(n) => (0..n.div_ceil(CHUNK))
-                .map(|c| c * CHUNK..((c + 1) * CHUNK).min(*n))
-                .collect(),
+            Units::Configs(n) => crate::parallel::chunks(*n, CHUNK),
             Units::Experiments(e) => {
                 let mut out = Vec::new();
                 let (mut start, mut size) = (0, 0);

@@ -179,6 +179,27 @@ impl Lu6 {
         true
     }
 
+    /// [`Self::factor`], or the singular-Jacobian error of iteration `it`.
+    fn factor_at(&mut self, it: usize) -> Result<(), FkError> {
+        if self.factor() {
+            Ok(())
+        } else {
+            Err(FkError::Singular { iteration: it })
+        }
+    }
+
+    /// Factorise the leg Jacobian at `pose` (iteration `it`).
+    fn refresh(
+        &mut self,
+        kin: &Kinematics,
+        targets: &[f64; 6],
+        pose: &Pose,
+        it: usize,
+    ) -> Result<(), FkError> {
+        leg_residuals(kin, targets, pose, Some(&mut self.a)).map_err(FkError::Start)?;
+        self.factor_at(it)
+    }
+
     /// Solve `M x = b` with the factorisation.
     fn solve(&self, b: &Vector6<f64>) -> Vector6<f64> {
         let a = &self.a;
@@ -221,9 +242,7 @@ impl Prepared {
             positive: true,
         };
         let q3 = leg_residuals(kin, &[0.0; 6], pose, Some(&mut lu.a)).map_err(FkError::Start)?;
-        if !lu.factor() {
-            return Err(FkError::Singular { iteration: 0 });
-        }
+        lu.factor_at(0)?;
         Ok(Prepared {
             pose: *pose,
             q3: q3.into(),
@@ -308,9 +327,7 @@ pub fn newton_from(
             let et = max_abs(&rt);
             if full && et < err {
                 lu.a = jac;
-                if !lu.factor() {
-                    return Err(FkError::Singular { iteration: it });
-                }
+                lu.factor_at(it)?;
                 (pose, r, err, fresh) = (trial, rt, et, true);
                 continue;
             }
@@ -321,10 +338,7 @@ pub fn newton_from(
         }
         if !fresh {
             // The kept Jacobian no longer contracts: refresh it here.
-            leg_residuals(kin, &targets, &pose, Some(&mut lu.a)).map_err(FkError::Start)?;
-            if !lu.factor() {
-                return Err(FkError::Singular { iteration: it });
-            }
+            lu.refresh(kin, &targets, &pose, it)?;
             fresh = true;
             continue;
         }
@@ -333,10 +347,7 @@ pub fn newton_from(
                 iterations: it,
                 residual: err,
             })?;
-        leg_residuals(kin, &targets, &tp, Some(&mut lu.a)).map_err(FkError::Start)?;
-        if !lu.factor() {
-            return Err(FkError::Singular { iteration: it });
-        }
+        lu.refresh(kin, &targets, &tp, it)?;
         (pose, r, err, fresh) = (tp, tr, te, true);
     }
     let solved = Prepared::new(kin, &pose)?;

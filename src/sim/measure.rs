@@ -61,18 +61,6 @@ pub enum MeasureError {
     Locks(#[from] NotEnoughPoses),
 }
 
-impl MeasureError {
-    /// The index of the pose the error is about, if any.
-    pub fn index(&self) -> Option<usize> {
-        match self {
-            MeasureError::Unreachable { index, .. } | MeasureError::Sensor { index, .. } => {
-                Some(*index)
-            }
-            MeasureError::Locks(_) => None,
-        }
-    }
-}
-
 /// Simulate the measurement table of `robot` (the actual robot) at `poses`.
 pub fn measurement_table(
     robot: &Robot,

@@ -56,7 +56,6 @@ const ALL_BLOCKS_BY_ROW: [&[ParamBlock]; 6] = {
 pub struct M1<'a> {
     legs: &'a [[f64; 6]],
     device: &'a [Pose],
-    weights: Option<Weighting>,
     /// Per configuration, its whitening (when weighted; NaN where it
     /// cannot be computed).
     whitening: Vec<Whitening>,
@@ -70,11 +69,10 @@ impl<'a> M1<'a> {
         let mut m1 = M1 {
             legs,
             device,
-            weights,
             whitening: Vec::new(),
             failures: Vec::new(),
         };
-        if let Some(w) = &m1.weights {
+        if let Some(w) = &weights {
             let chunks = crate::parallel::chunks(legs.len(), 4096);
             let parts = crate::parallel::run_chunks(&chunks, |range| {
                 let mut ws = Vec::with_capacity(range.len());
@@ -85,11 +83,12 @@ impl<'a> M1<'a> {
                         [f64::NAN; 21]
                     }));
                 }
-                Ok::<_, ()>((ws, failed))
-            });
+                Ok::<_, std::convert::Infallible>((ws, failed))
+            })
+            .unwrap_or_else(|e| match e {});
             let mut whitening = Vec::with_capacity(legs.len());
             let mut failures = Vec::new();
-            for (ws, failed) in parts.expect("failures are kept per configuration") {
+            for (ws, failed) in parts {
                 whitening.extend_from_slice(&ws);
                 failures.extend(failed);
             }
