@@ -1,5 +1,6 @@
 //! Time one pass of the normal equations (`Problem::normal`) at the start:
-//! `cargo run --release --example pass -- m1 100000`.
+//! `cargo run --release --example pass -- m1 100000 [j|r]` prints the
+//! fastest and the median of 20 passes (this VM is noisy).
 use hexcal::calib::blocks::Eval;
 use hexcal::calib::setup::Setup;
 use hexcal::calib::CalibrationOptions;
@@ -37,15 +38,20 @@ fn main() {
         );
     }
     for mode in modes {
-        let t = std::time::Instant::now();
         let reps = 20;
-        for _ in 0..reps {
-            std::hint::black_box(p.normal(&x, mode).unwrap());
-        }
+        let mut times: Vec<f64> = (0..reps)
+            .map(|_| {
+                let t = std::time::Instant::now();
+                std::hint::black_box(p.normal(&x, mode).unwrap());
+                t.elapsed().as_secs_f64() * 1e3
+            })
+            .collect();
+        times.sort_by(f64::total_cmp);
         println!(
-            "{:?}: {:.1} ms per pass",
+            "{:?}: {:.2} ms per pass (fastest of {reps}; median {:.2} ms)",
             mode,
-            t.elapsed().as_secs_f64() * 1e3 / reps as f64
+            times[0],
+            times[reps / 2]
         );
     }
 }

@@ -80,7 +80,9 @@ pub const ZERO_COST_PER_RESIDUAL: f64 = 1e-20;
 pub enum Termination {
     /// The residual is zero (to within 1e-10 of the noise per residual).
     ZeroResidual,
-    /// The relative cost reduction fell below `ftol`.
+    /// The relative cost reduction fell below `ftol`: that of the last
+    /// accepted step, or that of the Gauss-Newton step from the current
+    /// point as its quadratic model predicts it (no step is then tried).
     CostConverged,
     /// The scaled step fell below `xtol`.
     StepConverged,
@@ -279,6 +281,9 @@ impl<'p, P: LeastSquares + ?Sized> LevenbergMarquardt<'p, P> {
         if self.gradient_converged() {
             return Some(Termination::GradientConverged);
         }
+        if self.model_converged() {
+            return Some(Termination::CostConverged);
+        }
         let Some(dx) = self.damped_step() else {
             self.increase_damping();
             return None;
@@ -322,9 +327,10 @@ impl<'p, P: LeastSquares + ?Sized> LevenbergMarquardt<'p, P> {
 
     /// Whether no step can lower the cost by more than `ftol` of it: the
     /// reduction of the quadratic model at its own minimum (the
-    /// Gauss-Newton step) is below `ftol * cost`. Asked after a rejected
-    /// trial, it ends the search where further damped trials could only
-    /// move the cost by its rounding (each trial costs a full pass).
+    /// Gauss-Newton step) is below `ftol * cost`. Asked after an accepted
+    /// step and after a rejected trial, it ends the search where a further
+    /// trial could only move the cost by its rounding (each trial costs a
+    /// full pass of the normal equations).
     fn model_converged(&self) -> bool {
         self.step_with_damping(1e-12)
             .is_some_and(|dx| self.predicted_reduction(&dx) <= self.opts.ftol * self.normal.cost)

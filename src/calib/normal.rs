@@ -175,6 +175,24 @@ impl BlockMap {
             .collect();
     }
 
+    /// Row `src` (the block's parameters) in the block's unknowns, times
+    /// `scale`.
+    #[inline]
+    fn map_row_scaled(&self, src: &[f64], scale: f64, out: &mut [f64]) {
+        match &self.gather {
+            Some(offs) => {
+                for (o, &off) in out.iter_mut().zip(offs) {
+                    *o = scale * src[off];
+                }
+            }
+            None => {
+                for (o, comps) in out.iter_mut().zip(&self.comps) {
+                    *o = scale * comps.iter().map(|&(off, w)| w * src[off]).sum::<f64>();
+                }
+            }
+        }
+    }
+
     /// Row `src` (the block's parameters) in the block's unknowns.
     #[inline]
     fn map_row(&self, src: &[f64], out: &mut [f64]) {
@@ -456,15 +474,14 @@ impl<'a> Problem<'a> {
         latent_factor(&work, j).map_err(|f| f.at(k))
     }
 
-    /// The first active column of the block with id `id` when its columns
-    /// are consecutive.
-    pub(crate) fn contiguous_start(&self, id: usize) -> Option<usize> {
-        self.maps[id].contiguous
-    }
-
     /// The active columns of the parameter block with id `id`.
     pub(crate) fn block_cols(&self, id: usize) -> &[usize] {
         &self.maps[id].cols
+    }
+
+    /// The column map of the parameter block with id `id`.
+    fn block_map(&self, id: usize) -> &BlockMap {
+        &self.maps[id]
     }
 
     /// Map piece `p` (rows x block) of `work` to its active columns: the

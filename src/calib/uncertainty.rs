@@ -184,24 +184,37 @@ fn combined_variance(comps: &[(usize, f64)], inv: Option<&DMatrix<f64>>) -> f64 
     }
 }
 
-/// The ten most correlated pairs of active unknowns.
+/// The ten most correlated pairs of active unknowns, largest `|r|` first
+/// (ties in pair order). Only those ten are labelled.
 fn correlations(
     inv: Option<&DMatrix<f64>>,
     active: &[usize],
     labels: &[String],
 ) -> Vec<(String, String, f64)> {
+    const KEEP: usize = 10;
     let Some(inv) = inv else { return vec![] };
     let n = active.len();
-    let mut out = Vec::new();
+    let mut pairs = Vec::with_capacity(n * n.saturating_sub(1) / 2);
     for a in 0..n {
         for b in a + 1..n {
             let c = inv[(a, b)] / (inv[(a, a)] * inv[(b, b)]).sqrt();
-            out.push((labels[active[a]].clone(), labels[active[b]].clone(), c));
+            pairs.push((a, b, c));
         }
     }
-    out.sort_by(|x, y| y.2.abs().total_cmp(&x.2.abs()));
-    out.truncate(10);
-    out
+    let order = |x: &(usize, usize, f64), y: &(usize, usize, f64)| {
+        y.2.abs()
+            .total_cmp(&x.2.abs())
+            .then((x.0, x.1).cmp(&(y.0, y.1)))
+    };
+    if pairs.len() > KEEP {
+        pairs.select_nth_unstable_by(KEEP - 1, order);
+        pairs.truncate(KEEP);
+    }
+    pairs.sort_unstable_by(order);
+    pairs
+        .into_iter()
+        .map(|(a, b, c)| (labels[active[a]].clone(), labels[active[b]].clone(), c))
+        .collect()
 }
 
 /// What each prior on a moving parameter did.
@@ -224,4 +237,41 @@ fn prior_reports(setup: &Setup, variance: &[Option<f64>], z: &[f64]) -> Vec<Prio
             })
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The ten pairs are those of a full stable sort by `|r|`, ties kept in
+    /// pair order: here 45 pairs whose correlations repeat in threes.
+    #[test]
+    fn correlations_are_the_ten_largest_in_pair_order() {
+        let n = 10;
+        let mut inv = DMatrix::<f64>::identity(n, n);
+        let mut k = 0;
+        for a in 0..n {
+            for b in a + 1..n {
+                let c =
+                    [0.9, -0.5, 0.7, -0.9, 0.3][(k / 3) % 5] * if k % 2 == 0 { 1.0 } else { -1.0 };
+                inv[(a, b)] = c;
+                inv[(b, a)] = c;
+                k += 1;
+            }
+        }
+        let labels: Vec<String> = (0..n).map(|i| format!("p{i}")).collect();
+        let active: Vec<usize> = (0..n).collect();
+        let mut all = Vec::new();
+        for a in 0..n {
+            for b in a + 1..n {
+                all.push((labels[a].clone(), labels[b].clone(), inv[(a, b)]));
+            }
+        }
+        all.sort_by(|x, y| y.2.abs().total_cmp(&x.2.abs()));
+        all.truncate(10);
+        let got = correlations(Some(&inv), &active, &labels);
+        assert_eq!(got, all);
+        assert_eq!(got[0], ("p0".to_string(), "p1".to_string(), 0.9));
+        assert!(got.iter().all(|p| p.2.abs() == 0.9));
+    }
 }

@@ -7,11 +7,12 @@
 //!   one matrix product per batch into a small local matrix, scattered
 //!   into the chunk's `J^T J` once, at the end;
 //! * the latent's `F F^T` (`F = J^T V`, `q` dense rows per configuration)
-//!   goes through one more batch, subtracted;
+//!   goes through one more batch, subtracted on and above the diagonal
+//!   only (it is symmetric), the lower triangle copied down at the end;
 //! * the gradient is `J^T M r`: the groups' rows carry `M r` instead of `r`;
 //! * an experiment's lock values (`J_c`) are eliminated at its end.
 
-use super::gram::Batch;
+use super::gram::{mirror_upper, Batch};
 use super::{Latent, NormalEquations, Problem, Units, BATCH_ROWS};
 use crate::calib::blocks::{ConfigWork, Eval, MAX_BLOCKS, MAX_LATENT};
 use crate::calib::forms::{EvalError, EvalFailure};
@@ -48,12 +49,15 @@ pub(super) struct Accumulator<'p, 'a> {
     out: NormalEquations,
     work: ConfigWork,
     signatures: Vec<Signature>,
-    scratch: Vec<f64>,
     /// `V = U L^-T` (m x latent, row-major) of the current configuration.
     v: Vec<f64>,
     /// `M r` of the current configuration.
     reduced_r: Vec<f64>,
     neg: Batch,
+    /// The signature of each group of the current configuration.
+    group_sigs: Vec<usize>,
+    /// Rows of the current configuration per signature.
+    need: Vec<usize>,
     locks: Option<LockBlock>,
     lock_diag: DVector<f64>,
 }
@@ -69,10 +73,11 @@ impl<'p, 'a> Accumulator<'p, 'a> {
             out: NormalEquations::zeros(n),
             work: ConfigWork::default(),
             signatures: Vec::new(),
-            scratch: Vec::new(),
             v: Vec::new(),
             reduced_r: Vec::new(),
             neg: Batch::new(n, BATCH_ROWS),
+            group_sigs: Vec::new(),
+            need: Vec::new(),
             locks: (slots > 0).then(|| LockBlock {
                 slots,
                 hc: vec![0.0; n * slots],
@@ -117,7 +122,8 @@ impl<'p, 'a> Accumulator<'p, 'a> {
                 }
             }
         }
-        self.neg.flush(&mut self.out.jtj, None, -1.0);
+        self.neg.flush_upper(&mut self.out.jtj, -1.0);
+        mirror_upper(&mut self.out.jtj);
         for c in 0..self.n {
             self.out.diag_after_latent[c] = self.out.jtj[(c, c)] + self.lock_diag[c];
         }
@@ -194,18 +200,19 @@ impl<'p, 'a> Accumulator<'p, 'a> {
         self.signatures.len() - 1
     }
 
-    /// Every group's rows, scaled by `sqrt(w)`, into its signature's batch
-    /// (with `M r`), and with a latent the `q` rows `sqrt(w) V^T J` of `F^T`
-    /// into the subtracted batch.
+    /// Every group's rows, scaled by `sqrt(w)` and mapped to the active
+    /// columns straight into its signature's batch (with `M r`), and with
+    /// a latent the `q` rows `sqrt(w) V^T J` of `F^T` into the subtracted
+    /// batch.
     fn groups(&mut self, sw: f64) {
         let q = self.work.latent;
         if q > 0 && !self.neg.fits(q) {
-            self.neg.flush(&mut self.out.jtj, None, -1.0);
+            self.neg.flush_upper(&mut self.out.jtj, -1.0);
         }
         let neg_base = if q > 0 { self.neg.push_zeroed(q) } else { 0 };
         self.reserve_signatures();
         for g in 0..self.work.groups.len() {
-            let s = self.signature(g);
+            let s = self.group_sigs[g];
             let grp = self.work.groups[g].clone();
             let sig = &mut self.signatures[s];
             let base = sig.batch.push_zeroed(grp.rows);
@@ -214,58 +221,20 @@ impl<'p, 'a> Accumulator<'p, 'a> {
             }
             let mut col0 = 0;
             for p in grp.pieces.clone() {
-                let cols = self
-                    .problem
-                    .map_piece(&self.work, grp.rows, p, &mut self.scratch);
-                let width = cols.len();
-                let sig = &mut self.signatures[s];
+                let piece = self.work.pieces[p];
+                let map = self.problem.block_map(piece.block.id());
+                let (len, width) = (piece.block.len(), map.cols.len());
+                let src = &self.work.jac[piece.at..piece.at + grp.rows * len];
                 for row in 0..grp.rows {
-                    let vals = &self.scratch[row * width..(row + 1) * width];
                     let dst = &mut sig.batch.row_mut(base + row)[col0..col0 + width];
-                    for (d, v) in dst.iter_mut().zip(vals) {
-                        *d = sw * v;
-                    }
+                    map.map_row_scaled(&src[row * len..(row + 1) * len], sw, dst);
                 }
                 if q > 0 {
-                    let first = self
-                        .problem
-                        .contiguous_start(self.work.pieces[p].block.id());
-                    self.latent_products(sw, neg_base, &grp, cols, first);
+                    let rows = &sig.batch.rows[base * sig.batch.width..];
+                    let at = (col0, sig.batch.width);
+                    latent_products(&mut self.neg, neg_base, &self.v, q, &grp, rows, at, map);
                 }
                 col0 += width;
-            }
-        }
-    }
-
-    /// The rows `sqrt(w) V^T J` of one piece (in `scratch`, over `cols`,
-    /// consecutive from `first` when given) added to the subtracted batch.
-    /// Each element sums the group's rows in row order.
-    fn latent_products(
-        &mut self,
-        sw: f64,
-        neg_base: usize,
-        grp: &crate::calib::blocks::RowGroup,
-        cols: &[usize],
-        first: Option<usize>,
-    ) {
-        let (q, width) = (self.work.latent, cols.len());
-        for z in 0..q {
-            let neg = self.neg.row_mut(neg_base + z);
-            for row in 0..grp.rows {
-                let f = sw * self.v[(grp.start + row) * q + z];
-                let vals = &self.scratch[row * width..(row + 1) * width];
-                match first {
-                    Some(c0) => {
-                        for (d, v) in neg[c0..c0 + width].iter_mut().zip(vals) {
-                            *d += f * v;
-                        }
-                    }
-                    None => {
-                        for (&c, v) in cols.iter().zip(vals) {
-                            neg[c] += f * v;
-                        }
-                    }
-                }
             }
         }
     }
@@ -273,19 +242,20 @@ impl<'p, 'a> Accumulator<'p, 'a> {
     /// Make room in every signature's batch for all of the configuration's
     /// rows of that signature (batches then end at configuration
     /// boundaries, and the summation order does not depend on group sizes).
+    /// Each group's signature goes to `group_sigs`.
     fn reserve_signatures(&mut self) {
-        let mut need: Vec<(usize, usize)> = Vec::new();
+        self.group_sigs.clear();
         for g in 0..self.work.groups.len() {
             let s = self.signature(g);
-            let rows = self.work.groups[g].rows;
-            match need.iter_mut().find(|(t, _)| *t == s) {
-                Some(e) => e.1 += rows,
-                None => need.push((s, rows)),
-            }
+            self.group_sigs.push(s);
         }
-        for (s, rows) in need {
-            let sig = &mut self.signatures[s];
-            if !sig.batch.fits(rows) {
+        self.need.clear();
+        self.need.resize(self.signatures.len(), 0);
+        for (grp, &s) in self.work.groups.iter().zip(&self.group_sigs) {
+            self.need[s] += grp.rows;
+        }
+        for (sig, &rows) in self.signatures.iter_mut().zip(&self.need) {
+            if rows > 0 && !sig.batch.fits(rows) {
                 sig.batch.flush(&mut sig.h, Some(&mut sig.g), 1.0);
             }
         }
@@ -378,5 +348,43 @@ impl<'p, 'a> Accumulator<'p, 'a> {
             self.lock_diag[c] += gt.column(c).norm_squared();
         }
         Ok(())
+    }
+}
+
+/// The rows `sqrt(w) V^T J` of one piece added to the subtracted batch
+/// `neg` (from row `neg_base`): `rows` holds the group's batch rows (already
+/// scaled by `sqrt(w)`, row stride `at.1`), the piece from column `at.0`,
+/// over the columns of `map` (consecutive when it says so). Each element
+/// sums the group's rows in row order.
+#[allow(clippy::too_many_arguments)]
+fn latent_products(
+    neg: &mut Batch,
+    neg_base: usize,
+    v: &[f64],
+    q: usize,
+    grp: &crate::calib::blocks::RowGroup,
+    rows: &[f64],
+    at: (usize, usize),
+    map: &super::BlockMap,
+) {
+    let ((col0, stride), width) = (at, map.cols.len());
+    for z in 0..q {
+        let dst = neg.row_mut(neg_base + z);
+        for row in 0..grp.rows {
+            let f = v[(grp.start + row) * q + z];
+            let vals = &rows[row * stride + col0..row * stride + col0 + width];
+            match map.contiguous {
+                Some(c0) => {
+                    for (d, x) in dst[c0..c0 + width].iter_mut().zip(vals) {
+                        *d += f * x;
+                    }
+                }
+                None => {
+                    for (&c, x) in map.cols.iter().zip(vals) {
+                        dst[c] += f * x;
+                    }
+                }
+            }
+        }
     }
 }

@@ -4,7 +4,22 @@
 
 use nalgebra::DMatrix;
 
-/// Rows gathered for one product, `width` values each.
+/// Column block of [`Batch::flush_upper`].
+pub(super) const SYMMETRIC_BLOCK: usize = 32;
+
+/// Copy the upper triangle of the square `h` onto its lower triangle.
+pub(super) fn mirror_upper(h: &mut DMatrix<f64>) {
+    let n = h.nrows();
+    for j in 0..n {
+        for i in j + 1..n {
+            h[(i, j)] = h[(j, i)];
+        }
+    }
+}
+
+/// Rows gathered for one product, `width` values each. The storage grows
+/// with use (up to `capacity` rows), so that a small problem does not
+/// allocate and zero a full batch per block signature.
 pub(super) struct Batch {
     /// `used x width`, row-major.
     pub rows: Vec<f64>,
@@ -18,8 +33,8 @@ pub(super) struct Batch {
 impl Batch {
     pub fn new(width: usize, capacity: usize) -> Batch {
         Batch {
-            rows: vec![0.0; width * capacity],
-            r: vec![0.0; capacity],
+            rows: Vec::new(),
+            r: Vec::new(),
             width,
             used: 0,
             capacity,
@@ -35,9 +50,9 @@ impl Batch {
     pub fn push_zeroed(&mut self, n: usize) -> usize {
         assert!(self.fits(n), "room is made before rows are added");
         let first = self.used;
-        self.rows[first * self.width..(first + n) * self.width].fill(0.0);
-        self.r[first..first + n].fill(0.0);
         self.used += n;
+        self.rows.resize(self.used * self.width, 0.0);
+        self.r.resize(self.used, 0.0);
         first
     }
 
@@ -50,7 +65,7 @@ impl Batch {
     pub fn flush(&mut self, h: &mut DMatrix<f64>, g: Option<&mut [f64]>, sign: f64) {
         let (k, w) = (self.used, self.width);
         if k == 0 || w == 0 {
-            self.used = 0;
+            self.clear();
             return;
         }
         assert!(h.nrows() == w && h.ncols() == w && self.rows.len() >= k * w);
@@ -83,7 +98,58 @@ impl Batch {
                 }
             }
         }
+        self.clear();
+    }
+
+    /// `h += sign B^T B` on the blocks on and above the diagonal only (in
+    /// column blocks of [`SYMMETRIC_BLOCK`]), for a wide batch whose
+    /// product is symmetric: about half the work of [`Self::flush`]. The
+    /// blocks below the diagonal are left as they were; the caller copies
+    /// the upper triangle down when it is done ([`mirror_upper`]).
+    pub fn flush_upper(&mut self, h: &mut DMatrix<f64>, sign: f64) {
+        let (k, w) = (self.used, self.width);
+        if k == 0 || w == 0 {
+            self.clear();
+            return;
+        }
+        assert!(h.nrows() == w && h.ncols() == w && self.rows.len() >= k * w);
+        let starts: Vec<usize> = (0..w).step_by(SYMMETRIC_BLOCK).collect();
+        for &i0 in &starts {
+            let ni = SYMMETRIC_BLOCK.min(w - i0);
+            for &j0 in starts.iter().filter(|&&j0| j0 >= i0) {
+                let nj = SYMMETRIC_BLOCK.min(w - j0);
+                // SAFETY: A = B^T restricted to columns i0..i0 + ni reads
+                // `rows[l * w + i0 + i]`, B restricted to j0..j0 + nj reads
+                // `rows[l * w + j0 + j]` (l < k), C is `h` from (i0, j0)
+                // with column stride w: all within the checked slices.
+                unsafe {
+                    matrixmultiply::dgemm(
+                        ni,
+                        k,
+                        nj,
+                        sign,
+                        self.rows.as_ptr().add(i0),
+                        1,
+                        w as isize,
+                        self.rows.as_ptr().add(j0),
+                        w as isize,
+                        1,
+                        1.0,
+                        h.as_mut_ptr().add(i0 + j0 * w),
+                        1,
+                        w as isize,
+                    );
+                }
+            }
+        }
+        self.clear();
+    }
+
+    /// Empty, keeping the storage.
+    fn clear(&mut self) {
         self.used = 0;
+        self.rows.clear();
+        self.r.clear();
     }
 }
 
@@ -106,6 +172,27 @@ mod tests {
         let want = j.transpose() * &j + DMatrix::from_element(3, 3, 1.0);
         assert!((h - want).norm() < 1e-14);
         assert_eq!(g, vec![3.0, 3.5, 2.0]);
+        assert_eq!(b.used, 0);
+    }
+
+    /// The upper product, mirrored, equals the full product (to rounding)
+    /// for a width that spans several column blocks with a short last one.
+    #[test]
+    fn upper_product_mirrored_equals_the_full_product() {
+        let (w, k) = (2 * SYMMETRIC_BLOCK + 5, 7);
+        let mut b = Batch::new(w, k);
+        b.push_zeroed(k);
+        for (i, v) in b.rows.iter_mut().enumerate() {
+            *v = ((i * 37 % 101) as f64 - 50.0) / 7.0;
+        }
+        let j = DMatrix::from_row_slice(k, w, &b.rows);
+        let mut h = DMatrix::from_fn(w, w, |a, c| (a + c) as f64);
+        let want = &h - j.transpose() * &j;
+        b.flush_upper(&mut h, -1.0);
+        mirror_upper(&mut h);
+        let err = (&h - &want).abs().max();
+        assert!(err < 1e-11 * want.abs().max(), "{err}");
+        assert_eq!(h, h.transpose());
         assert_eq!(b.used, 0);
     }
 }
