@@ -109,14 +109,118 @@ pub fn angle_between(a: &Matrix3<f64>, b: &Matrix3<f64>) -> f64 {
 /// Proper-rotation least-squares fit (Kabsch): the `(R, p)` minimising
 /// `sum |y_i - (p + R x_i)|^2`. Returns `None` when the points are degenerate
 /// (collinear or coincident), where the rotation is not determined.
+///
+/// The rotation is the unit quaternion of largest eigenvalue of Horn's 4x4
+/// matrix, found by Newton's method on its characteristic polynomial and
+/// the adjugate (Theobald's QCP): a few dozen flops against a 3x3 SVD.
+/// Where that eigenvalue is not well separated from the next (nearly
+/// degenerate points) the SVD decides instead.
 pub fn kabsch(x: &[Vector3<f64>], y: &[Vector3<f64>]) -> Option<(Matrix3<f64>, Vector3<f64>)> {
     let n = x.len() as f64;
     let cx = x.iter().sum::<Vector3<f64>>() / n;
     let cy = y.iter().sum::<Vector3<f64>>() / n;
     let mut h = Matrix3::zeros();
+    let mut spread = 0.0;
     for (xi, yi) in x.iter().zip(y) {
-        h += (yi - cy) * (xi - cx).transpose();
+        let (dx, dy) = (xi - cx, yi - cy);
+        h += dy * dx.transpose();
+        spread += dx.norm_squared() + dy.norm_squared();
     }
+    let r = match quaternion_rotation(&h, 0.5 * spread) {
+        Some(r) => r,
+        None => svd_rotation(&h)?,
+    };
+    Some((r, cy - r * cx))
+}
+
+/// The proper rotation maximising `tr(R^T h)` (`h = sum dy dx^T`) from the
+/// dominant eigenvector of Horn's matrix; `None` when the eigenvalue is
+/// not separated enough for the adjugate to give it accurately. `bound`
+/// is `(sum |dx|^2 + |dy|^2) / 2`, at or above the largest eigenvalue.
+fn quaternion_rotation(h: &Matrix3<f64>, bound: f64) -> Option<Matrix3<f64>> {
+    // S[a][b] = sum dx_a dy_b.
+    let s = h.transpose();
+    let (sxx, sxy, sxz) = (s[(0, 0)], s[(0, 1)], s[(0, 2)]);
+    let (syx, syy, syz) = (s[(1, 0)], s[(1, 1)], s[(1, 2)]);
+    let (szx, szy, szz) = (s[(2, 0)], s[(2, 1)], s[(2, 2)]);
+    let k = nalgebra::Matrix4::new(
+        sxx + syy + szz,
+        syz - szy,
+        szx - sxz,
+        sxy - syx,
+        syz - szy,
+        sxx - syy - szz,
+        sxy + syx,
+        szx + sxz,
+        szx - sxz,
+        sxy + syx,
+        -sxx + syy - szz,
+        syz + szy,
+        sxy - syx,
+        szx + sxz,
+        syz + szy,
+        -sxx - syy + szz,
+    );
+    // det(K - l I) = l^4 + c2 l^2 + c1 l + c0 (K is traceless).
+    let c2 = -2.0 * s.norm_squared();
+    let c1 = -8.0 * s.determinant();
+    let c0 = k.determinant();
+    let mut l = bound;
+    for _ in 0..50 {
+        let p = ((l * l + c2) * l + c1) * l + c0;
+        let dp = (4.0 * l * l + 2.0 * c2) * l + c1;
+        if !(dp.abs() > 0.0) {
+            return None;
+        }
+        let step = p / dp;
+        l -= step;
+        if step.abs() <= 1e-14 * l.abs() {
+            break;
+        }
+    }
+    let a = k - nalgebra::Matrix4::identity() * l;
+    let adj = (0..4)
+        .map(|j| adjugate_column(&a, j))
+        .max_by(|u, v| u.norm_squared().total_cmp(&v.norm_squared()))?;
+    // |adj| is the product of the three other eigenvalues' gaps: demand
+    // that they are not small against the scale of K.
+    let scale = bound.max(1e-300);
+    if !(adj.norm() > 1e-6 * scale * scale * scale) {
+        return None;
+    }
+    let q = adj.normalize();
+    let (w, qx, qy, qz) = (q[0], q[1], q[2], q[3]);
+    Some(Matrix3::new(
+        w * w + qx * qx - qy * qy - qz * qz,
+        2.0 * (qx * qy - w * qz),
+        2.0 * (qx * qz + w * qy),
+        2.0 * (qx * qy + w * qz),
+        w * w - qx * qx + qy * qy - qz * qz,
+        2.0 * (qy * qz - w * qx),
+        2.0 * (qx * qz - w * qy),
+        2.0 * (qy * qz + w * qx),
+        w * w - qx * qx - qy * qy + qz * qz,
+    ))
+}
+
+/// Column `j` of the adjugate of `a` (its cofactors along row `j`; `a`
+/// symmetric): a null vector of a singular `a` of rank 3.
+fn adjugate_column(a: &nalgebra::Matrix4<f64>, j: usize) -> nalgebra::Vector4<f64> {
+    let others =
+        |skip: usize| -> [usize; 3] { std::array::from_fn(|t| if t < skip { t } else { t + 1 }) };
+    let rows = others(j);
+    nalgebra::Vector4::from_fn(|i, _| {
+        let cols = others(i);
+        let m = Matrix3::from_fn(|r, c| a[(rows[r], cols[c])]);
+        let sign = if (i + j) % 2 == 0 { 1.0 } else { -1.0 };
+        sign * m.determinant()
+    })
+}
+
+/// The proper rotation maximising `tr(R^T h)` by the SVD of `h`; `None`
+/// for degenerate points (a second singular value below 1e-12 of the
+/// first).
+fn svd_rotation(h: &Matrix3<f64>) -> Option<Matrix3<f64>> {
     let svd = h.svd(true, true);
     let (u, vt) = (svd.u?, svd.v_t?);
     let s = svd.singular_values;
@@ -125,13 +229,13 @@ pub fn kabsch(x: &[Vector3<f64>], y: &[Vector3<f64>]) -> Option<(Matrix3<f64>, V
     }
     let det = (u * vt).determinant();
     let d = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, det.signum()));
-    let r = u * d * vt;
-    Some((r, cy - r * cx))
+    Some(u * d * vt)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::{Rng, SeedableRng};
 
     #[test]
     fn euler_round_trip_and_derivatives() {
@@ -199,5 +303,66 @@ mod tests {
         assert!((rr - r).norm() < 1e-12 && (pp - p).norm() < 1e-12);
         let line: Vec<_> = (0..4).map(|i| Vector3::new(i as f64, 0.0, 0.0)).collect();
         assert!(kabsch(&line, &line).is_none());
+    }
+
+    /// The quaternion rotation equals the SVD one (to 1e-12) on noisy
+    /// point sets, including half turns and mirrored targets (where the
+    /// best proper rotation is not the best orthogonal one), and a nearly
+    /// collinear set goes to the SVD.
+    #[test]
+    fn quaternion_rotation_matches_the_svd() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut checked = 0;
+        for case in 0..400 {
+            let axis = Vector3::new(rng.random(), rng.random(), rng.random()).normalize();
+            let angle = if case % 10 == 0 {
+                std::f64::consts::PI
+            } else {
+                6.0 * rng.random::<f64>()
+            };
+            let r =
+                nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(axis), angle);
+            let x: Vec<Vector3<f64>> = (0..6)
+                .map(|_| Vector3::new(rng.random(), rng.random(), rng.random()) * 400.0)
+                .collect();
+            let noise = [0.0, 0.01, 30.0][case % 3];
+            let mirror = if case % 7 == 0 { -1.0 } else { 1.0 };
+            let y: Vec<Vector3<f64>> = x
+                .iter()
+                .map(|xi| {
+                    let e = Vector3::new(rng.random(), rng.random(), rng.random()) * noise;
+                    (r * xi) * mirror + e
+                })
+                .collect();
+            let mut h = Matrix3::zeros();
+            let mut spread = 0.0;
+            let (cx, cy) = (
+                x.iter().sum::<Vector3<f64>>() / 6.0,
+                y.iter().sum::<Vector3<f64>>() / 6.0,
+            );
+            for (xi, yi) in x.iter().zip(&y) {
+                h += (yi - cy) * (xi - cx).transpose();
+                spread += (xi - cx).norm_squared() + (yi - cy).norm_squared();
+            }
+            let want = svd_rotation(&h).unwrap();
+            if let Some(got) = quaternion_rotation(&h, 0.5 * spread) {
+                assert!(
+                    (got - want).norm() < 1e-12,
+                    "case {case}: {}",
+                    (got - want).norm()
+                );
+                assert!((got.determinant() - 1.0).abs() < 1e-12);
+                checked += 1;
+            }
+        }
+        assert!(checked >= 395, "the fast path decided {checked} of 400");
+        let nearly: Vec<_> = (0..4)
+            .map(|i| Vector3::new(i as f64, 1e-13 * (i * i) as f64, 0.0))
+            .collect();
+        let mut h = Matrix3::zeros();
+        for xi in &nearly {
+            h += xi * xi.transpose();
+        }
+        assert!(quaternion_rotation(&h, 14.0).is_none());
     }
 }

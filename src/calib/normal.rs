@@ -24,7 +24,7 @@ use nalgebra::{DMatrix, DVector};
 /// Configurations per chunk (the unit of parallel work and of summation).
 const CHUNK: usize = 2048;
 /// Rows gathered before one batched `B^T B` product.
-const BATCH_ROWS: usize = 192;
+const BATCH_ROWS: usize = 384;
 
 /// How a configuration takes part in the fit.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
