@@ -212,7 +212,7 @@ fn adjugate_column(a: &nalgebra::Matrix4<f64>, j: usize) -> nalgebra::Vector4<f6
     nalgebra::Vector4::from_fn(|i, _| {
         let cols = others(i);
         let m = Matrix3::from_fn(|r, c| a[(rows[r], cols[c])]);
-        let sign = if (i + j) % 2 == 0 { 1.0 } else { -1.0 };
+        let sign = if (i + j).is_multiple_of(2) { 1.0 } else { -1.0 };
         sign * m.determinant()
     })
 }
