@@ -216,17 +216,29 @@ impl CalibModel {
             dtarget[6 + k] = -db.column(k).into_owned();
             dtarget[9 + k] = ra0r0 * (self.drb0[k].transpose() * rel);
         }
-        let drot = -(self.ra0 * skew(&r0w));
+        DevicePoint {
+            p,
+            dtarget,
+            db,
+            dmeas: self.device_meas_of(&r0w),
+        }
+    }
+
+    /// `dD_i / d(T0, dtheta0)` alone (see [`DevicePoint::dmeas`]): what
+    /// the device-noise weights need, without the target derivatives.
+    pub fn device_meas(&self, i: usize, m: &Pose) -> [Vector3<f64>; 6] {
+        let w = self.rb0.transpose() * (self.legs[i].b - self.b0);
+        self.device_meas_of(&(m.r * w))
+    }
+
+    /// [`Self::device_meas`] from `R0 Rb0^T (b_i - b0)`.
+    fn device_meas_of(&self, r0w: &Vector3<f64>) -> [Vector3<f64>; 6] {
+        let drot = -(self.ra0 * skew(r0w));
         let mut dmeas = [Vector3::zeros(); 6];
         for k in 0..3 {
             dmeas[k] = self.ra0.column(k).into_owned();
             dmeas[3 + k] = drot.column(k).into_owned();
         }
-        DevicePoint {
-            p,
-            dtarget,
-            db,
-            dmeas,
-        }
+        dmeas
     }
 }

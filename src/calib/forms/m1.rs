@@ -14,7 +14,9 @@
 //! Sigma U^T`) is computed once per configuration and the six rows are one
 //! group over all legs and the target, lower-triangular in the legs.
 
-use super::{device_at, EvalError, EvalFailure, Formulation, RowInfo, Weighting};
+use super::{
+    device_at, failure_of, per_config, EvalError, EvalFailure, Formulation, RowInfo, Weighting,
+};
 use crate::calib::blocks::{ConfigWork, Eval, ParamBlock};
 use crate::calib::model::{CalibModel, DeviceFrame, DeviceJacobian};
 use crate::params::{leg_offset, LEG_PARAMS};
@@ -73,26 +75,8 @@ impl<'a> M1<'a> {
             failures: Vec::new(),
         };
         if let Some(w) = &weights {
-            let chunks = crate::parallel::chunks(legs.len(), 4096);
-            let parts = crate::parallel::run_chunks(&chunks, |range| {
-                let mut ws = Vec::with_capacity(range.len());
-                let mut failed = Vec::new();
-                for k in range {
-                    ws.push(m1.whitening_at(w, k).unwrap_or_else(|f| {
-                        failed.push((k, f));
-                        [f64::NAN; 21]
-                    }));
-                }
-                Ok::<_, std::convert::Infallible>((ws, failed))
-            })
-            .unwrap_or_else(|e| match e {});
-            let mut whitening = Vec::with_capacity(legs.len());
-            let mut failures = Vec::new();
-            for (ws, failed) in parts {
-                whitening.extend_from_slice(&ws);
-                failures.extend(failed);
-            }
-            (m1.whitening, m1.failures) = (whitening, failures);
+            (m1.whitening, m1.failures) =
+                per_config(legs.len(), [f64::NAN; 21], |k| m1.whitening_at(w, k));
         }
         m1
     }
@@ -189,22 +173,13 @@ impl Formulation for M1<'_> {
         match self.whitening.get(k) {
             None => unweighted(work, &rows, mode.jacobian()),
             Some(w) if !w[0].is_nan() => whitened(work, &rows, w, mode.jacobian()),
-            Some(_) => return Err(self.failure(k).at(k)),
+            Some(_) => return Err(failure_of(&self.failures, k).at(k)),
         }
         Ok(())
     }
 }
 
 impl M1<'_> {
-    /// Why configuration `k`'s whitening could not be computed.
-    fn failure(&self, k: usize) -> EvalFailure {
-        let i = self
-            .failures
-            .binary_search_by_key(&k, |(c, _)| *c)
-            .expect("a NaN whitening has its failure recorded");
-        self.failures[i].1.clone()
-    }
-
     /// Leg `i`'s residual at configuration `k` and, with the device
     /// Jacobian `dj`, its rows.
     fn leg_row(

@@ -12,7 +12,7 @@
 //! in the residuals that the implicit function theorem would add). The
 //! minimum is the same; the rows stay sparse per leg.
 
-use super::{EvalError, EvalFailure, Formulation, RowInfo, Weighting};
+use super::{failure_of, per_config, EvalError, EvalFailure, Formulation, RowInfo, Weighting};
 use crate::calib::blocks::{ConfigWork, Eval, ParamBlock, MAX_LATENT};
 use crate::calib::model::{CalibModel, LegPoint};
 use crate::params::{leg_offset, LEG_PARAMS};
@@ -24,11 +24,21 @@ use nalgebra::{Matrix3, Matrix6, SMatrix, Vector3, Vector6};
 /// `W_i = L_i L_i^T`.
 type LegWeight = (Matrix3<f64>, Matrix3<f64>);
 
+/// The lower Cholesky factors `L_i` of a configuration's six leg-point
+/// weights `W_i = L_i L_i^T`, packed by rows (`L[a][b]` at `a (a + 1) / 2
+/// + b`).
+type PackedFactors = [[f64; 6]; 6];
+
 /// The Procrustes-form M-II equations (needs legs and encoders).
 pub struct M2<'a> {
     legs: &'a [[f64; 6]],
     phi: &'a [[[f64; 2]; 6]],
-    weights: Option<Weighting>,
+    /// Per configuration, its leg-point weights at the reference
+    /// parameters (when weighted; NaN where they cannot be computed):
+    /// they depend only on the data, so they are computed once.
+    factors: Vec<PackedFactors>,
+    /// Why, for those configurations, in configuration order.
+    failures: Vec<(usize, EvalFailure)>,
 }
 
 impl<'a> M2<'a> {
@@ -38,23 +48,33 @@ impl<'a> M2<'a> {
         phi: &'a [[[f64; 2]; 6]],
         weights: Option<Weighting>,
     ) -> M2<'a> {
-        M2 { legs, phi, weights }
+        let (factors, failures) = match &weights {
+            Some(w) => per_config(legs.len(), [[f64::NAN; 6]; 6], |k| {
+                leg_factors(w, &legs[k], &phi[k])
+            }),
+            None => (Vec::new(), Vec::new()),
+        };
+        M2 {
+            legs,
+            phi,
+            factors,
+            failures,
+        }
     }
 
     /// Per-leg weight `W_i` (inverse covariance of `P_i`) and `L_i^T` with
     /// `W_i = L_i L_i^T`.
     fn leg_weights(&self, k: usize) -> Result<[LegWeight; 6], EvalFailure> {
         let mut out = [(Matrix3::identity(), Matrix3::identity()); 6];
-        if let Some(w) = &self.weights {
-            for (i, slot) in out.iter_mut().enumerate() {
-                let lp = w.reference.leg_point(i, self.legs[k][i], self.phi[k][i]);
-                let d = &lp.dmeas;
-                let s = d[0] * d[0].transpose() * w.noise.leg.powi(2)
-                    + (d[1] * d[1].transpose() + d[2] * d[2].transpose()) * w.noise.encoder.powi(2);
-                let wi = s.try_inverse().ok_or(EvalFailure::SingularCovariance)?;
-                let l = wi.cholesky().ok_or(EvalFailure::SingularCovariance)?.l();
-                *slot = (wi, l.transpose());
-            }
+        let Some(packed) = self.factors.get(k) else {
+            return Ok(out);
+        };
+        if packed[0][0].is_nan() {
+            return Err(failure_of(&self.failures, k));
+        }
+        for (slot, p) in out.iter_mut().zip(packed) {
+            let l = Matrix3::new(p[0], 0.0, 0.0, p[1], p[2], 0.0, p[3], p[4], p[5]);
+            *slot = (l * l.transpose(), l.transpose());
         }
         Ok(out)
     }
@@ -70,7 +90,7 @@ impl<'a> M2<'a> {
         let pts: [Vector3<f64>; 6] = std::array::from_fn(|i| lp[i].p);
         let bs: [Vector3<f64>; 6] = std::array::from_fn(|i| model.legs[i].b);
         let (mut r, mut p) = kabsch(&bs, &pts).ok_or(EvalFailure::DegeneratePoints)?;
-        if self.weights.is_some() {
+        if !self.factors.is_empty() {
             // Gauss-Newton from the unweighted fit. It stops once a step
             // lowers the weighted cost by less than its rounding (1e-16 of
             // it): what is left of the pose error then moves the cost far
@@ -104,6 +124,34 @@ impl<'a> M2<'a> {
         }
         Ok(Pose { r, p })
     }
+}
+
+/// The packed factors `L_i` of one configuration's leg-point weights
+/// `W_i = L_i L_i^T` (`W_i` the inverse covariance of `P_i` from the leg
+/// and encoder noise) at the reference parameters of `w`.
+fn leg_factors(
+    w: &Weighting,
+    legs: &[f64; 6],
+    phi: &[[f64; 2]; 6],
+) -> Result<PackedFactors, EvalFailure> {
+    let mut out = [[0.0; 6]; 6];
+    for (i, slot) in out.iter_mut().enumerate() {
+        let lp = w.reference.leg_point(i, legs[i], phi[i]);
+        let d = &lp.dmeas;
+        let s = d[0] * d[0].transpose() * w.noise.leg.powi(2)
+            + (d[1] * d[1].transpose() + d[2] * d[2].transpose()) * w.noise.encoder.powi(2);
+        let wi = s.try_inverse().ok_or(EvalFailure::SingularCovariance)?;
+        let l = wi.cholesky().ok_or(EvalFailure::SingularCovariance)?.l();
+        *slot = [
+            l[(0, 0)],
+            l[(1, 0)],
+            l[(1, 1)],
+            l[(2, 0)],
+            l[(2, 1)],
+            l[(2, 2)],
+        ];
+    }
+    Ok(out)
 }
 
 fn pose_jacobian(c: &Vector3<f64>) -> SMatrix<f64, 3, 6> {
@@ -215,5 +263,41 @@ fn rows(
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::robot::example_robot;
+    use crate::sim::{self, NoiseModel};
+
+    /// A configuration whose leg-point weights cannot be computed (a leg
+    /// sensor with zero noise leaves a rank-2 covariance) fails with its
+    /// own index and cause, in either evaluation mode; unweighted it
+    /// evaluates.
+    #[test]
+    fn weights_that_cannot_be_computed_fail_their_configuration() {
+        let robot = example_robot();
+        let (_, s) = sim::campaign(&robot, 3, 1, &NoiseModel::paper()).unwrap();
+        let data = sim::dataset(&s, "test");
+        let (legs, phi) = (data.legs.unwrap(), data.encoders.unwrap());
+        let params = robot.geometry.to_vector();
+        let noise = NoiseModel {
+            leg: 0.0,
+            ..NoiseModel::paper()
+        };
+        let m2 = M2::new(&legs, &phi, Some(Weighting::new(noise, &params)));
+        let model = CalibModel::new(&params);
+        let mut work = ConfigWork::default();
+        for mode in [Eval::Residuals, Eval::WithJacobian] {
+            let err = m2.eval(&model, 2, &mut work, mode).unwrap_err();
+            assert_eq!(err, EvalFailure::SingularCovariance.at(2));
+        }
+        let plain = M2::new(&legs, &phi, None);
+        plain
+            .eval(&model, 2, &mut work, Eval::WithJacobian)
+            .unwrap();
+        assert_eq!(work.m(), 18);
     }
 }

@@ -8,12 +8,17 @@
 //! sensors; the device's noise is the configuration's latent.
 
 use super::{
-    device_at, inverse_cholesky3, EvalError, EvalFailure, Formulation, RowInfo, Weighting,
+    device_at, failure_of, inverse_cholesky3, per_config, EvalError, EvalFailure, Formulation,
+    RowInfo, Weighting,
 };
 use crate::calib::blocks::{ConfigWork, Eval, ParamBlock, MAX_LATENT};
 use crate::calib::model::CalibModel;
 use crate::params::{leg_offset, LEG_PARAMS};
 use crate::robot::Pose;
+
+/// A configuration's six leg whitenings `L_i^-1` (`L_i L_i^T` the
+/// covariance of `P_i`), lower-triangular, packed by rows.
+type PackedWhitening = [[f64; 6]; 6];
 
 /// The M-III equations over a data set (needs legs, encoders and device).
 pub struct M3<'a> {
@@ -21,6 +26,12 @@ pub struct M3<'a> {
     phi: &'a [[[f64; 2]; 6]],
     device: &'a [Pose],
     weights: Option<Weighting>,
+    /// Per configuration, its leg whitenings at the reference parameters
+    /// (when weighted; NaN where they cannot be computed): they depend
+    /// only on the data, so they are computed once.
+    whitening: Vec<PackedWhitening>,
+    /// Why, for those configurations, in configuration order.
+    failures: Vec<(usize, EvalFailure)>,
 }
 
 impl<'a> M3<'a> {
@@ -31,15 +42,24 @@ impl<'a> M3<'a> {
         device: &'a [Pose],
         weights: Option<Weighting>,
     ) -> M3<'a> {
+        let (whitening, failures) = match &weights {
+            Some(w) => per_config(legs.len(), [[f64::NAN; 6]; 6], |k| {
+                leg_whitening(w, &legs[k], &phi[k])
+            }),
+            None => (Vec::new(), Vec::new()),
+        };
         M3 {
             legs,
             phi,
             device,
             weights,
+            whitening,
+            failures,
         }
     }
 
-    /// Whitening of leg `i`'s group and the rows' device-noise derivatives.
+    /// Whitening of leg `i`'s group at configuration `k` (row-major 3x3)
+    /// and the rows' device-noise derivatives at the reference parameters.
     fn weight_rows(
         &self,
         w: &Weighting,
@@ -47,17 +67,37 @@ impl<'a> M3<'a> {
         i: usize,
         dev: &Pose,
     ) -> Result<([f64; 9], [[f64; 6]; 3]), EvalFailure> {
-        let rp = w.reference.device_point(i, dev);
-        let rl = w.reference.leg_point(i, self.legs[k][i], self.phi[k][i]);
+        let p = &self.whitening[k][i];
+        if p[0].is_nan() {
+            return Err(failure_of(&self.failures, k));
+        }
+        let inv = [p[0], 0.0, 0.0, p[1], p[2], 0.0, p[3], p[4], p[5]];
+        let dmeas = w.reference.device_meas(i, dev);
+        Ok((
+            inv,
+            std::array::from_fn(|c| std::array::from_fn(|j| dmeas[j][c])),
+        ))
+    }
+}
+
+/// The packed whitenings `L_i^-1` of one configuration's leg points
+/// (`L_i L_i^T` the covariance of `P_i` from the leg and encoder noise) at
+/// the reference parameters of `w`.
+fn leg_whitening(
+    w: &Weighting,
+    legs: &[f64; 6],
+    phi: &[[f64; 2]; 6],
+) -> Result<PackedWhitening, EvalFailure> {
+    let mut out = [[0.0; 6]; 6];
+    for (i, slot) in out.iter_mut().enumerate() {
+        let rl = w.reference.leg_point(i, legs[i], phi[i]);
         let d = &rl.dmeas;
         let cov = d[0] * d[0].transpose() * w.noise.leg.powi(2)
             + (d[1] * d[1].transpose() + d[2] * d[2].transpose()) * w.noise.encoder.powi(2);
         let inv = inverse_cholesky3(&cov).ok_or(EvalFailure::SingularCovariance)?;
-        Ok((
-            inv,
-            std::array::from_fn(|c| std::array::from_fn(|j| rp.dmeas[j][c])),
-        ))
+        *slot = [inv[0], inv[3], inv[4], inv[6], inv[7], inv[8]];
     }
+    Ok(out)
 }
 
 impl Formulation for M3<'_> {
@@ -123,5 +163,42 @@ impl Formulation for M3<'_> {
             w.device_prior(&dev.r, work);
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::robot::example_robot;
+    use crate::sim::{self, NoiseModel};
+
+    /// A configuration whose leg whitening cannot be computed (a leg
+    /// sensor with zero noise leaves a rank-2 covariance) fails with its
+    /// own index and cause, in either evaluation mode; unweighted it
+    /// evaluates.
+    #[test]
+    fn a_whitening_that_cannot_be_computed_fails_its_configuration() {
+        let robot = example_robot();
+        let (_, s) = sim::campaign(&robot, 3, 1, &NoiseModel::paper()).unwrap();
+        let data = sim::dataset(&s, "test");
+        let (legs, phi) = (data.legs.unwrap(), data.encoders.unwrap());
+        let device = data.device.unwrap();
+        let params = robot.geometry.to_vector();
+        let noise = NoiseModel {
+            leg: 0.0,
+            ..NoiseModel::paper()
+        };
+        let m3 = M3::new(&legs, &phi, &device, Some(Weighting::new(noise, &params)));
+        let model = CalibModel::new(&params);
+        let mut work = ConfigWork::default();
+        for mode in [Eval::Residuals, Eval::WithJacobian] {
+            let err = m3.eval(&model, 2, &mut work, mode).unwrap_err();
+            assert_eq!(err, EvalFailure::SingularCovariance.at(2));
+        }
+        let plain = M3::new(&legs, &phi, &device, None);
+        plain
+            .eval(&model, 2, &mut work, Eval::WithJacobian)
+            .unwrap();
+        assert_eq!(work.m(), 18);
     }
 }

@@ -225,6 +225,46 @@ pub fn inverse_cholesky3(c: &Matrix3<f64>) -> Option<[f64; 9]> {
     Some(out)
 }
 
+/// A value computed once per configuration (in parallel, in configuration
+/// order), with `failed` in the slots where it cannot be computed and why,
+/// in configuration order: the formulations' caches of what depends only
+/// on the data and the fixed reference parameters.
+pub fn per_config<T: Copy + Send + Sync>(
+    configs: usize,
+    failed: T,
+    value: impl Fn(usize) -> Result<T, EvalFailure> + Sync,
+) -> (Vec<T>, Vec<(usize, EvalFailure)>) {
+    let chunks = crate::parallel::chunks(configs, 4096);
+    let parts = crate::parallel::run_chunks(&chunks, |range| {
+        let mut values = Vec::with_capacity(range.len());
+        let mut failures = Vec::new();
+        for k in range {
+            values.push(value(k).unwrap_or_else(|f| {
+                failures.push((k, f));
+                failed
+            }));
+        }
+        Ok::<_, std::convert::Infallible>((values, failures))
+    })
+    .unwrap_or_else(|e| match e {});
+    let mut values = Vec::with_capacity(configs);
+    let mut failures = Vec::new();
+    for (v, f) in parts {
+        values.extend_from_slice(&v);
+        failures.extend(f);
+    }
+    (values, failures)
+}
+
+/// Why configuration `k`'s cached value failed, from the failures that
+/// [`per_config`] recorded.
+pub fn failure_of(failures: &[(usize, EvalFailure)], k: usize) -> EvalFailure {
+    let i = failures
+        .binary_search_by_key(&k, |(c, _)| *c)
+        .expect("a failed cache slot has its failure recorded");
+    failures[i].1.clone()
+}
+
 /// The device reading of configuration `k` (the data were checked to
 /// have one).
 pub fn device_at(device: Option<&[Pose]>, k: usize) -> &Pose {
