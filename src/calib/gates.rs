@@ -357,21 +357,27 @@ fn stroke_gate(start: &Robot, data: &Dataset, g: &GateOptions) -> Option<GateWar
     let margin = 0.1 * (s[1] - s[0]);
     let outside = |q: f64| !(q >= s[0] - margin && q <= s[1] + margin);
     let n = data.len();
-    let mut by_pose = 0;
-    let mut by_reading = 0;
-    let mut either = 0;
-    for k in 0..n {
-        let pose_out = data.device.as_ref().is_some_and(|d| {
-            let pose = kin.pose_from_device(&d[k]);
-            (0..6).any(|i| kin.leg_inverse(i, &pose).map_or(true, |q| outside(q[2])))
-        });
-        let reading_out = data.legs.as_ref().is_some_and(|l| {
-            (0..6).any(|i| l[k][i].is_finite() && outside(kin.legs[i].q3_from_reading(l[k][i])))
-        });
-        by_pose += pose_out as usize;
-        by_reading += reading_out as usize;
-        either += (pose_out || reading_out) as usize;
-    }
+    let chunks = crate::parallel::chunks(n, 8192);
+    let counts = crate::parallel::run_chunks(&chunks, |range| {
+        let mut c = [0usize; 3];
+        for k in range {
+            let pose_out = data.device.as_ref().is_some_and(|d| {
+                let pose = kin.pose_from_device(&d[k]);
+                (0..6).any(|i| kin.leg_inverse(i, &pose).map_or(true, |q| outside(q[2])))
+            });
+            let reading_out = data.legs.as_ref().is_some_and(|l| {
+                (0..6).any(|i| l[k][i].is_finite() && outside(kin.legs[i].q3_from_reading(l[k][i])))
+            });
+            c[0] += pose_out as usize;
+            c[1] += reading_out as usize;
+            c[2] += (pose_out || reading_out) as usize;
+        }
+        Ok::<_, std::convert::Infallible>(c)
+    })
+    .unwrap_or_else(|e| match e {});
+    let [by_pose, by_reading, either] = counts
+        .iter()
+        .fold([0; 3], |a, c| [a[0] + c[0], a[1] + c[1], a[2] + c[2]]);
     if n == 0 || (either as f64) <= g.stroke_fraction * n as f64 {
         return None;
     }

@@ -100,7 +100,9 @@ impl<'a> M1<'a> {
             .cholesky()
             .ok_or(EvalFailure::SingularCovariance)?
             .unpack();
-        let li = l.try_inverse().ok_or(EvalFailure::SingularCovariance)?;
+        let li = l
+            .solve_lower_triangular(&Matrix6::identity())
+            .ok_or(EvalFailure::SingularCovariance)?;
         let mut out = [0.0; 21];
         for a in 0..6 {
             for b in 0..=a {
