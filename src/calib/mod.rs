@@ -17,6 +17,7 @@
 pub mod analysis;
 pub mod blocks;
 pub mod calibrate;
+pub mod chol6;
 pub mod forms;
 pub mod gates;
 pub mod gauge;

@@ -48,6 +48,15 @@ pub struct LegPoint {
     pub dmeas: [Vector3<f64>; 3],
 }
 
+impl LegPoint {
+    /// All zeros (storage to be written by [`CalibModel::leg_point`]).
+    pub const ZERO: LegPoint = LegPoint {
+        p: Vector3::new(0.0, 0.0, 0.0),
+        dparam: [Vector3::new(0.0, 0.0, 0.0); LEG_PARAMS],
+        dmeas: [Vector3::new(0.0, 0.0, 0.0); 3],
+    };
+}
+
 /// The device-side point `D_i = a0 + Ra0 T0 + Ra0 R0 Rb0^T (b_i - b0)` (the
 /// position of `B_i` in `o` seen through the measurement chain) with its
 /// derivatives.
@@ -172,6 +181,14 @@ impl CalibModel {
 
     /// `P_i` and its derivatives for readings `length`, `phi`.
     pub fn leg_point(&self, i: usize, length: f64, phi: [f64; 2]) -> LegPoint {
+        let mut out = LegPoint::ZERO;
+        self.leg_point_into(i, length, phi, &mut out);
+        out
+    }
+
+    /// [`Self::leg_point`] written into `out` (456 bytes, which a hot loop
+    /// should not copy).
+    pub fn leg_point_into(&self, i: usize, length: f64, phi: [f64; 2], out: &mut LegPoint) {
         use leg_offset::*;
         let leg = &self.legs[i];
         let q = [
@@ -181,9 +198,11 @@ impl CalibModel {
         ];
         let pd = leg.position_derivatives(&q);
         let ra = &leg.ra;
-        let mut dparam = [Vector3::zeros(); LEG_PARAMS];
+        let dparam = &mut out.dparam;
         for k in 0..3 {
+            dparam[A + k] = Vector3::zeros();
             dparam[A + k][k] = 1.0;
+            dparam[B + k] = Vector3::zeros();
             dparam[RA + k] = self.dra[i][k] * pd.t;
         }
         let dq3 = ra * pd.dq[2];
@@ -193,11 +212,8 @@ impl CalibModel {
         dparam[THETA2] = ra * pd.dq[1];
         dparam[BETA] = ra * pd.dbeta;
         dparam[D] = ra * pd.dd;
-        LegPoint {
-            p: leg.a + ra * pd.t,
-            dparam,
-            dmeas: [dq3 * leg.gain, dparam[THETA1], dparam[THETA2]],
-        }
+        out.p = leg.a + ra * pd.t;
+        out.dmeas = [dq3 * leg.gain, dparam[THETA1], dparam[THETA2]];
     }
 
     /// `D_i` and its derivatives for device reading `m` (`b0` in `a0`).

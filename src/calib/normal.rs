@@ -553,7 +553,7 @@ fn reduced_sum_squares(work: &ConfigWork) -> Result<f64, EvalFailure> {
 /// `y = L^-1 U^T r` (the latent is always 6 coordinates: the pose, or the
 /// device's noise).
 struct Latent {
-    l: nalgebra::Matrix6<f64>,
+    l: super::chol6::Chol6,
     y: nalgebra::Vector6<f64>,
 }
 
@@ -569,21 +569,17 @@ impl Latent {
             gz.axpy(r, &u, 1.0);
         }
         let scale = p.diagonal().max();
-        let l = p.cholesky().ok_or(EvalFailure::SingularPoseFit)?.unpack();
-        if !(l.diagonal().min() > 1e-7 * scale.sqrt()) {
+        let l = super::chol6::Chol6::new(&p).ok_or(EvalFailure::SingularPoseFit)?;
+        if !(l.min_diagonal() > 1e-7 * scale.sqrt()) {
             return Err(EvalFailure::SingularPoseFit);
         }
-        let y = l
-            .solve_lower_triangular(&gz)
-            .ok_or(EvalFailure::SingularPoseFit)?;
+        let y = l.solve_lower(&gz);
         Ok(Latent { l, y })
     }
 
     /// `L^-1 u` for a latent-space vector.
     fn solve(&self, u: &[f64]) -> nalgebra::Vector6<f64> {
-        let mut v = nalgebra::Vector6::from_column_slice(u);
-        self.l.solve_lower_triangular_mut(&mut v);
-        v
+        self.l.solve_lower(&nalgebra::Vector6::from_column_slice(u))
     }
 
     /// `y^T y`.

@@ -14,6 +14,7 @@
 
 use super::{failure_of, per_config, EvalError, EvalFailure, Formulation, RowInfo, Weighting};
 use crate::calib::blocks::{ConfigWork, Eval, ParamBlock, MAX_LATENT};
+use crate::calib::chol6::Chol6;
 use crate::calib::model::{CalibModel, LegPoint};
 use crate::params::{leg_offset, LEG_PARAMS};
 use crate::robot::Pose;
@@ -110,8 +111,7 @@ impl<'a> M2<'a> {
                     g += jx.transpose() * we;
                     cost += e.dot(&we);
                 }
-                let step = h
-                    .cholesky()
+                let step = Chol6::new(&h)
                     .ok_or(EvalFailure::SingularPoseFit)?
                     .solve(&(-g));
                 p += Vector3::new(step[0], step[1], step[2]);
@@ -182,7 +182,8 @@ impl Formulation for M2<'_> {
         work: &mut ConfigWork,
         mode: Eval,
     ) -> Result<(), EvalError> {
-        let (lp, weights) = self.points_and_weights(model, k)?;
+        let mut lp = [LegPoint::ZERO; 6];
+        let weights = self.points_and_weights(model, k, &mut lp)?;
         let pose = self.fit(model, &lp, &weights).map_err(|f| f.at(k))?;
         rows(model, &lp, &weights, &pose, work, mode);
         Ok(())
@@ -191,21 +192,26 @@ impl Formulation for M2<'_> {
 
 impl M2<'_> {
     /// Configuration `k`'s leg points at the parameters of `model` and
-    /// their weights.
+    /// their weights, written into `lp` (2.7 kB: returning them by value
+    /// copied them several times per configuration).
     fn points_and_weights(
         &self,
         model: &CalibModel,
         k: usize,
-    ) -> Result<([LegPoint; 6], [LegWeight; 6]), EvalError> {
+        lp: &mut [LegPoint; 6],
+    ) -> Result<[LegWeight; 6], EvalError> {
         let (legs, phi) = (&self.legs[k], &self.phi[k]);
-        let lp = std::array::from_fn(|i| model.leg_point(i, legs[i], phi[i]));
-        Ok((lp, self.leg_weights(k).map_err(|f| f.at(k))?))
+        for (i, slot) in lp.iter_mut().enumerate() {
+            model.leg_point_into(i, legs[i], phi[i], slot);
+        }
+        self.leg_weights(k).map_err(|f| f.at(k))
     }
 
     /// Configuration `k`'s platform pose fitted to its leg points at the
     /// parameters of `model`.
     pub fn fitted(&self, model: &CalibModel, k: usize) -> Result<Pose, EvalError> {
-        let (lp, weights) = self.points_and_weights(model, k)?;
+        let mut lp = [LegPoint::ZERO; 6];
+        let weights = self.points_and_weights(model, k, &mut lp)?;
         self.fit(model, &lp, &weights).map_err(|f| f.at(k))
     }
 
@@ -218,7 +224,8 @@ impl M2<'_> {
         work: &mut ConfigWork,
         mode: Eval,
     ) -> Result<(), EvalError> {
-        let (lp, weights) = self.points_and_weights(model, k)?;
+        let mut lp = [LegPoint::ZERO; 6];
+        let weights = self.points_and_weights(model, k, &mut lp)?;
         rows(model, &lp, &weights, pose, work, mode);
         Ok(())
     }

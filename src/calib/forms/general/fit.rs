@@ -50,7 +50,7 @@ fn damped(h: &Matrix6<f64>, g: &Vector6<f64>, mu: f64) -> Option<Vector6<f64>> {
     for i in 0..6 {
         a[(i, i)] *= 1.0 + mu;
     }
-    a.cholesky().map(|c| -c.solve(g))
+    crate::calib::chol6::Chol6::new(&a).map(|c| -c.solve(g))
 }
 
 impl General<'_> {
