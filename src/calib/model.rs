@@ -57,21 +57,6 @@ impl LegPoint {
     };
 }
 
-/// The device-side point `D_i = a0 + Ra0 T0 + Ra0 R0 Rb0^T (b_i - b0)` (the
-/// position of `B_i` in `o` seen through the measurement chain) with its
-/// derivatives.
-pub struct DevicePoint {
-    /// `D_i`.
-    pub p: Vector3<f64>,
-    /// `dD / d(a0, ra0, b0, rb0)` (12 columns, target order).
-    pub dtarget: [Vector3<f64>; 12],
-    /// `dD / db_i` (columns x, y, z).
-    pub db: Matrix3<f64>,
-    /// `dD / d(T0, dtheta0)`: device position and small rotation
-    /// `R0 <- exp(dtheta0) R0`.
-    pub dmeas: [Vector3<f64>; 6],
-}
-
 /// The measurement chain at one device reading `(R0, T0)`, prepared once
 /// for the six legs: `D_i = base + db b_i` with `db = Ra0 R0 Rb0^T` and
 /// `base = a0 + Ra0 T0 - db b0`.
@@ -216,32 +201,9 @@ impl CalibModel {
         out.dmeas = [dq3 * leg.gain, dparam[THETA1], dparam[THETA2]];
     }
 
-    /// `D_i` and its derivatives for device reading `m` (`b0` in `a0`).
-    pub fn device_point(&self, i: usize, m: &Pose) -> DevicePoint {
-        let rel = self.legs[i].b - self.b0;
-        let w = self.rb0.transpose() * rel; // b_i in the b0 frame
-        let r0w = m.r * w;
-        let inner = m.p + r0w;
-        let p = self.a0 + self.ra0 * inner;
-        let ra0r0 = self.ra0 * m.r;
-        let db = ra0r0 * self.rb0.transpose();
-        let mut dtarget = [Vector3::zeros(); 12];
-        for k in 0..3 {
-            dtarget[k][k] = 1.0;
-            dtarget[3 + k] = self.dra0[k] * inner;
-            dtarget[6 + k] = -db.column(k).into_owned();
-            dtarget[9 + k] = ra0r0 * (self.drb0[k].transpose() * rel);
-        }
-        DevicePoint {
-            p,
-            dtarget,
-            db,
-            dmeas: self.device_meas_of(&r0w),
-        }
-    }
-
-    /// `dD_i / d(T0, dtheta0)` alone (see [`DevicePoint::dmeas`]): what
-    /// the device-noise weights need, without the target derivatives.
+    /// `dD_i / d(T0, dtheta0)`, the derivatives of the device-side point
+    /// `D_i` in the device position `T0` and small rotation `R0 <-
+    /// exp(dtheta0) R0`: what the device-noise weights need.
     pub fn device_meas(&self, i: usize, m: &Pose) -> [Vector3<f64>; 6] {
         let w = self.rb0.transpose() * (self.legs[i].b - self.b0);
         self.device_meas_of(&(m.r * w))

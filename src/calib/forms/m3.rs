@@ -124,30 +124,33 @@ impl Formulation for M3<'_> {
         } else {
             0
         });
+        let frame = model.device_frame(dev);
+        let dj = jac.then(|| model.device_jacobian(dev));
         for i in 0..6 {
             let g = work.group(3, &[ParamBlock::Leg(i), ParamBlock::Target], jac);
-            let dp = model.device_point(i, dev);
+            let b = &model.legs[i].b;
+            let d = frame.point(b);
             let lp = model.leg_point(i, legs[i], phi[i]);
-            let e = dp.p - lp.p;
+            let e = d - lp.p;
             for c in 0..3 {
                 work.set_residual(3 * i + c, e[c]);
             }
-            if jac {
+            if let Some(dj) = &dj {
                 let piece = work.piece_mut(g, 0);
-                for (col, d) in lp.dparam.iter().enumerate() {
+                for (col, dl) in lp.dparam.iter().enumerate() {
                     for c in 0..3 {
-                        piece[c * LEG_PARAMS + col] -= d[c];
+                        piece[c * LEG_PARAMS + col] -= dl[c];
                     }
                 }
                 for col in 0..3 {
                     for c in 0..3 {
-                        piece[c * LEG_PARAMS + leg_offset::B + col] += dp.db[(c, col)];
+                        piece[c * LEG_PARAMS + leg_offset::B + col] += frame.db[(c, col)];
                     }
                 }
                 let piece = work.piece_mut(g, 1);
-                for (col, d) in dp.dtarget.iter().enumerate() {
+                for (col, dt) in dj.target(model, &frame, b, &d).iter().enumerate() {
                     for c in 0..3 {
-                        piece[c * 12 + col] = d[c];
+                        piece[c * 12 + col] = dt[c];
                     }
                 }
             }
