@@ -5,7 +5,7 @@
 use nalgebra::DMatrix;
 
 /// Column block of [`Batch::flush_upper`].
-pub(super) const SYMMETRIC_BLOCK: usize = 32;
+pub(super) const SYMMETRIC_BLOCK: usize = 24;
 
 /// Copy the upper triangle of the square `h` onto its lower triangle.
 pub(super) fn mirror_upper(h: &mut DMatrix<f64>) {
@@ -13,6 +13,64 @@ pub(super) fn mirror_upper(h: &mut DMatrix<f64>) {
     for j in 0..n {
         for i in j + 1..n {
             h[(i, j)] = h[(j, i)];
+        }
+    }
+}
+
+/// Widths up to which [`Batch`] adds its product by [`upper_gram`]
+/// rather than by `matrixmultiply`, whose packing of both operands costs
+/// as much as its kernel when the batch is this narrow.
+pub(super) const NARROW: usize = 16;
+
+/// `h[a + b w] += sign sum_l rows[l][a] rows[l][b]` for `a <= b` (the upper
+/// triangle of a column-major `w x w` matrix), `k` rows of `w` values
+/// (row-major), four rows at a time. Compiled for AVX2 where the
+/// processor has it (vectorised over `a`), plainly otherwise.
+fn upper_gram(rows: &[f64], k: usize, w: usize, h: &mut [f64], sign: f64) {
+    assert!(rows.len() >= k * w && h.len() >= w * w);
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor supports AVX2 (checked just above).
+        unsafe { upper_gram_avx2(rows, k, w, h, sign) };
+        return;
+    }
+    upper_gram_body(rows, k, w, h, sign);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn upper_gram_avx2(rows: &[f64], k: usize, w: usize, h: &mut [f64], sign: f64) {
+    upper_gram_body(rows, k, w, h, sign);
+}
+
+#[inline(always)]
+fn upper_gram_body(rows: &[f64], k: usize, w: usize, h: &mut [f64], sign: f64) {
+    let mut l = 0;
+    while l + 4 <= k {
+        let r = |i: usize| &rows[(l + i) * w..(l + i + 1) * w];
+        let (r0, r1, r2, r3) = (r(0), r(1), r(2), r(3));
+        for b in 0..w {
+            let (x0, x1, x2, x3) = (sign * r0[b], sign * r1[b], sign * r2[b], sign * r3[b]);
+            let col = &mut h[b * w..b * w + b + 1];
+            for ((((c, a0), a1), a2), a3) in col
+                .iter_mut()
+                .zip(&r0[..=b])
+                .zip(&r1[..=b])
+                .zip(&r2[..=b])
+                .zip(&r3[..=b])
+            {
+                *c += x0 * a0 + x1 * a1 + x2 * a2 + x3 * a3;
+            }
+        }
+        l += 4;
+    }
+    for l in l..k {
+        let r0 = &rows[l * w..(l + 1) * w];
+        for b in 0..w {
+            let x0 = sign * r0[b];
+            for (c, a0) in h[b * w..b * w + b + 1].iter_mut().zip(&r0[..=b]) {
+                *c += x0 * a0;
+            }
         }
     }
 }
@@ -69,26 +127,11 @@ impl Batch {
             return;
         }
         assert!(h.nrows() == w && h.ncols() == w && self.rows.len() >= k * w);
-        // SAFETY: A = B^T (w x k) reads `rows[l * w + i]` for i < w, l < k;
-        // B (k x w) the same elements; C is the w x w column-major `h`. All
-        // indices are within the slices checked above.
-        unsafe {
-            matrixmultiply::dgemm(
-                w,
-                k,
-                w,
-                sign,
-                self.rows.as_ptr(),
-                1,
-                w as isize,
-                self.rows.as_ptr(),
-                w as isize,
-                1,
-                1.0,
-                h.as_mut_ptr(),
-                1,
-                w as isize,
-            );
+        if w <= NARROW {
+            upper_gram(&self.rows, k, w, h.as_mut_slice(), sign);
+            mirror_upper(h);
+        } else {
+            self.gemm(h, 0, w, 0, w, sign);
         }
         if let Some(g) = g {
             for l in 0..k {
@@ -102,10 +145,11 @@ impl Batch {
     }
 
     /// `h += sign B^T B` on the blocks on and above the diagonal only (in
-    /// column blocks of [`SYMMETRIC_BLOCK`]), for a wide batch whose
-    /// product is symmetric: about half the work of [`Self::flush`]. The
-    /// blocks below the diagonal are left as they were; the caller copies
-    /// the upper triangle down when it is done ([`mirror_upper`]).
+    /// column blocks of [`SYMMETRIC_BLOCK`]; a narrow batch by
+    /// [`upper_gram`]), for a batch whose product is symmetric: about half
+    /// the work of [`Self::flush`]. The blocks below the diagonal are left
+    /// as they were; the caller copies the upper triangle down when it is
+    /// done ([`mirror_upper`]).
     pub fn flush_upper(&mut self, h: &mut DMatrix<f64>, sign: f64) {
         let (k, w) = (self.used, self.width);
         if k == 0 || w == 0 {
@@ -113,36 +157,49 @@ impl Batch {
             return;
         }
         assert!(h.nrows() == w && h.ncols() == w && self.rows.len() >= k * w);
+        if w <= NARROW {
+            upper_gram(&self.rows, k, w, h.as_mut_slice(), sign);
+            self.clear();
+            return;
+        }
         let starts: Vec<usize> = (0..w).step_by(SYMMETRIC_BLOCK).collect();
         for &i0 in &starts {
             let ni = SYMMETRIC_BLOCK.min(w - i0);
             for &j0 in starts.iter().filter(|&&j0| j0 >= i0) {
                 let nj = SYMMETRIC_BLOCK.min(w - j0);
-                // SAFETY: A = B^T restricted to columns i0..i0 + ni reads
-                // `rows[l * w + i0 + i]`, B restricted to j0..j0 + nj reads
-                // `rows[l * w + j0 + j]` (l < k), C is `h` from (i0, j0)
-                // with column stride w: all within the checked slices.
-                unsafe {
-                    matrixmultiply::dgemm(
-                        ni,
-                        k,
-                        nj,
-                        sign,
-                        self.rows.as_ptr().add(i0),
-                        1,
-                        w as isize,
-                        self.rows.as_ptr().add(j0),
-                        w as isize,
-                        1,
-                        1.0,
-                        h.as_mut_ptr().add(i0 + j0 * w),
-                        1,
-                        w as isize,
-                    );
-                }
+                self.gemm(h, i0, ni, j0, nj, sign);
             }
         }
         self.clear();
+    }
+
+    /// `h[i0.., j0..] += sign B[:, i0..]^T B[:, j0..]` over `ni x nj`, by
+    /// the `matrixmultiply` kernels with explicit strides.
+    fn gemm(&self, h: &mut DMatrix<f64>, i0: usize, ni: usize, j0: usize, nj: usize, sign: f64) {
+        let (k, w) = (self.used, self.width);
+        assert!(i0 + ni <= w && j0 + nj <= w && h.nrows() == w && self.rows.len() >= k * w);
+        // SAFETY: A = B^T restricted to columns i0..i0 + ni reads
+        // `rows[l * w + i0 + i]`, B restricted to j0..j0 + nj reads
+        // `rows[l * w + j0 + j]` (l < k), C is `h` from (i0, j0) with
+        // column stride w: all within the slices checked above.
+        unsafe {
+            matrixmultiply::dgemm(
+                ni,
+                k,
+                nj,
+                sign,
+                self.rows.as_ptr().add(i0),
+                1,
+                w as isize,
+                self.rows.as_ptr().add(j0),
+                w as isize,
+                1,
+                1.0,
+                h.as_mut_ptr().add(i0 + j0 * w),
+                1,
+                w as isize,
+            );
+        }
     }
 
     /// Empty, keeping the storage.
@@ -156,6 +213,7 @@ impl Batch {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::DVector;
 
     #[test]
     fn gram_of_a_batch_equals_the_dense_product() {
@@ -173,6 +231,41 @@ mod tests {
         assert!((h - want).norm() < 1e-14);
         assert_eq!(g, vec![3.0, 3.5, 2.0]);
         assert_eq!(b.used, 0);
+    }
+
+    /// A narrow batch (the written-out kernel: four rows at a time and the
+    /// rest) gives the dense product, whole and upper-then-mirrored.
+    #[test]
+    fn narrow_batches_equal_the_dense_product() {
+        let (w, k) = (NARROW - 3, 11);
+        let mut b = Batch::new(w, k);
+        for round in 0..2 {
+            b.push_zeroed(k);
+            for (i, v) in b.rows.iter_mut().enumerate() {
+                *v = ((i * 29 % 83) as f64 - 41.0) / 9.0;
+            }
+            b.r.iter_mut()
+                .enumerate()
+                .for_each(|(i, r)| *r = i as f64 - 5.0);
+            let j = DMatrix::from_row_slice(k, w, &b.rows);
+            let start = DMatrix::from_fn(w, w, |a, c| (a * c) as f64);
+            let mut h = start.clone();
+            let mut g = vec![0.0; w];
+            if round == 0 {
+                let want = &start + j.transpose() * &j;
+                let gw = j.transpose() * DVector::from_column_slice(&b.r);
+                b.flush(&mut h, Some(&mut g), 1.0);
+                assert!((&h - &want).abs().max() < 1e-12 * want.abs().max());
+                assert!((DVector::from_vec(g) - &gw).abs().max() < 1e-12 * gw.abs().max());
+            } else {
+                let want = &start - j.transpose() * &j;
+                b.flush_upper(&mut h, -1.0);
+                mirror_upper(&mut h);
+                assert!((&h - &want).abs().max() < 1e-12 * want.abs().max());
+            }
+            assert_eq!(h, h.transpose());
+            assert_eq!(b.used, 0);
+        }
     }
 
     /// The upper product, mirrored, equals the full product (to rounding)
