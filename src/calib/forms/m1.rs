@@ -267,35 +267,18 @@ fn whitened(work: &mut ConfigWork, rows: &[LegRow; 6], w: &Whitening, jac: bool)
 
 #[cfg(test)]
 mod tests {
+    use super::super::test_support::{assert_fails_weighted_only, zero_leg_noise};
     use super::*;
-    use crate::robot::example_robot;
-    use crate::sim::{self, NoiseModel};
 
     /// A configuration whose whitening cannot be computed (a leg sensor
     /// with zero noise makes its covariance singular) fails with its own
     /// index and cause, in either evaluation mode; unweighted it evaluates.
     #[test]
     fn a_whitening_that_cannot_be_computed_fails_its_configuration() {
-        let robot = example_robot();
-        let (_, s) = sim::campaign(&robot, 3, 1, &NoiseModel::paper()).unwrap();
-        let data = sim::dataset(&s, "test");
+        let (data, params, w) = zero_leg_noise();
         let (legs, device) = (data.legs.unwrap(), data.device.unwrap());
-        let params = robot.geometry.to_vector();
-        let noise = NoiseModel {
-            leg: 0.0,
-            ..NoiseModel::paper()
-        };
-        let m1 = M1::new(&legs, &device, Some(Weighting::new(noise, &params)));
-        let model = CalibModel::new(&params);
-        let mut work = ConfigWork::default();
-        for mode in [Eval::Residuals, Eval::WithJacobian] {
-            let err = m1.eval(&model, 2, &mut work, mode).unwrap_err();
-            assert_eq!(err, EvalFailure::SingularCovariance.at(2));
-        }
+        let weighted = M1::new(&legs, &device, Some(w));
         let plain = M1::new(&legs, &device, None);
-        plain
-            .eval(&model, 2, &mut work, Eval::WithJacobian)
-            .unwrap();
-        assert_eq!(work.m(), 6);
+        assert_fails_weighted_only(&weighted, &plain, &params, 6);
     }
 }

@@ -171,9 +171,8 @@ impl Formulation for M3<'_> {
 
 #[cfg(test)]
 mod tests {
+    use super::super::test_support::{assert_fails_weighted_only, zero_leg_noise};
     use super::*;
-    use crate::robot::example_robot;
-    use crate::sim::{self, NoiseModel};
 
     /// A configuration whose leg whitening cannot be computed (a leg
     /// sensor with zero noise leaves a rank-2 covariance) fails with its
@@ -181,27 +180,11 @@ mod tests {
     /// evaluates.
     #[test]
     fn a_whitening_that_cannot_be_computed_fails_its_configuration() {
-        let robot = example_robot();
-        let (_, s) = sim::campaign(&robot, 3, 1, &NoiseModel::paper()).unwrap();
-        let data = sim::dataset(&s, "test");
+        let (data, params, w) = zero_leg_noise();
         let (legs, phi) = (data.legs.unwrap(), data.encoders.unwrap());
         let device = data.device.unwrap();
-        let params = robot.geometry.to_vector();
-        let noise = NoiseModel {
-            leg: 0.0,
-            ..NoiseModel::paper()
-        };
-        let m3 = M3::new(&legs, &phi, &device, Some(Weighting::new(noise, &params)));
-        let model = CalibModel::new(&params);
-        let mut work = ConfigWork::default();
-        for mode in [Eval::Residuals, Eval::WithJacobian] {
-            let err = m3.eval(&model, 2, &mut work, mode).unwrap_err();
-            assert_eq!(err, EvalFailure::SingularCovariance.at(2));
-        }
+        let weighted = M3::new(&legs, &phi, &device, Some(w));
         let plain = M3::new(&legs, &phi, &device, None);
-        plain
-            .eval(&model, 2, &mut work, Eval::WithJacobian)
-            .unwrap();
-        assert_eq!(work.m(), 18);
+        assert_fails_weighted_only(&weighted, &plain, &params, 18);
     }
 }

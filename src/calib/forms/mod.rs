@@ -270,3 +270,50 @@ pub fn failure_of(failures: &[(usize, EvalFailure)], k: usize) -> EvalFailure {
 pub fn device_at(device: Option<&[Pose]>, k: usize) -> &Pose {
     &device.expect("device readings checked when the formulation was built")[k]
 }
+
+/// What the formulations' unit tests share.
+#[cfg(test)]
+pub(crate) mod test_support {
+    use super::{EvalFailure, Formulation, Weighting};
+    use crate::calib::blocks::{ConfigWork, Eval};
+    use crate::calib::model::CalibModel;
+    use crate::io::table::Dataset;
+    use crate::robot::example_robot;
+    use crate::sim::{self, NoiseModel};
+
+    /// Three simulated configurations of the example robot, its parameter
+    /// vector, and weights whose leg sensors have zero noise (a covariance
+    /// that cannot be whitened).
+    pub fn zero_leg_noise() -> (Dataset, Vec<f64>, Weighting) {
+        let robot = example_robot();
+        let (_, s) = sim::campaign(&robot, 3, 1, &NoiseModel::paper()).unwrap();
+        let params = robot.geometry.to_vector();
+        let noise = NoiseModel {
+            leg: 0.0,
+            ..NoiseModel::paper()
+        };
+        let w = Weighting::new(noise, &params);
+        (sim::dataset(&s, "test"), params, w)
+    }
+
+    /// `weighted` fails configuration 2 with its index and
+    /// `SingularCovariance` in either evaluation mode; `plain` evaluates it
+    /// to `rows` residuals.
+    pub fn assert_fails_weighted_only(
+        weighted: &dyn Formulation,
+        plain: &dyn Formulation,
+        params: &[f64],
+        rows: usize,
+    ) {
+        let model = CalibModel::new(params);
+        let mut work = ConfigWork::default();
+        for mode in [Eval::Residuals, Eval::WithJacobian] {
+            let err = weighted.eval(&model, 2, &mut work, mode).unwrap_err();
+            assert_eq!(err, EvalFailure::SingularCovariance.at(2));
+        }
+        plain
+            .eval(&model, 2, &mut work, Eval::WithJacobian)
+            .unwrap();
+        assert_eq!(work.m(), rows);
+    }
+}

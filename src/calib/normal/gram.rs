@@ -121,12 +121,7 @@ impl Batch {
 
     /// `h += sign B^T B` and, when given, `g += B^T r`; then empty.
     pub fn flush(&mut self, h: &mut DMatrix<f64>, g: Option<&mut [f64]>, sign: f64) {
-        let (k, w) = (self.used, self.width);
-        if k == 0 || w == 0 {
-            self.clear();
-            return;
-        }
-        assert!(h.nrows() == w && h.ncols() == w && self.rows.len() >= k * w);
+        let Some((k, w)) = self.extent(h) else { return };
         if w <= NARROW {
             upper_gram(&self.rows, k, w, h.as_mut_slice(), sign);
             mirror_upper(h);
@@ -151,12 +146,7 @@ impl Batch {
     /// as they were; the caller copies the upper triangle down when it is
     /// done ([`mirror_upper`]).
     pub fn flush_upper(&mut self, h: &mut DMatrix<f64>, sign: f64) {
-        let (k, w) = (self.used, self.width);
-        if k == 0 || w == 0 {
-            self.clear();
-            return;
-        }
-        assert!(h.nrows() == w && h.ncols() == w && self.rows.len() >= k * w);
+        let Some((k, w)) = self.extent(h) else { return };
         if w <= NARROW {
             upper_gram(&self.rows, k, w, h.as_mut_slice(), sign);
             self.clear();
@@ -200,6 +190,18 @@ impl Batch {
                 w as isize,
             );
         }
+    }
+
+    /// The batch's `(rows, width)`, checked against the `w x w` matrix `h`,
+    /// or `None` (and emptied) when it holds nothing to add.
+    fn extent(&mut self, h: &DMatrix<f64>) -> Option<(usize, usize)> {
+        let (k, w) = (self.used, self.width);
+        if k == 0 || w == 0 {
+            self.clear();
+            return None;
+        }
+        assert!(h.nrows() == w && h.ncols() == w && self.rows.len() >= k * w);
+        Some((k, w))
     }
 
     /// Empty, keeping the storage.
