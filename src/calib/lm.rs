@@ -187,6 +187,10 @@ pub struct LevenbergMarquardt<'p, P: LeastSquares + ?Sized> {
     tries: usize,
     rejected: usize,
     history: Vec<f64>,
+    /// Whether the current point's model has yet to be asked
+    /// [`Self::model_converged`] (a rejected trial leaves the point, and
+    /// so the answer, unchanged).
+    model_unchecked: bool,
 }
 
 /// Minimise from `x0`.
@@ -245,6 +249,7 @@ impl<'p, P: LeastSquares + ?Sized> LevenbergMarquardt<'p, P> {
             problem,
             opts: *opts,
             history: vec![normal.cost],
+            model_unchecked: true,
             x,
             normal,
             diag,
@@ -281,7 +286,7 @@ impl<'p, P: LeastSquares + ?Sized> LevenbergMarquardt<'p, P> {
         if self.gradient_converged() {
             return Some(Termination::GradientConverged);
         }
-        if self.model_converged() {
+        if std::mem::take(&mut self.model_unchecked) && self.model_converged() {
             return Some(Termination::CostConverged);
         }
         let Some(dx) = self.damped_step() else {
@@ -295,7 +300,6 @@ impl<'p, P: LeastSquares + ?Sized> LevenbergMarquardt<'p, P> {
         let pred = self.predicted_reduction(&dx);
         let (accepted, done) = match self.evaluate(&xt) {
             Trial::Better(n) => (true, self.accept(xt, n, pred)),
-            Trial::Worse if self.model_converged() => (false, Some(Termination::CostConverged)),
             Trial::Worse => (false, self.increase_damping()),
             Trial::NotComputable => {
                 self.rejected += 1;
@@ -327,10 +331,10 @@ impl<'p, P: LeastSquares + ?Sized> LevenbergMarquardt<'p, P> {
 
     /// Whether no step can lower the cost by more than `ftol` of it: the
     /// reduction of the quadratic model at its own minimum (the
-    /// Gauss-Newton step) is below `ftol * cost`. Asked after an accepted
-    /// step and after a rejected trial, it ends the search where a further
-    /// trial could only move the cost by its rounding (each trial costs a
-    /// full pass of the normal equations).
+    /// Gauss-Newton step) is below `ftol * cost`. Asked once per point
+    /// (the start and each accepted step) before a trial, it ends the
+    /// search where a further trial could only move the cost by its
+    /// rounding (each trial costs a full pass of the normal equations).
     fn model_converged(&self) -> bool {
         self.step_with_damping(1e-12)
             .is_some_and(|dx| self.predicted_reduction(&dx) <= self.opts.ftol * self.normal.cost)
@@ -405,6 +409,7 @@ impl<'p, P: LeastSquares + ?Sized> LevenbergMarquardt<'p, P> {
         self.normal = n;
         self.iterations += 1;
         self.history.push(self.normal.cost);
+        self.model_unchecked = true;
         for (j, d) in self.diag.iter_mut().enumerate() {
             *d = d.max(self.normal.jtj[(j, j)]);
         }

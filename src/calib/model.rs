@@ -49,7 +49,7 @@ pub struct LegPoint {
 }
 
 impl LegPoint {
-    /// All zeros (storage to be written by [`CalibModel::leg_point`]).
+    /// All zeros (storage to be written by [`CalibModel::leg_point_into`]).
     pub const ZERO: LegPoint = LegPoint {
         p: Vector3::new(0.0, 0.0, 0.0),
         dparam: [Vector3::new(0.0, 0.0, 0.0); LEG_PARAMS],
@@ -205,13 +205,8 @@ impl CalibModel {
     /// `D_i` in the device position `T0` and small rotation `R0 <-
     /// exp(dtheta0) R0`: what the device-noise weights need.
     pub fn device_meas(&self, i: usize, m: &Pose) -> [Vector3<f64>; 6] {
-        let w = self.rb0.transpose() * (self.legs[i].b - self.b0);
-        self.device_meas_of(&(m.r * w))
-    }
-
-    /// [`Self::device_meas`] from `R0 Rb0^T (b_i - b0)`.
-    fn device_meas_of(&self, r0w: &Vector3<f64>) -> [Vector3<f64>; 6] {
-        let drot = -(self.ra0 * skew(r0w));
+        let r0w = m.r * (self.rb0.transpose() * (self.legs[i].b - self.b0));
+        let drot = -(self.ra0 * skew(&r0w));
         let mut dmeas = [Vector3::zeros(); 6];
         for k in 0..3 {
             dmeas[k] = self.ra0.column(k).into_owned();

@@ -176,7 +176,7 @@ impl BlockMap {
     }
 
     /// Row `src` (the block's parameters) in the block's unknowns, times
-    /// `scale`.
+    /// `scale` (1 to map alone: the same bits).
     #[inline]
     fn map_row_scaled(&self, src: &[f64], scale: f64, out: &mut [f64]) {
         match &self.gather {
@@ -188,23 +188,6 @@ impl BlockMap {
             None => {
                 for (o, comps) in out.iter_mut().zip(&self.comps) {
                     *o = scale * comps.iter().map(|&(off, w)| w * src[off]).sum::<f64>();
-                }
-            }
-        }
-    }
-
-    /// Row `src` (the block's parameters) in the block's unknowns.
-    #[inline]
-    fn map_row(&self, src: &[f64], out: &mut [f64]) {
-        match &self.gather {
-            Some(offs) => {
-                for (o, &off) in out.iter_mut().zip(offs) {
-                    *o = src[off];
-                }
-            }
-            None => {
-                for (o, comps) in out.iter_mut().zip(&self.comps) {
-                    *o = comps.iter().map(|&(off, w)| w * src[off]).sum();
                 }
             }
         }
@@ -501,8 +484,9 @@ impl<'a> Problem<'a> {
         out.clear();
         out.resize(rows * w, 0.0);
         for row in 0..rows {
-            map.map_row(
+            map.map_row_scaled(
                 &src[row * len..(row + 1) * len],
+                1.0,
                 &mut out[row * w..(row + 1) * w],
             );
         }

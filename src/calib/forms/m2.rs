@@ -136,10 +136,7 @@ fn leg_factors(
 ) -> Result<PackedFactors, EvalFailure> {
     let mut out = [[0.0; 6]; 6];
     for (i, slot) in out.iter_mut().enumerate() {
-        let lp = w.reference.leg_point(i, legs[i], phi[i]);
-        let d = &lp.dmeas;
-        let s = d[0] * d[0].transpose() * w.noise.leg.powi(2)
-            + (d[1] * d[1].transpose() + d[2] * d[2].transpose()) * w.noise.encoder.powi(2);
+        let s = w.leg_point_covariance(i, legs[i], phi[i]);
         let wi = s.try_inverse().ok_or(EvalFailure::SingularCovariance)?;
         let l = wi.cholesky().ok_or(EvalFailure::SingularCovariance)?.l();
         *slot = [

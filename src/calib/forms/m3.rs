@@ -90,10 +90,7 @@ fn leg_whitening(
 ) -> Result<PackedWhitening, EvalFailure> {
     let mut out = [[0.0; 6]; 6];
     for (i, slot) in out.iter_mut().enumerate() {
-        let rl = w.reference.leg_point(i, legs[i], phi[i]);
-        let d = &rl.dmeas;
-        let cov = d[0] * d[0].transpose() * w.noise.leg.powi(2)
-            + (d[1] * d[1].transpose() + d[2] * d[2].transpose()) * w.noise.encoder.powi(2);
+        let cov = w.leg_point_covariance(i, legs[i], phi[i]);
         let inv = inverse_cholesky3(&cov).ok_or(EvalFailure::SingularCovariance)?;
         *slot = [inv[0], inv[3], inv[4], inv[6], inv[7], inv[8]];
     }

@@ -180,6 +180,14 @@ impl Weighting {
         }
     }
 
+    /// The covariance of leg `i`'s point `P_i` from its leg and encoder
+    /// noise at readings `length`, `phi` (reference parameters).
+    pub fn leg_point_covariance(&self, i: usize, length: f64, phi: [f64; 2]) -> Matrix3<f64> {
+        let d = self.reference.leg_point(i, length, phi).dmeas;
+        d[0] * d[0].transpose() * self.noise.leg.powi(2)
+            + (d[1] * d[1].transpose() + d[2] * d[2].transpose()) * self.noise.encoder.powi(2)
+    }
+
     /// Set the prior of a device-noise latent (position in `a0`, small
     /// rotation `R0 <- exp(w) R0`) for a reading with rotation `r0`: the
     /// inverse of its covariance.

@@ -152,10 +152,9 @@ impl Batch {
             self.clear();
             return;
         }
-        let starts: Vec<usize> = (0..w).step_by(SYMMETRIC_BLOCK).collect();
-        for &i0 in &starts {
+        for i0 in (0..w).step_by(SYMMETRIC_BLOCK) {
             let ni = SYMMETRIC_BLOCK.min(w - i0);
-            for &j0 in starts.iter().filter(|&&j0| j0 >= i0) {
+            for j0 in (i0..w).step_by(SYMMETRIC_BLOCK) {
                 let nj = SYMMETRIC_BLOCK.min(w - j0);
                 self.gemm(h, i0, ni, j0, nj, sign);
             }
