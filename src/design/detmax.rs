@@ -4,21 +4,32 @@
 //! block update `det(M +- J_c^T J_c) = det(M) det(I +- J_c M^-1 J_c^T)`
 //! (m residuals per pose), never a full recomputation.
 
-use nalgebra::{DMatrix, DMatrixView};
+use super::gains::{gains, Factor};
+use nalgebra::DMatrix;
 
-/// Column-scaled Jacobian blocks of every candidate pose, stacked.
+/// Column-scaled Jacobian blocks of every candidate pose: `m` rows per
+/// candidate over `n` unknowns, each block by rows and contiguous (the
+/// gains gather candidates by copying whole blocks).
 #[derive(Clone, Debug)]
 pub struct CandidateSet {
-    /// `m` rows per candidate, one column per unknown.
-    pub j: DMatrix<f64>,
-    /// Rows per candidate.
-    pub m: usize,
+    data: Vec<f64>,
+    m: usize,
+    n: usize,
 }
 
 impl CandidateSet {
+    /// Blocks of `m x n`, each by rows, one after another.
+    ///
+    /// # Panics
+    /// When `data` is not a whole number of blocks (a programming error).
+    pub fn from_blocks(data: Vec<f64>, m: usize, n: usize) -> CandidateSet {
+        assert!(m > 0 && n > 0 && data.len().is_multiple_of(m * n), "whole blocks");
+        CandidateSet { data, m, n }
+    }
+
     /// Number of candidates.
     pub fn len(&self) -> usize {
-        self.j.nrows() / self.m.max(1)
+        self.data.len() / (self.m * self.n)
     }
 
     /// Whether there are no candidates.
@@ -26,14 +37,52 @@ impl CandidateSet {
         self.len() == 0
     }
 
+    /// Rows per candidate.
+    pub fn rows(&self) -> usize {
+        self.m
+    }
+
+    /// Unknowns (columns).
+    pub fn unknowns(&self) -> usize {
+        self.n
+    }
+
     /// Candidate `c`'s block.
-    pub fn block(&self, c: usize) -> DMatrixView<'_, f64> {
-        self.j.rows(c * self.m, self.m)
+    pub fn block(&self, c: usize) -> DMatrix<f64> {
+        DMatrix::from_row_slice(self.m, self.n, self.raw(c))
+    }
+
+    /// Candidate `c`'s block as its values by rows.
+    pub(super) fn raw(&self, c: usize) -> &[f64] {
+        let size = self.m * self.n;
+        &self.data[c * size..(c + 1) * size]
+    }
+
+    /// Scale every column to unit mean square per candidate (the zero
+    /// columns stay zero).
+    pub fn scale_columns(&mut self) {
+        let n = self.n;
+        let mut sq = vec![0.0; n];
+        for row in self.data.chunks_exact(n) {
+            for (s, x) in sq.iter_mut().zip(row) {
+                *s += x * x;
+            }
+        }
+        let k = self.len() as f64;
+        let scale: Vec<f64> = sq
+            .iter()
+            .map(|&s| if s > 0.0 { (k / s).sqrt() } else { 1.0 })
+            .collect();
+        for row in self.data.chunks_exact_mut(n) {
+            for (x, f) in row.iter_mut().zip(&scale) {
+                *x *= f;
+            }
+        }
     }
 
     /// Information matrix `sum J_c^T J_c` of a design.
     pub fn information(&self, design: &[usize]) -> DMatrix<f64> {
-        let n = self.j.ncols();
+        let n = self.n;
         let mut m = DMatrix::zeros(n, n);
         for &c in design {
             let b = self.block(c);
@@ -52,60 +101,13 @@ pub fn log_det(m: &DMatrix<f64>) -> Option<f64> {
 /// `log det(I + sign * B G B^T)` for a block `B` and `G = M^-1`: the change
 /// of `log det(M)` when `B` is added (`sign = 1`) or removed (`-1`).
 /// `-inf` when the update leaves `M` singular.
-pub fn update(g: &DMatrix<f64>, b: &DMatrixView<'_, f64>, sign: f64) -> f64 {
+pub fn update(g: &DMatrix<f64>, b: &DMatrix<f64>, sign: f64) -> f64 {
     let bg = b * g;
     let mut k = &bg * b.transpose() * sign;
     for i in 0..k.nrows() {
         k[(i, i)] += 1.0;
     }
     log_det(&k).unwrap_or(f64::NEG_INFINITY)
-}
-
-/// Gains of adding each candidate in `0..len` to the design with inverse
-/// information `g`, computed in chunks (one matrix product per chunk) over
-/// the available threads.
-fn add_gains(cands: &CandidateSet, g: &DMatrix<f64>) -> Vec<f64> {
-    let n = cands.len();
-    let threads = std::thread::available_parallelism()
-        .map_or(1, |t| t.get())
-        .min(8);
-    let per = n.div_ceil(threads.max(1));
-    let work = |range: std::ops::Range<usize>| -> Vec<f64> {
-        let mut out = Vec::with_capacity(range.len());
-        const CHUNK: usize = 256;
-        let mut start = range.start;
-        while start < range.end {
-            let end = (start + CHUNK).min(range.end);
-            let rows = cands.j.rows(start * cands.m, (end - start) * cands.m);
-            let jg = rows * g;
-            for c in 0..end - start {
-                let a = jg.rows(c * cands.m, cands.m);
-                let b = rows.rows(c * cands.m, cands.m);
-                let mut k = a * b.transpose();
-                for i in 0..cands.m {
-                    k[(i, i)] += 1.0;
-                }
-                out.push(log_det(&k).unwrap_or(f64::NEG_INFINITY));
-            }
-            start = end;
-        }
-        out
-    };
-    if threads < 2 || n < 512 {
-        return work(0..n);
-    }
-    std::thread::scope(|s| {
-        let handles: Vec<_> = (0..threads)
-            .map(|t| {
-                let r = (t * per).min(n)..((t + 1) * per).min(n);
-                s.spawn(move || work(r))
-            })
-            .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| h.join().expect("gain thread panicked"))
-            .collect()
-    })
 }
 
 /// What the exchange did.
@@ -119,16 +121,69 @@ pub struct DetmaxReport {
     pub exchanges: usize,
     /// Whether it stopped because no exchange improves the design.
     pub converged: bool,
+    /// Candidate gains computed for the additions (the bounds spare the
+    /// rest; scoring every candidate at every exchange would be
+    /// `candidates x (exchanges + 1)`).
+    pub scored: usize,
 }
 
-fn inverse(m: &DMatrix<f64>) -> Option<DMatrix<f64>> {
-    m.clone().cholesky().map(|c| c.inverse())
+/// Candidates whose gains are computed per round of the best-first search.
+const ROUND: usize = 256;
+
+/// The candidate to add: the largest gain `log det(I + B_c M^-1 B_c^T)`
+/// over the candidates outside the design (ties to the largest index),
+/// with `M = L L^T` factorised in `f`. Candidates are scored best bound
+/// first, in rounds, and the search stops once every bound left is below
+/// the best gain found: the choice is the one full scoring would make.
+/// Scored candidates' bounds become their gains.
+fn best_addition(
+    cands: &CandidateSet,
+    f: &Factor,
+    in_design: &[bool],
+    bound: &mut [f64],
+    scored: &mut usize,
+) -> Option<usize> {
+    let mut order: Vec<usize> = (0..cands.len()).filter(|&c| !in_design[c]).collect();
+    order.sort_by(|&a, &b| bound[b].total_cmp(&bound[a]).then(b.cmp(&a)));
+    let mut best: Option<(f64, usize)> = None;
+    for round in order.chunks(ROUND) {
+        if let Some((g, _)) = best {
+            // Margin for rounding in the gains and bounds.
+            if bound[round[0]] < g - 1e-6 * (1.0 + g.abs()) {
+                break;
+            }
+        }
+        *scored += round.len();
+        for (&c, g) in round.iter().zip(gains(cands, f, round, 1.0)) {
+            bound[c] = g;
+            if best.is_none_or(|(bg, bc)| g.total_cmp(&bg).then(c.cmp(&bc)).is_gt()) {
+                best = Some((g, c));
+            }
+        }
+    }
+    best.map(|(_, c)| c)
+}
+
+/// Bounds on the gains after `remove` leaves the design factorised in `f`
+/// (whatever joins it): each gain rises by at most the loss of removing
+/// `remove` there. The removed candidate's own gain is unknown.
+fn raise_bounds(bound: &mut [f64], cands: &CandidateSet, f: &Factor, remove: usize) {
+    let loss = -gains(cands, f, &[remove], -1.0)[0];
+    bound.iter_mut().for_each(|x| *x += loss);
+    bound[remove] = f64::INFINITY;
 }
 
 /// Run DETMAX from `start` (distinct candidate indices). A singular start
 /// is regularised with a tiny ridge until it becomes non-singular.
+///
+/// Each exchange needs the candidate with the largest gain. Every
+/// candidate's gain has an upper bound: after `M' = M + A^T A - R^T R`
+/// (`A` added, `R` removed), `gain(M') <= gain(M) + loss_R(M)` with
+/// `loss_R(M) = -log det(I - R M^-1 R^T)` (adding `A` only lowers gains;
+/// removing `R` raises them by at most `loss_R`), so most candidates need
+/// no scoring once the first exchange has scored them all.
 pub fn detmax(cands: &CandidateSet, start: Vec<usize>, max_exchanges: usize) -> DetmaxReport {
-    let n = cands.j.ncols();
+    let n = cands.n;
     let mut design = start;
     let mut in_design = vec![false; cands.len()];
     for &c in &design {
@@ -136,66 +191,71 @@ pub fn detmax(cands: &CandidateSet, start: Vec<usize>, max_exchanges: usize) -> 
     }
     let mut info = cands.information(&design);
     let ridge = 1e-9 * (0..n).map(|j| info[(j, j)]).sum::<f64>().max(1e-300) / n.max(1) as f64;
-    let regularised = |m: &DMatrix<f64>| {
+    let regularise = |m: &DMatrix<f64>| {
         if log_det(m).is_some() {
-            m.clone()
+            (m.clone(), false)
         } else {
-            m + DMatrix::identity(n, n) * ridge
+            (m + DMatrix::identity(n, n) * ridge, true)
         }
     };
-    let mut history = vec![log_det(&regularised(&info)).unwrap_or(f64::NEG_INFINITY)];
-    let mut exchanges = 0;
+    let (first, mut ridged) = regularise(&info);
+    let mut history = vec![log_det(&first).unwrap_or(f64::NEG_INFINITY)];
+    let mut bound = vec![f64::INFINITY; cands.len()];
+    let (mut exchanges, mut scored) = (0, 0);
     let mut converged = false;
     while exchanges < max_exchanges {
-        let Some(g) = inverse(&regularised(&info)) else {
+        let (m, r) = regularise(&info);
+        if r != ridged {
+            // The bounds hold between matrices regularised alike.
+            bound.fill(f64::INFINITY);
+            ridged = r;
+        }
+        let Some(f) = Factor::new(&m) else {
             break;
         };
-        let gains = add_gains(cands, &g);
-        let add = (0..cands.len())
-            .filter(|&c| !in_design[c])
-            .max_by(|&a, &b| gains[a].total_cmp(&gains[b]));
-        let Some(add) = add else {
+        let Some(add) = best_addition(cands, &f, &in_design, &mut bound, &mut scored) else {
             converged = true;
             break;
         };
         let b = cands.block(add);
         let mut bigger = info.clone();
         bigger.gemm_tr(1.0, &b, &b, 1.0);
-        let Some(g2) = inverse(&regularised(&bigger)) else {
+        let Some(f2) = Factor::new(&regularise(&bigger).0) else {
             break;
         };
-        // Removal that lowers log det least, among the design and the added pose.
-        let mut best_remove = add;
-        let mut best_loss = -update(&g2, &cands.block(add), -1.0);
-        for &s in &design {
-            let loss = -update(&g2, &cands.block(s), -1.0);
-            if loss < best_loss {
-                best_loss = loss;
-                best_remove = s;
+        // Removal that lowers log det least, among the design and the added
+        // pose (ties to the added pose, then the earliest in the design).
+        let mut which = vec![add];
+        which.extend_from_slice(&design);
+        let losses = gains(cands, &f2, &which, -1.0);
+        let mut best = 0;
+        for (i, l) in losses.iter().enumerate().skip(1) {
+            if -l < -losses[best] {
+                best = i;
             }
         }
-        if best_remove == add {
+        let remove = which[best];
+        if remove == add {
             converged = true;
             break;
         }
-        let rb = cands.block(best_remove);
+        raise_bounds(&mut bound, cands, &f, remove);
+        let rb = cands.block(remove);
         bigger.gemm_tr(-1.0, &rb, &rb, 1.0);
         info = bigger;
-        in_design[best_remove] = false;
+        in_design[remove] = false;
         in_design[add] = true;
-        let pos = design
-            .iter()
-            .position(|&d| d == best_remove)
-            .expect("in design");
+        let pos = design.iter().position(|&d| d == remove).expect("in design");
         design[pos] = add;
         exchanges += 1;
-        history.push(log_det(&regularised(&info)).unwrap_or(f64::NEG_INFINITY));
+        history.push(log_det(&regularise(&info).0).unwrap_or(f64::NEG_INFINITY));
     }
     DetmaxReport {
         design,
         log_det_history: history,
         exchanges,
         converged,
+        scored,
     }
 }
 
@@ -206,11 +266,13 @@ mod tests {
     fn random_set(k: usize, m: usize, n: usize) -> CandidateSet {
         // Deterministic pseudo-random blocks.
         let mut x = 0.123_f64;
-        let j = DMatrix::from_fn(k * m, n, |_, _| {
-            x = (x * 3.7 + 0.31).fract();
-            x - 0.5
-        });
-        CandidateSet { j, m }
+        let data = (0..k * m * n)
+            .map(|_| {
+                x = (x * 3.7 + 0.31).fract();
+                x - 0.5
+            })
+            .collect();
+        CandidateSet::from_blocks(data, m, n)
     }
 
     #[test]
@@ -219,19 +281,110 @@ mod tests {
         let design: Vec<usize> = (0..5).collect();
         let info = c.information(&design);
         let g = info.clone().cholesky().unwrap().inverse();
+        let f = Factor::new(&info).unwrap();
         for cand in [7, 20, 33] {
             let mut plus = info.clone();
             let b = c.block(cand);
             plus.gemm_tr(1.0, &b, &b, 1.0);
             let direct = log_det(&plus).unwrap() - log_det(&info).unwrap();
             assert!((update(&g, &b, 1.0) - direct).abs() < 1e-10);
-            assert!((add_gains(&c, &g)[cand] - direct).abs() < 1e-10);
+            assert!((gains(&c, &f, &[cand], 1.0)[0] - direct).abs() < 1e-10);
         }
         let mut minus = info.clone();
         let b = c.block(2);
         minus.gemm_tr(-1.0, &b, &b, 1.0);
         let direct = log_det(&minus).unwrap() - log_det(&info).unwrap();
         assert!((update(&g, &b, -1.0) - direct).abs() < 1e-10);
+    }
+
+    /// DETMAX as first written: every candidate scored at every exchange
+    /// with `G = M^-1`.
+    fn detmax_scoring_all(cands: &CandidateSet, start: Vec<usize>, max: usize) -> Vec<usize> {
+        let mut design = start;
+        for _ in 0..max {
+            let info = cands.information(&design);
+            let g = info.clone().cholesky().unwrap().inverse();
+            let add = (0..cands.len())
+                .filter(|c| !design.contains(c))
+                .max_by(|&a, &b| {
+                    let (ga, gb) = (
+                        update(&g, &cands.block(a), 1.0),
+                        update(&g, &cands.block(b), 1.0),
+                    );
+                    ga.total_cmp(&gb)
+                })
+                .unwrap();
+            let mut bigger = info.clone();
+            bigger.gemm_tr(1.0, &cands.block(add), &cands.block(add), 1.0);
+            let g2 = bigger.clone().cholesky().unwrap().inverse();
+            let mut remove = add;
+            let mut least = -update(&g2, &cands.block(add), -1.0);
+            for &s in &design {
+                let loss = -update(&g2, &cands.block(s), -1.0);
+                if loss < least {
+                    (least, remove) = (loss, s);
+                }
+            }
+            if remove == add {
+                break;
+            }
+            let pos = design.iter().position(|&d| d == remove).unwrap();
+            design[pos] = add;
+        }
+        design
+    }
+
+    #[test]
+    fn bounds_choose_what_scoring_every_candidate_chooses() {
+        for (k, m, n, start) in [(600, 3, 8, 6), (900, 2, 12, 9), (400, 4, 10, 5)] {
+            // Candidates of unequal strength (scaled 0.2 to 2.2), as real
+            // poses are, so that the bounds spare some of the scoring.
+            let mut c = random_set(k, m, n);
+            for (i, v) in c.data.iter_mut().enumerate() {
+                *v *= 0.2 + 2.0 * ((i / (m * n)) as f64 * 0.618_034).fract();
+            }
+            let r = detmax(&c, (0..start).collect(), 200);
+            assert!(r.converged && r.exchanges >= 4, "{} exchanges", r.exchanges);
+            assert_eq!(r.design, detmax_scoring_all(&c, (0..start).collect(), 200));
+            let all = k * (r.exchanges + 1);
+            // Scoring goes in rounds of 256: at least one round was spared.
+            assert!(r.scored + ROUND <= all, "{} of {all} scored", r.scored);
+        }
+    }
+
+    #[test]
+    fn raised_bounds_hold_after_an_exchange() {
+        let (k, m, n) = (300, 3, 8);
+        let mut c = random_set(k, m, n);
+        for (i, v) in c.data.iter_mut().enumerate() {
+            *v *= 0.2 + 2.0 * ((i / (m * n)) as f64 * 0.618_034).fract();
+        }
+        let all: Vec<usize> = (0..k).collect();
+        let design: Vec<usize> = (0..8).collect();
+        let f = Factor::new(&c.information(&design)).unwrap();
+        let before = gains(&c, &f, &all, 1.0);
+        let mut bound = before.clone();
+        // Exchange: candidate 100 in, design member 3 out.
+        raise_bounds(&mut bound, &c, &f, 3);
+        let after_design: Vec<usize> = design
+            .iter()
+            .map(|&d| if d == 3 { 100 } else { d })
+            .collect();
+        let f2 = Factor::new(&c.information(&after_design)).unwrap();
+        let after = gains(&c, &f2, &all, 1.0);
+        let mut rose = 0;
+        for i in 8..k {
+            assert!(
+                after[i] <= bound[i] + 1e-12,
+                "candidate {i}: {} > {}",
+                after[i],
+                bound[i]
+            );
+            rose += usize::from(after[i] > before[i]);
+        }
+        // Some gains rose: bounds left at the old gains would be wrong.
+        assert!(rose > 0);
+        assert_eq!(bound[3], f64::INFINITY);
     }
 
     #[test]

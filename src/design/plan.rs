@@ -79,6 +79,15 @@ pub enum PlanError {
         /// Angle margin (deg).
         angle_deg: f64,
     },
+    /// A pose leaves no residual once its own unknowns are eliminated, or
+    /// there is no unknown: nothing to plan for.
+    #[error("a pose carries no information here: {rows} residuals per pose left after eliminating its own unknowns, over {unknowns} unknowns")]
+    NoInformation {
+        /// Residuals per pose after the elimination.
+        rows: usize,
+        /// Unknowns of the identification.
+        unknowns: usize,
+    },
     /// Planning is not defined for constrained joints.
     #[error("plan chooses free poses; method '{0}' constrains joints, whose experiments must stay on their locks: simulate or measure its poses in experiments instead")]
     Constrained(String),
@@ -134,7 +143,7 @@ pub struct Plan {
 
 fn quality(cands: &CandidateSet, design: &[usize]) -> DesignQuality {
     let info = cands.information(design);
-    let obs = analysis::observability(&info, design.len() * cands.m, &[]);
+    let obs = analysis::observability(&info, design.len() * cands.rows(), &[]);
     let median_std = analysis::inverse_normal(&info).map_or(f64::INFINITY, |inv| {
         let mut s: Vec<f64> = (0..inv.nrows())
             .map(|j| inv[(j, j)].max(0.0).sqrt())
@@ -243,23 +252,31 @@ fn candidate_blocks(
     let problem = setup.problem(setup.all())?;
     let n = problem.dim();
     let model = problem.model(&vec![0.0; n]);
-    let first = problem.information_factor(&model, 0)?;
-    let m = first.nrows();
-    let mut j = nalgebra::DMatrix::zeros(poses.len() * m, n);
-    j.rows_mut(0, m).copy_from(&first);
-    for k in 1..poses.len() {
-        j.rows_mut(k * m, m)
-            .copy_from(&problem.information_factor(&model, k)?);
+    let m = problem.information_factor(&model, 0)?.nrows();
+    if m == 0 || n == 0 {
+        return Err(PlanError::NoInformation { rows: m, unknowns: n });
     }
-    // Column scaling: unit mean square per candidate.
-    let kf = poses.len() as f64;
-    for c in 0..n {
-        let norm = j.column(c).norm();
-        if norm > 0.0 {
-            j.column_mut(c).scale_mut(kf.sqrt() / norm);
+    let chunks = crate::parallel::chunks(poses.len(), 256);
+    let parts = crate::parallel::run_chunks(&chunks, |range| {
+        let mut out = Vec::with_capacity(range.len() * m * n);
+        for k in range {
+            // By rows: the transpose's column-major values.
+            out.extend_from_slice(
+                problem
+                    .information_factor(&model, k)?
+                    .transpose()
+                    .as_slice(),
+            );
         }
+        Ok::<_, PlanError>(out)
+    })?;
+    let mut data = Vec::with_capacity(poses.len() * m * n);
+    for part in parts {
+        data.extend(part);
     }
-    Ok(CandidateSet { j, m })
+    let mut cands = CandidateSet::from_blocks(data, m, n);
+    cands.scale_columns();
+    Ok(cands)
 }
 
 /// Choose `opts.count` poses for calibrating `robot` with `opts.calib`.
@@ -296,17 +313,18 @@ pub fn plan(
         poses.len()
     ));
     let cands = candidate_blocks(robot, &poses, opts)?;
-    let n = cands.j.ncols();
+    let n = cands.unknowns();
     progress(&format!(
         "computed the {} x {n} Jacobian block of every candidate",
-        cands.m
+        cands.rows()
     ));
     let mut srng = sim::rng(opts.seed.wrapping_add(1));
     let start: Vec<usize> = sample(&mut srng, cands.len(), opts.count).into_vec();
     let report = detmax(&cands, start, opts.max_exchanges);
     progress(&format!(
-        "DETMAX: {} exchanges, log det {:.3}",
+        "DETMAX: {} exchanges, {} candidate gains computed, log det {:.3}",
         report.exchanges,
+        report.scored,
         report.log_det_history.last().copied().unwrap_or(f64::NAN)
     ));
     let uniform = (opts.candidates / 2).min(poses.len());

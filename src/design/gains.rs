@@ -1,0 +1,179 @@
+//! The change of `log det(M)` when a candidate's block `B` joins or leaves
+//! a design: `log det(I +- B M^-1 B^T)`, for many candidates at once. With
+//! `M = L L^T` and `U = L^-T` (upper triangular), `B M^-1 B^T = C C^T` for
+//! `C = B U`: one product per candidate that skips `U`'s zero triangle
+//! (60 % of the dense product's work), done for a chunk of gathered
+//! candidates by the matrix-product kernels, then `C C^T` and a small
+//! Cholesky factorisation per candidate.
+
+use super::detmax::CandidateSet;
+use nalgebra::DMatrix;
+
+/// `U = L^-T` for the information matrix `M = L L^T`.
+pub struct Factor {
+    u: DMatrix<f64>,
+}
+
+impl Factor {
+    /// `None` when `m` is not positive definite.
+    pub fn new(m: &DMatrix<f64>) -> Option<Factor> {
+        let n = m.nrows();
+        let l = m.clone().cholesky()?.unpack();
+        let l_inv = l.solve_lower_triangular(&DMatrix::identity(n, n))?;
+        Some(Factor {
+            u: l_inv.transpose(),
+        })
+    }
+}
+
+/// Candidates gathered per matrix product.
+const CHUNK: usize = 16;
+
+/// Columns of `U` per block of the triangular product.
+const BLOCK: usize = 16;
+
+/// `log det(I + sign B_c M^-1 B_c^T)` for each candidate `c` of `which`, in
+/// that order (`sign` 1 to add, -1 to remove; `-inf` when the result is not
+/// positive definite). Chunks run on the threads; each value depends on its
+/// candidate only, so the result does not depend on the threads.
+pub fn gains(cands: &CandidateSet, f: &Factor, which: &[usize], sign: f64) -> Vec<f64> {
+    let chunks = crate::parallel::chunks(which.len(), CHUNK);
+    let parts = crate::parallel::run_chunks(&chunks, |range| {
+        Ok::<_, std::convert::Infallible>(chunk_gains(cands, f, &which[range], sign))
+    });
+    match parts {
+        Ok(p) => p.into_iter().flatten().collect(),
+        Err(never) => match never {},
+    }
+}
+
+/// [`gains`] of one chunk of candidates.
+fn chunk_gains(cands: &CandidateSet, f: &Factor, which: &[usize], sign: f64) -> Vec<f64> {
+    let (m, n) = (cands.rows(), cands.unknowns());
+    let rows = which.len() * m;
+    // The gathered blocks by rows (rows x n), and C = R U by columns.
+    let mut r = Vec::with_capacity(rows * n);
+    for &c in which {
+        r.extend_from_slice(cands.raw(c));
+    }
+    let mut c = vec![0.0; rows * n];
+    let u = f.u.as_slice();
+    for j0 in (0..n).step_by(BLOCK) {
+        let w = BLOCK.min(n - j0);
+        let j1 = j0 + w;
+        // C[:, j0..j1] = R[:, ..j1] U[..j1, j0..j1]: U is zero below.
+        let a = Strided::new(&r, n, 1);
+        let b = Strided::new(&u[j0 * n..], 1, n);
+        gemm((rows, j1, w), 1.0, a, b, (&mut c[j0 * rows..], 1, rows));
+    }
+    let mut k = vec![0.0; m * m];
+    (0..which.len())
+        .map(|i| {
+            // K = sign C_i C_i^T, C_i the candidate's m rows of C.
+            let a = Strided::new(&c[i * m..], 1, rows);
+            let b = Strided::new(&c[i * m..], rows, 1);
+            gemm((m, n, m), sign, a, b, (&mut k, 1, m));
+            log_det_unit_plus(&mut k, m)
+        })
+        .collect()
+}
+
+/// A matrix operand: values with their row and column strides.
+#[derive(Clone, Copy)]
+struct Strided<'a> {
+    values: &'a [f64],
+    row: usize,
+    col: usize,
+}
+
+impl<'a> Strided<'a> {
+    fn new(values: &'a [f64], row: usize, col: usize) -> Strided<'a> {
+        Strided { values, row, col }
+    }
+
+    /// Whether an `r x c` matrix lies within the values.
+    fn holds(&self, r: usize, c: usize) -> bool {
+        r == 0 || c == 0 || (r - 1) * self.row + (c - 1) * self.col < self.values.len()
+    }
+}
+
+/// `C = alpha A B` (`(p, q, s)`: A is `p x q`, B `q x s`) by the
+/// `matrixmultiply` kernels, with every operand's extent checked.
+fn gemm(
+    (p, q, s): (usize, usize, usize),
+    alpha: f64,
+    a: Strided,
+    b: Strided,
+    (c, rs, cs): (&mut [f64], usize, usize),
+) {
+    let out = Strided::new(c, rs, cs);
+    assert!(
+        a.holds(p, q) && b.holds(q, s) && out.holds(p, s),
+        "operands in bounds"
+    );
+    // SAFETY: the assertion keeps every element the kernels read (A, B) or
+    // write (C) within its slice; C does not alias A or B (it is borrowed
+    // mutably).
+    unsafe {
+        matrixmultiply::dgemm(
+            p,
+            q,
+            s,
+            alpha,
+            a.values.as_ptr(),
+            a.row as isize,
+            a.col as isize,
+            b.values.as_ptr(),
+            b.row as isize,
+            b.col as isize,
+            0.0,
+            c.as_mut_ptr(),
+            rs as isize,
+            cs as isize,
+        );
+    }
+}
+
+/// `log det(I + K)` for a symmetric `m x m` matrix `K`, factorised in place
+/// (`I + K = U^T U`, `U` written over the upper triangle by rows; only
+/// that triangle is read); `-inf` when `I + K` is not positive definite.
+pub fn log_det_unit_plus(k: &mut [f64], m: usize) -> f64 {
+    let mut sum = 0.0;
+    for a in 0..m {
+        let mut d = 1.0 + k[a * m + a];
+        for p in 0..a {
+            d -= k[p * m + a] * k[p * m + a];
+        }
+        if !(d > 0.0) {
+            return f64::NEG_INFINITY;
+        }
+        let u = d.sqrt();
+        sum += u.ln();
+        k[a * m + a] = u;
+        for b in a + 1..m {
+            let mut s = k[a * m + b];
+            for p in 0..a {
+                s -= k[p * m + a] * k[p * m + b];
+            }
+            k[a * m + b] = s / u;
+        }
+    }
+    2.0 * sum
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unit_plus_log_det_equals_nalgebra() {
+        let a = DMatrix::from_fn(7, 5, |i, j| ((i * 5 + j) as f64 * 0.37).sin());
+        let k = &a * a.transpose();
+        let reference = super::super::detmax::log_det(&(&k + DMatrix::identity(7, 7))).unwrap();
+        let mut work = k.as_slice().to_vec();
+        assert!((log_det_unit_plus(&mut work, 7) - reference).abs() < 1e-12);
+        // I - K with K = 2 I is not positive definite.
+        let mut bad = (DMatrix::<f64>::identity(3, 3) * -2.0).as_slice().to_vec();
+        assert_eq!(log_det_unit_plus(&mut bad, 3), f64::NEG_INFINITY);
+    }
+}
