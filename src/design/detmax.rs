@@ -23,7 +23,10 @@ impl CandidateSet {
     /// # Panics
     /// When `data` is not a whole number of blocks (a programming error).
     pub fn from_blocks(data: Vec<f64>, m: usize, n: usize) -> CandidateSet {
-        assert!(m > 0 && n > 0 && data.len().is_multiple_of(m * n), "whole blocks");
+        assert!(
+            m > 0 && n > 0 && data.len().is_multiple_of(m * n),
+            "whole blocks"
+        );
         CandidateSet { data, m, n }
     }
 

@@ -254,7 +254,10 @@ fn candidate_blocks(
     let model = problem.model(&vec![0.0; n]);
     let m = problem.information_factor(&model, 0)?.nrows();
     if m == 0 || n == 0 {
-        return Err(PlanError::NoInformation { rows: m, unknowns: n });
+        return Err(PlanError::NoInformation {
+            rows: m,
+            unknowns: n,
+        });
     }
     let chunks = crate::parallel::chunks(poses.len(), 256);
     let parts = crate::parallel::run_chunks(&chunks, |range| {
