@@ -43,6 +43,15 @@ pub fn chunks(n: usize, size: usize) -> Vec<std::ops::Range<usize>> {
         .collect()
 }
 
+/// [`run_chunks`] for work that cannot fail.
+pub fn map_chunks<T: Send>(
+    chunks: &[std::ops::Range<usize>],
+    work: impl Fn(std::ops::Range<usize>) -> T + Sync,
+) -> Vec<T> {
+    run_chunks(chunks, |r| Ok::<_, std::convert::Infallible>(work(r)))
+        .unwrap_or_else(|e| match e {})
+}
+
 /// Run `work` on every chunk, on up to [`threads`] threads (none started
 /// for a single chunk); the results come back in chunk order.
 pub fn run_chunks<T: Send, E: Send>(

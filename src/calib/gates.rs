@@ -358,7 +358,7 @@ fn stroke_gate(start: &Robot, data: &Dataset, g: &GateOptions) -> Option<GateWar
     let outside = |q: f64| !(q >= s[0] - margin && q <= s[1] + margin);
     let n = data.len();
     let chunks = crate::parallel::chunks(n, 8192);
-    let counts = crate::parallel::run_chunks(&chunks, |range| {
+    let counts = crate::parallel::map_chunks(&chunks, |range| {
         let mut c = [0usize; 3];
         for k in range {
             let pose_out = data.device.as_ref().is_some_and(|d| {
@@ -372,9 +372,8 @@ fn stroke_gate(start: &Robot, data: &Dataset, g: &GateOptions) -> Option<GateWar
             c[1] += reading_out as usize;
             c[2] += (pose_out || reading_out) as usize;
         }
-        Ok::<_, std::convert::Infallible>(c)
-    })
-    .unwrap_or_else(|e| match e {});
+        c
+    });
     let [by_pose, by_reading, either] = counts
         .iter()
         .fold([0; 3], |a, c| [a[0] + c[0], a[1] + c[1], a[2] + c[2]]);

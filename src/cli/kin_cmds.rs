@@ -219,7 +219,7 @@ fn fk_text(sols: &[fk::FkSolution], format: &table::PoseFormat) -> Vec<String> {
     header.push(table::ASSEMBLY_MODE_COLUMN.to_string());
     t.header(&header);
     let chunks = hexcal::parallel::chunks(sols.len(), 16_384);
-    let rows = hexcal::parallel::run_chunks(&chunks, |range| {
+    let rows = hexcal::parallel::map_chunks(&chunks, |range| {
         let mut t = table::CsvText::new(Some(table::POSE_ROUNDING));
         let mut cells = Vec::with_capacity(8);
         for s in &sols[range] {
@@ -228,9 +228,8 @@ fn fk_text(sols: &[fk::FkSolution], format: &table::PoseFormat) -> Vec<String> {
             cells.push(if s.mode_changed { 1.0 } else { 0.0 });
             t.row(&cells);
         }
-        Ok::<_, std::convert::Infallible>(t.finish())
-    })
-    .unwrap_or_else(|e| match e {});
+        t.finish()
+    });
     std::iter::once(t.finish()).chain(rows).collect()
 }
 

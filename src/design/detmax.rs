@@ -194,28 +194,28 @@ pub fn detmax(cands: &CandidateSet, start: Vec<usize>, max_exchanges: usize) -> 
     }
     let mut info = cands.information(&design);
     let ridge = 1e-9 * (0..n).map(|j| info[(j, j)]).sum::<f64>().max(1e-300) / n.max(1) as f64;
-    let regularise = |m: &DMatrix<f64>| {
-        if log_det(m).is_some() {
-            (m.clone(), false)
-        } else {
-            (m + DMatrix::identity(n, n) * ridge, true)
-        }
+    // The factor of `m`, else of `m` with the ridge (and whether it took it).
+    let factorise = |m: &DMatrix<f64>| match Factor::new(m) {
+        Some(f) => Some((f, false)),
+        None => Factor::new(&(m + DMatrix::identity(n, n) * ridge)).map(|f| (f, true)),
     };
-    let (first, mut ridged) = regularise(&info);
-    let mut history = vec![log_det(&first).unwrap_or(f64::NEG_INFINITY)];
+    let log_det_of =
+        |f: &Option<(Factor, bool)>| f.as_ref().map_or(f64::NEG_INFINITY, |f| f.0.log_det());
+    let mut current = factorise(&info);
+    let mut ridged = current.as_ref().is_some_and(|f| f.1);
+    let mut history = vec![log_det_of(&current)];
     let mut bound = vec![f64::INFINITY; cands.len()];
     let (mut exchanges, mut scored) = (0, 0);
     let mut converged = false;
     while exchanges < max_exchanges {
-        let (m, r) = regularise(&info);
+        let Some((f, r)) = current else {
+            break;
+        };
         if r != ridged {
             // The bounds hold between matrices regularised alike.
             bound.fill(f64::INFINITY);
             ridged = r;
         }
-        let Some(f) = Factor::new(&m) else {
-            break;
-        };
         let Some(add) = best_addition(cands, &f, &in_design, &mut bound, &mut scored) else {
             converged = true;
             break;
@@ -223,7 +223,7 @@ pub fn detmax(cands: &CandidateSet, start: Vec<usize>, max_exchanges: usize) -> 
         let b = cands.block(add);
         let mut bigger = info.clone();
         bigger.gemm_tr(1.0, &b, &b, 1.0);
-        let Some(f2) = Factor::new(&regularise(&bigger).0) else {
+        let Some((f2, _)) = factorise(&bigger) else {
             break;
         };
         // Removal that lowers log det least, among the design and the added
@@ -251,7 +251,8 @@ pub fn detmax(cands: &CandidateSet, start: Vec<usize>, max_exchanges: usize) -> 
         let pos = design.iter().position(|&d| d == remove).expect("in design");
         design[pos] = add;
         exchanges += 1;
-        history.push(log_det(&regularise(&info).0).unwrap_or(f64::NEG_INFINITY));
+        current = factorise(&info);
+        history.push(log_det_of(&current));
     }
     DetmaxReport {
         design,

@@ -9,9 +9,10 @@
 use super::detmax::CandidateSet;
 use nalgebra::DMatrix;
 
-/// `U = L^-T` for the information matrix `M = L L^T`.
+/// `U = L^-T` for the information matrix `M = L L^T`, with `log det(M)`.
 pub struct Factor {
     u: DMatrix<f64>,
+    log_det: f64,
 }
 
 impl Factor {
@@ -19,10 +20,17 @@ impl Factor {
     pub fn new(m: &DMatrix<f64>) -> Option<Factor> {
         let n = m.nrows();
         let l = m.clone().cholesky()?.unpack();
+        let log_det = 2.0 * l.diagonal().iter().map(|d| d.ln()).sum::<f64>();
         let l_inv = l.solve_lower_triangular(&DMatrix::identity(n, n))?;
         Some(Factor {
             u: l_inv.transpose(),
+            log_det,
         })
+    }
+
+    /// `log det(M)`.
+    pub fn log_det(&self) -> f64 {
+        self.log_det
     }
 }
 
@@ -38,13 +46,10 @@ const BLOCK: usize = 16;
 /// candidate only, so the result does not depend on the threads.
 pub fn gains(cands: &CandidateSet, f: &Factor, which: &[usize], sign: f64) -> Vec<f64> {
     let chunks = crate::parallel::chunks(which.len(), CHUNK);
-    let parts = crate::parallel::run_chunks(&chunks, |range| {
-        Ok::<_, std::convert::Infallible>(chunk_gains(cands, f, &which[range], sign))
-    });
-    match parts {
-        Ok(p) => p.into_iter().flatten().collect(),
-        Err(never) => match never {},
-    }
+    crate::parallel::map_chunks(&chunks, |range| chunk_gains(cands, f, &which[range], sign))
+        .into_iter()
+        .flatten()
+        .collect()
 }
 
 /// [`gains`] of one chunk of candidates.

@@ -243,7 +243,7 @@ pub fn per_config<T: Copy + Send + Sync>(
     value: impl Fn(usize) -> Result<T, EvalFailure> + Sync,
 ) -> (Vec<T>, Vec<(usize, EvalFailure)>) {
     let chunks = crate::parallel::chunks(configs, 4096);
-    let parts = crate::parallel::run_chunks(&chunks, |range| {
+    let parts = crate::parallel::map_chunks(&chunks, |range| {
         let mut values = Vec::with_capacity(range.len());
         let mut failures = Vec::new();
         for k in range {
@@ -252,9 +252,8 @@ pub fn per_config<T: Copy + Send + Sync>(
                 failed
             }));
         }
-        Ok::<_, std::convert::Infallible>((values, failures))
-    })
-    .unwrap_or_else(|e| match e {});
+        (values, failures)
+    });
     let mut values = Vec::with_capacity(configs);
     let mut failures = Vec::new();
     for (v, f) in parts {
