@@ -4,13 +4,18 @@
 
 mod common;
 
+use hexcal::calib::blocks::{ConfigWork, Eval};
+use hexcal::calib::forms::general::General;
+use hexcal::calib::forms::{Formulation, Weighting};
 use hexcal::calib::gauge::to_gauge;
+use hexcal::calib::model::CalibModel;
 use hexcal::calib::{calibrate, observe, CalibError, Calibration, CalibrationOptions, Route};
 use hexcal::method::{DeviceKind, JointStatus, Method, MethodSpec};
 use hexcal::params::{param_index, param_unit, ParamSet};
-use hexcal::robot::{example_robot, Robot};
+use hexcal::robot::{example_robot, Pose, Robot};
+use hexcal::rotation::{angle_between, exp_so3};
 use hexcal::sensors::NoiseModel;
-use nalgebra::Vector3;
+use nalgebra::{Matrix6, Vector3, Vector6};
 
 fn general(method: Method) -> CalibrationOptions {
     let mut o = CalibrationOptions::new(method);
@@ -393,5 +398,85 @@ fn general_path_standard_deviations_match_monte_carlo() {
             "{name}: median ratio {median}"
         );
         assert!(lo >= 0.75 && hi <= 1.25, "{name}: ratios from {lo} to {hi}");
+    }
+}
+
+/// The least cost of configuration `k` over its pose by ten Gauss-Newton
+/// steps from `pose` (the fit's own stopping rule not used), and the pose
+/// reached.
+fn least_cost(form: &General, model: &CalibModel, k: usize, pose: &Pose) -> (f64, Pose) {
+    let mut x = *pose;
+    let mut work = ConfigWork::default();
+    let mut least = f64::INFINITY;
+    for _ in 0..10 {
+        form.rows_at(model, k, &x, &[], &mut work, Eval::Residuals)
+            .unwrap();
+        least = least.min(work.sum_squares());
+        let mut h = Matrix6::<f64>::zeros();
+        let mut g = Vector6::<f64>::zeros();
+        for (row, r) in work.r.iter().enumerate() {
+            let u = Vector6::from_column_slice(&work.jz[row * 6..(row + 1) * 6]);
+            h += u * u.transpose();
+            g += u * *r;
+        }
+        let d = -h.cholesky().unwrap().solve(&g);
+        x = Pose {
+            r: exp_so3(&Vector3::new(d[3], d[4], d[5])) * x.r,
+            p: x.p + Vector3::new(d[0], d[1], d[2]),
+        };
+    }
+    (least, x)
+}
+
+/// A pose fit stops within 1e-12 of its configuration's least cost over
+/// the pose.
+/// * Far from the solution (the nominal parameters against a perturbed
+///   robot's data: residuals of hundreds of standard deviations, where
+///   Gauss-Newton contracts slowest) the cost is 1e6 to 1e7, and the
+///   excess is checked on the cost: 5.0e-14 here. With the fit's
+///   threshold at 1e-6 instead of 1e-12 it is 6.6e-10, and this fails
+///   (checked).
+/// * At the solution the cost is a few units, and rounding makes it wander
+///   by about 1e-10 under further steps (millimetre coordinates divided by
+///   micrometre noise), so the check is on the pose: the fitted pose is
+///   the least-squares one to 1e-9 mm and 1e-11 rad (4.9e-13 mm and
+///   9.7e-15 rad here).
+#[test]
+fn pose_fits_stop_within_1e_12_of_the_least_cost() {
+    use JointStatus::*;
+    let nominal = tracker_robot(3);
+    let truth = common::actual(&nominal, 331, &[]);
+    let poses = common::poses(&truth, 24, 332);
+    let data = common::dataset(&truth, &poses, &NoiseModel::paper(), 333);
+    let spec = table(DeviceKind::Points, [Free, Free, Measured]);
+    let base = nominal.geometry.to_vector();
+    let home = nominal.workspace.home();
+    for (far, at) in [(true, base.clone()), (false, truth.geometry.to_vector())] {
+        let weights = Weighting::new(NoiseModel::paper(), &base);
+        let form = General::new(&spec, &data, Some(weights), 3, home).unwrap();
+        let model = CalibModel::new(&at);
+        let mut work = ConfigWork::default();
+        let (mut excess, mut dp, mut dw, mut least_rms): (f64, f64, f64, f64) =
+            (0.0, 0.0, 0.0, f64::MAX);
+        for k in 0..form.configs() {
+            let (pose, _) = form.fitted(&model, k).unwrap();
+            form.rows_at(&model, k, &pose, &[], &mut work, Eval::Residuals)
+                .unwrap();
+            let cost = work.sum_squares();
+            let (least, refined) = least_cost(&form, &model, k, &pose);
+            excess = excess.max((cost - least) / least);
+            dp = dp.max((refined.p - pose.p).norm());
+            dw = dw.max(angle_between(&refined.r, &pose.r));
+            least_rms = least_rms.min((cost / work.m() as f64).sqrt());
+        }
+        if far {
+            assert!(least_rms > 30.0, "smallest RMS residual {least_rms}");
+            assert!(excess <= 1e-12, "relative excess cost {excess:e}");
+        } else {
+            assert!(
+                dp <= 1e-9 && dw <= 1e-11,
+                "pose off by {dp:e} mm, {dw:e} rad"
+            );
+        }
     }
 }

@@ -44,6 +44,31 @@ fn normal6(work: &ConfigWork) -> (Matrix6<f64>, Vector6<f64>) {
     (h, g)
 }
 
+/// A pose fit stops when the undamped Gauss-Newton step `d` is predicted
+/// to lower the configuration's cost `r^T r` by at most this fraction (the
+/// quadratic model's gain, `-g.d = g^T H^-1 g`, with `g = U^T r` and `H =
+/// U^T U`): the cost is then within 1e-12 of its least over the pose, or
+/// of its rounding when that is larger. That is 100 times below the outer
+/// solver's `ftol`, and the outer step is exact to first order in the rest
+/// (the Schur complement accounts for the pose's gradient).
+const SETTLED: f64 = 1e-12;
+
+/// The contraction of the predicted gain per Gauss-Newton step assumed
+/// before one is seen. Poses near their minimum contract by 1e-11 to 1e-8
+/// per step (small residuals); far from it, or with large residuals, by
+/// 1e-4 or less, which the observed ratio then shows.
+const FIRST_CONTRACTION: f64 = 1e-10;
+
+/// Whether the step with relative predicted gain `gain` will likely land
+/// on a settled pose: the gain after it, `gain` times the contraction of
+/// the last undamped step (or [`FIRST_CONTRACTION`]), is below
+/// [`SETTLED`]. Only the speed depends on this guess: a wrong one costs
+/// the Jacobian part of one evaluation, or one more evaluation.
+fn likely_last(gain: f64, previous: Option<f64>) -> bool {
+    let contraction = previous.map_or(FIRST_CONTRACTION, |p| (gain / p).min(1.0));
+    gain * contraction <= SETTLED
+}
+
 /// `-(H + mu diag(H))^-1 g`, or `None` when singular.
 fn damped(h: &Matrix6<f64>, g: &Vector6<f64>, mu: f64) -> Option<Vector6<f64>> {
     let mut a = *h;
@@ -53,41 +78,68 @@ fn damped(h: &Matrix6<f64>, g: &Vector6<f64>, mu: f64) -> Option<Vector6<f64>> {
     crate::calib::chol6::Chol6::new(&a).map(|c| -c.solve(g))
 }
 
+/// A unit's fitted unknowns, and whether `work` holds the rows at them.
+pub(super) struct Fitted {
+    pub pose: Pose,
+    pub locks: Vec<f64>,
+    /// The fit ended on an evaluation at `pose` in the requested mode, so
+    /// `work` already holds the configuration's rows there.
+    pub rows_ready: bool,
+}
+
+/// One Gauss-Newton step of an experiment: the poses' and the lock values'
+/// updates, and the cost reduction its quadratic model predicts.
+struct ExperimentStep {
+    dx: Vec<Vector6<f64>>,
+    dc: DVector<f64>,
+    predicted: f64,
+}
+
 impl General<'_> {
     /// The fitted pose of configuration `k` and its experiment's lock
-    /// values at the parameters of `model`.
+    /// values at the parameters of `model`; a fit run by this call
+    /// evaluates in `mode`, so its last evaluation can serve the caller.
     pub(super) fn solved(
         &self,
         model: &CalibModel,
         k: usize,
         work: &mut ConfigWork,
-    ) -> Result<(Pose, Vec<f64>), EvalFailure> {
+        mode: Eval,
+    ) -> Result<Fitted, EvalFailure> {
         let (u, pos) = self.unit_of[k];
         let mut st = self.cache[u]
             .lock()
             .expect("no thread panics while holding a pose cache");
+        let mut rows_ready = false;
         if st.stamp != model.stamp {
-            self.solve_unit(model, u, &mut st, work)?;
+            rows_ready = self.solve_unit(model, u, &mut st, work, mode)?;
             st.stamp = model.stamp;
         }
         let pose = match st.single {
             Some(p) => p,
             None => st.poses[pos],
         };
-        Ok((pose, st.locks.clone()))
+        Ok(Fitted {
+            pose,
+            locks: st.locks.clone(),
+            rows_ready,
+        })
     }
 
+    /// Fit unit `u`; whether `work` holds the rows at the fitted pose.
     fn solve_unit(
         &self,
         model: &CalibModel,
         u: usize,
         st: &mut UnitState,
         work: &mut ConfigWork,
-    ) -> Result<(), EvalFailure> {
+        mode: Eval,
+    ) -> Result<bool, EvalFailure> {
         let Some(e) = &self.experiments else {
             let x0 = st.single.unwrap_or_else(|| self.initial_pose(model, u));
-            st.single = Some(self.fit_config(model, u, x0, work)?);
-            return Ok(());
+            let (pose, ready) = self.fit_config(model, u, x0, work, mode)?;
+            st.single = Some(pose);
+            return Ok(ready);
         };
         let configs = &e.groups[u];
         if st.poses.len() != configs.len() {
@@ -99,7 +151,8 @@ impl General<'_> {
         if st.locks.len() != e.slots {
             st.locks = self.initial_locks(model, configs, &st.poses)?;
         }
-        self.fit_experiment(model, configs, st, work)
+        self.fit_experiment(model, configs, st, work)?;
+        Ok(false)
     }
 
     /// A first guess of configuration `k`'s pose from its readings: through
@@ -131,36 +184,59 @@ impl General<'_> {
         }
     }
 
-    /// Damped Gauss-Newton on one configuration's pose.
+    /// Damped Gauss-Newton on one configuration's pose. A rejected trial
+    /// keeps the normal equations of the current pose, so it costs one
+    /// evaluation. The fit stops at an evaluated pose when the undamped
+    /// step's predicted gain is below [`SETTLED`] of the cost, or after a
+    /// negligible step. A trial predicted to be the last is evaluated in
+    /// `mode` ([`likely_last`]); when it is, `work` holds the rows at the
+    /// returned pose (`true`). The mode of a trial never changes its
+    /// residuals, so the fitted pose does not depend on the prediction.
     fn fit_config(
         &self,
         model: &CalibModel,
         k: usize,
         x0: Pose,
         work: &mut ConfigWork,
-    ) -> Result<Pose, EvalFailure> {
+        mode: Eval,
+    ) -> Result<(Pose, bool), EvalFailure> {
         let mut x = x0;
         self.rows(model, k, &x, &[], work, Eval::Residuals)?;
         let mut cost = work.sum_squares();
+        let (mut h, mut g) = normal6(work);
+        let mut ready = !mode.jacobian();
+        let mut previous_gain = None;
         let mut mu = 0.0;
         for _ in 0..MAX_ITERATIONS {
-            let (h, g) = normal6(work);
             let d = damped(&h, &g, mu).ok_or(EvalFailure::SingularPoseFit)?;
+            let predicted = -g.dot(&d);
+            if mu == 0.0 && predicted <= SETTLED * cost {
+                return Ok((x, ready)); // also a zero cost
+            }
+            let gain = predicted / cost;
             if negligible(&d, &x) {
-                return Ok(retract(&x, &d));
+                return Ok((retract(&x, &d), false));
             }
             let xt = retract(&x, &d);
-            let better = self.rows(model, k, &xt, &[], work, Eval::Residuals).is_ok()
-                && work.sum_squares() <= cost;
+            let trial = if likely_last(gain, previous_gain) {
+                mode
+            } else {
+                Eval::Residuals
+            };
+            let better =
+                self.rows(model, k, &xt, &[], work, trial).is_ok() && work.sum_squares() <= cost;
             if better {
                 x = xt;
                 cost = work.sum_squares();
+                (h, g) = normal6(work);
+                ready = trial == mode;
+                previous_gain = (mu == 0.0).then_some(gain);
                 mu = if mu < 1e-9 { 0.0 } else { mu / 10.0 };
             } else {
-                self.rows(model, k, &x, &[], work, Eval::Residuals)?;
+                ready = false;
                 mu = (mu * 10.0).max(1e-6);
                 if mu > 1e12 {
-                    return Ok(x); // no step lowers the cost: the minimum
+                    return Ok((x, false)); // no step lowers the cost: the minimum
                 }
             }
         }
@@ -204,7 +280,11 @@ impl General<'_> {
         let mut cost = self.experiment_cost(model, configs, &st.poses, &st.locks, work)?;
         let mut mu = 0.0;
         for _ in 0..MAX_ITERATIONS {
-            let (dx, dc) = self.experiment_step(model, configs, st, mu, work)?;
+            let ExperimentStep { dx, dc, predicted } =
+                self.experiment_step(model, configs, st, mu, work)?;
+            if mu == 0.0 && predicted <= SETTLED * cost {
+                return Ok(()); // also a zero cost
+            }
             let small = dx.iter().zip(&st.poses).all(|(d, x)| negligible(d, x))
                 && dc.iter().all(|d| d.abs() <= 1e-14 * (1.0 + d.abs()));
             let poses: Vec<Pose> = st
@@ -251,7 +331,8 @@ impl General<'_> {
         Ok(cost)
     }
 
-    /// One damped Gauss-Newton step of an experiment's poses and locks.
+    /// One damped Gauss-Newton step of an experiment's poses and locks, with
+    /// the cost reduction its quadratic model predicts (`-g.d`).
     fn experiment_step(
         &self,
         model: &CalibModel,
@@ -259,10 +340,11 @@ impl General<'_> {
         st: &UnitState,
         mu: f64,
         work: &mut ConfigWork,
-    ) -> Result<(Vec<Vector6<f64>>, DVector<f64>), EvalFailure> {
+    ) -> Result<ExperimentStep, EvalFailure> {
         let s = st.locks.len();
         let mut reduced = DMatrix::zeros(s, s);
         let mut rhs = DVector::zeros(s);
+        let mut g_locks = DVector::zeros(s);
         let mut blocks = Vec::with_capacity(configs.len());
         for (pos, &k) in configs.iter().enumerate() {
             self.rows(model, k, &st.poses[pos], &st.locks, work, Eval::Residuals)?;
@@ -281,6 +363,7 @@ impl General<'_> {
                 cc[(slot, slot)] += d * d;
                 gc[slot] += d * work.r[row];
             }
+            g_locks += &gc;
             let hy = DMatrix::from_iterator(6, 6, hinv.iter().copied()) * &y;
             reduced += cc - y.transpose() * &hy;
             let g_dyn = DVector::from_column_slice(g.as_slice());
@@ -294,13 +377,23 @@ impl General<'_> {
             .cholesky()
             .ok_or(EvalFailure::SingularLocks)?
             .solve(&(-rhs));
-        let dx = blocks
+        let dx: Vec<Vector6<f64>> = blocks
             .iter()
             .map(|(hinv, y, g)| {
                 let ydc = y * &dc;
                 -(hinv * (g + Vector6::from_column_slice(ydc.as_slice())))
             })
             .collect();
-        Ok((dx, dc))
+        let g_dot_d = blocks
+            .iter()
+            .zip(&dx)
+            .map(|((_, _, g), d)| g.dot(d))
+            .sum::<f64>()
+            + g_locks.dot(&dc);
+        Ok(ExperimentStep {
+            dx,
+            dc,
+            predicted: -g_dot_d,
+        })
     }
 }

@@ -60,6 +60,9 @@ struct UnitState {
 pub struct General<'a> {
     kinds: Vec<RowKind>,
     leg_used: [bool; 6],
+    /// Whether a row of leg `i` needs its angles `q_i1, q_i2` (an encoder
+    /// or an angle lock); the others need only `q_i3`.
+    angles_used: [bool; 6],
     legs: &'a [[f64; 6]],
     phi: &'a [[[f64; 2]; 6]],
     device: &'a [Pose],
@@ -95,12 +98,15 @@ impl<'a> General<'a> {
         let kinds = row_kinds(spec, points);
         let leg_used =
             std::array::from_fn(|i| spec.joints[i].iter().any(|s| *s != JointStatus::Free));
+        let angles_used =
+            std::array::from_fn(|i| spec.joints[i][..2].iter().any(|s| *s != JointStatus::Free));
         let unit_of = units(&experiments, data.len());
         let n_units = experiments.as_ref().map_or(data.len(), |e| e.groups.len());
         let (sigma_leg, sigma_encoder, sigma_point, pos, rot) = sigmas(weights.as_ref());
         Ok(General {
             kinds,
             leg_used,
+            angles_used,
             legs: data.legs.as_deref().unwrap_or(&[]),
             phi: data.encoders.as_deref().unwrap_or(&[]),
             device: data.device.as_deref().unwrap_or(&[]),
@@ -204,7 +210,8 @@ impl General<'_> {
     /// The fitted pose of configuration `k` and its lock values at the
     /// parameters of `model`.
     pub fn fitted(&self, model: &CalibModel, k: usize) -> Result<(Pose, Vec<f64>), EvalError> {
-        self.solved(model, k, &mut ConfigWork::default())
+        self.solved(model, k, &mut ConfigWork::default(), Eval::Residuals)
+            .map(|f| (f.pose, f.locks))
             .map_err(|f| f.at(k))
     }
 }
@@ -261,8 +268,11 @@ impl Formulation for General<'_> {
         work: &mut ConfigWork,
         mode: Eval,
     ) -> Result<(), EvalError> {
-        let (pose, locks) = self.solved(model, k, work).map_err(|f| f.at(k))?;
-        self.rows(model, k, &pose, &locks, work, mode)
+        let fit = self.solved(model, k, work, mode).map_err(|f| f.at(k))?;
+        if fit.rows_ready {
+            return Ok(());
+        }
+        self.rows(model, k, &fit.pose, &fit.locks, work, mode)
             .map_err(|f| f.at(k))
     }
 }

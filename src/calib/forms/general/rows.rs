@@ -38,13 +38,38 @@ pub(super) struct LegState {
 impl LegState {
     /// The leg inverse at `pose` with its derivatives.
     pub fn at(model: &CalibModel, i: usize, pose: &Pose) -> Result<LegState, EvalFailure> {
+        Self::solve(model, i, pose, true)
+    }
+
+    /// The leg at `pose`: with `angles`, every joint value by the leg
+    /// inverse; without, only `q_i3` and its derivatives (no arc tangent,
+    /// no 3 x 3 inverse), the angles' entries left NaN so that a use of
+    /// them cannot go unnoticed.
+    pub fn solve(
+        model: &CalibModel,
+        i: usize,
+        pose: &Pose,
+        angles: bool,
+    ) -> Result<LegState, EvalFailure> {
         let leg = &model.legs[i];
         let rb = pose.r * leg.b;
         let rel = pose.p + rb - leg.a;
         let v = leg.ra.transpose() * rel;
-        let (q, d) = leg
-            .inverse_derivatives(&v)
-            .map_err(|source| EvalFailure::Leg { leg: i + 1, source })?;
+        let failed = |source| EvalFailure::Leg { leg: i + 1, source };
+        let (q, d) = if angles {
+            leg.inverse_derivatives(&v).map_err(failed)?
+        } else {
+            let (q3, grad, dd, dbeta) = leg.q3_derivatives(&v).map_err(failed)?;
+            let nan = f64::NAN;
+            let mut dv = Matrix3::repeat(nan);
+            dv.set_row(2, &grad.transpose());
+            let d = JointDerivatives {
+                dv,
+                dbeta: Vector3::new(nan, nan, dbeta),
+                dd: Vector3::new(nan, nan, dd),
+            };
+            ([nan, nan, q3], d)
+        };
         Ok(LegState { q, d, rel, rb })
     }
 
@@ -99,7 +124,7 @@ impl General<'_> {
         let mut legs: [Option<LegState>; 6] = Default::default();
         for i in 0..6 {
             if self.leg_used[i] {
-                legs[i] = Some(LegState::at(model, i, pose)?);
+                legs[i] = Some(LegState::solve(model, i, pose, self.angles_used[i])?);
             }
         }
         for kind in &self.kinds {
