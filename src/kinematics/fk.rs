@@ -73,8 +73,33 @@ type Rows = [[f64; 6]; 6];
 
 /// Leg residuals `q_i3(pose) - (gain L_i + l_i)` and, when asked, the 6x6
 /// Jacobian by rows with respect to `(dp, dw)` (pose update `p + dp`,
-/// `exp(dw) R`).
+/// `exp(dw) R`): the six legs side by side when the kinematics has them,
+/// one by one otherwise (the same values to the bit).
 fn leg_residuals(
+    kin: &Kinematics,
+    targets: &[f64; 6],
+    pose: &Pose,
+    jac: Option<&mut Rows>,
+) -> Result<Vector6<f64>, KinematicsError> {
+    let Some(lanes) = kin.lanes.as_ref() else {
+        return leg_residuals_by_leg(kin, targets, pose, jac);
+    };
+    let vals = lanes
+        .eval(pose, jac.is_some())
+        .map_err(|(i, reason)| KinematicsError::NoInverse { leg: i + 1, reason })?;
+    if let Some(jm) = jac {
+        for (i, row) in jm.iter_mut().enumerate() {
+            let n = Vector3::new(vals.n[0][i], vals.n[1][i], vals.n[2][i]);
+            let rb = Vector3::new(vals.rb[0][i], vals.rb[1][i], vals.rb[2][i]);
+            let w = rb.cross(&n);
+            *row = [n[0], n[1], n[2], w[0], w[1], w[2]];
+        }
+    }
+    Ok(Vector6::from_fn(|i, _| vals.q3[i] - targets[i]))
+}
+
+/// [`leg_residuals`] leg by leg.
+fn leg_residuals_by_leg(
     kin: &Kinematics,
     targets: &[f64; 6],
     pose: &Pose,
@@ -145,38 +170,16 @@ impl Lu6 {
         let mut a = self.a;
         let mut perm = [0, 1, 2, 3, 4, 5];
         let mut positive = true;
-        for k in 0..6 {
-            let mut p = k;
-            let mut best = a[k][k].abs();
-            for (i, row) in a.iter().enumerate().skip(k + 1) {
-                if row[k].abs() > best {
-                    best = row[k].abs();
-                    p = i;
-                }
-            }
-            if !(best > 0.0 && best.is_finite()) {
-                return false;
-            }
-            if p != k {
-                a.swap(p, k);
-                perm.swap(p, k);
-                positive = !positive;
-            }
-            let pivot = a[k];
-            if pivot[k] < 0.0 {
-                positive = !positive;
-            }
-            let inv = 1.0 / pivot[k];
-            for row in a.iter_mut().skip(k + 1) {
-                let f = row[k] * inv;
-                row[k] = f;
-                for j in k + 1..6 {
-                    row[j] -= f * pivot[j];
-                }
-            }
+        let done = eliminate::<0>(&mut a, &mut perm, &mut positive)
+            && eliminate::<1>(&mut a, &mut perm, &mut positive)
+            && eliminate::<2>(&mut a, &mut perm, &mut positive)
+            && eliminate::<3>(&mut a, &mut perm, &mut positive)
+            && eliminate::<4>(&mut a, &mut perm, &mut positive)
+            && eliminate::<5>(&mut a, &mut perm, &mut positive);
+        if done {
+            (self.a, self.perm, self.positive) = (a, perm, positive);
         }
-        (self.a, self.perm, self.positive) = (a, perm, positive);
-        true
+        done
     }
 
     /// [`Self::factor`], or the singular-Jacobian error of iteration `it`.
@@ -220,6 +223,41 @@ impl Lu6 {
         }
         Vector6::from(x)
     }
+}
+
+/// Step `K` of the LU factorisation: the pivot of column `K` (the first
+/// largest, chosen without branches), the row swap, and the elimination
+/// below it. `K` a constant makes every loop's length one, so the compiler
+/// unrolls them. `false` when the pivot is zero or not finite.
+#[inline(always)]
+fn eliminate<const K: usize>(a: &mut Rows, perm: &mut [usize; 6], positive: &mut bool) -> bool {
+    let mut p = K;
+    let mut best = a[K][K].abs();
+    for (i, row) in a.iter().enumerate().skip(K + 1) {
+        let v = row[K].abs();
+        let larger = v > best;
+        best = if larger { v } else { best };
+        p = if larger { i } else { p };
+    }
+    if !(best > 0.0 && best.is_finite()) {
+        return false;
+    }
+    if p != K {
+        a.swap(p, K);
+        perm.swap(p, K);
+        *positive = !*positive;
+    }
+    let pivot = a[K];
+    *positive ^= pivot[K] < 0.0;
+    let inv = 1.0 / pivot[K];
+    for row in a.iter_mut().skip(K + 1) {
+        let f = row[K] * inv;
+        row[K] = f;
+        for j in K + 1..6 {
+            row[j] -= f * pivot[j];
+        }
+    }
+    true
 }
 
 /// A pose prepared as a Newton start: its leg lengths and its factorised

@@ -4,6 +4,7 @@
 //! kinematics (module [`fk`]).
 
 pub mod fk;
+mod lanes;
 pub mod leg;
 
 use crate::params::Geometry;
@@ -75,6 +76,9 @@ pub struct Kinematics {
     pub home: Pose,
     /// Target points `t_k` in the platform frame.
     pub points: Vec<Vector3<f64>>,
+    /// The legs side by side for forward kinematics (`None` with a
+    /// degenerate U-joint), built from `legs` once.
+    lanes: Option<lanes::LegLanes>,
 }
 
 impl Kinematics {
@@ -94,7 +98,7 @@ impl Kinematics {
         let legs: [LegModel; 6] = std::array::from_fn(|i| LegModel::new(&g.legs[i]));
         let t = &g.target;
         let mut k = Kinematics {
-            legs,
+            legs: legs.clone(),
             a0: Pose {
                 r: euler(&t.ra0),
                 p: t.a0,
@@ -107,6 +111,7 @@ impl Kinematics {
             limits,
             home,
             points: t.points.clone(),
+            lanes: lanes::LegLanes::new(&legs),
         };
         for i in 0..6 {
             if let Ok(q) = k.leg_inverse(i, &home) {
