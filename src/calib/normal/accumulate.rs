@@ -356,8 +356,47 @@ impl<'p, 'a> Accumulator<'p, 'a> {
 /// scaled by `sqrt(w)`, row stride `at.1`), the piece from column `at.0`,
 /// over the columns of `map` (consecutive when it says so). Each element
 /// sums the group's rows in row order.
+/// Compiled for AVX2 where the processor has it (the same sums, wider
+/// registers), plainly otherwise.
 #[allow(clippy::too_many_arguments)]
 fn latent_products(
+    neg: &mut Batch,
+    neg_base: usize,
+    v: &[f64],
+    q: usize,
+    grp: &crate::calib::blocks::RowGroup,
+    rows: &[f64],
+    at: (usize, usize),
+    map: &super::BlockMap,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor supports AVX2 (checked just above).
+        unsafe { latent_products_avx2(neg, neg_base, v, q, grp, rows, at, map) };
+        return;
+    }
+    latent_products_body(neg, neg_base, v, q, grp, rows, at, map);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn latent_products_avx2(
+    neg: &mut Batch,
+    neg_base: usize,
+    v: &[f64],
+    q: usize,
+    grp: &crate::calib::blocks::RowGroup,
+    rows: &[f64],
+    at: (usize, usize),
+    map: &super::BlockMap,
+) {
+    latent_products_body(neg, neg_base, v, q, grp, rows, at, map);
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn latent_products_body(
     neg: &mut Batch,
     neg_base: usize,
     v: &[f64],
