@@ -60,6 +60,9 @@ pub struct Readings {
 
 /// A geometry prepared for fast kinematics: rotation matrices and
 /// spherical-joint axes computed once. Immutable; share it across threads.
+/// The fields are public for reading: forward kinematics works on its own
+/// copy of `legs`, made here, so for another geometry build another
+/// `Kinematics` rather than changing one.
 #[derive(Clone, Debug)]
 pub struct Kinematics {
     /// Legs 1..6.
