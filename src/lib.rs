@@ -40,6 +40,7 @@ pub mod export;
 pub mod generate;
 pub mod io;
 pub mod kinematics;
+pub mod matmul;
 pub mod method;
 pub mod parallel;
 pub mod params;

@@ -230,10 +230,11 @@ pub fn detmax(cands: &CandidateSet, start: Vec<usize>, max_exchanges: usize) -> 
         // pose (ties to the added pose, then the earliest in the design).
         let mut which = vec![add];
         which.extend_from_slice(&design);
-        let losses = gains(cands, &f2, &which, -1.0);
+        // The change of log det on removal is minus the loss: keep the largest.
+        let changes = gains(cands, &f2, &which, -1.0);
         let mut best = 0;
-        for (i, l) in losses.iter().enumerate().skip(1) {
-            if -l < -losses[best] {
+        for (i, c) in changes.iter().enumerate().skip(1) {
+            if *c > changes[best] {
                 best = i;
             }
         }

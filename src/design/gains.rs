@@ -3,10 +3,11 @@
 //! `M = L L^T` and `U = L^-T` (upper triangular), `B M^-1 B^T = C C^T` for
 //! `C = B U`: one product per candidate that skips `U`'s zero triangle
 //! (60 % of the dense product's work), done for a chunk of gathered
-//! candidates by the matrix-product kernels, then `C C^T` and a small
+//! candidates by the matrix-product kernels ([`crate::matmul`]), then `C C^T` and a small
 //! Cholesky factorisation per candidate.
 
 use super::detmax::CandidateSet;
+use crate::matmul::{gemm, Strided};
 use nalgebra::DMatrix;
 
 /// `U = L^-T` for the information matrix `M = L L^T`, with `log det(M)`.
@@ -69,7 +70,14 @@ fn chunk_gains(cands: &CandidateSet, f: &Factor, which: &[usize], sign: f64) -> 
         // C[:, j0..j1] = R[:, ..j1] U[..j1, j0..j1]: U is zero below.
         let a = Strided::new(&r, n, 1);
         let b = Strided::new(&u[j0 * n..], 1, n);
-        gemm((rows, j1, w), 1.0, a, b, (&mut c[j0 * rows..], 1, rows));
+        gemm(
+            (rows, j1, w),
+            1.0,
+            a,
+            b,
+            0.0,
+            (&mut c[j0 * rows..], 1, rows),
+        );
     }
     let mut k = vec![0.0; m * m];
     (0..which.len())
@@ -77,66 +85,10 @@ fn chunk_gains(cands: &CandidateSet, f: &Factor, which: &[usize], sign: f64) -> 
             // K = sign C_i C_i^T, C_i the candidate's m rows of C.
             let a = Strided::new(&c[i * m..], 1, rows);
             let b = Strided::new(&c[i * m..], rows, 1);
-            gemm((m, n, m), sign, a, b, (&mut k, 1, m));
+            gemm((m, n, m), sign, a, b, 0.0, (&mut k, 1, m));
             log_det_unit_plus(&mut k, m)
         })
         .collect()
-}
-
-/// A matrix operand: values with their row and column strides.
-#[derive(Clone, Copy)]
-struct Strided<'a> {
-    values: &'a [f64],
-    row: usize,
-    col: usize,
-}
-
-impl<'a> Strided<'a> {
-    fn new(values: &'a [f64], row: usize, col: usize) -> Strided<'a> {
-        Strided { values, row, col }
-    }
-
-    /// Whether an `r x c` matrix lies within the values.
-    fn holds(&self, r: usize, c: usize) -> bool {
-        r == 0 || c == 0 || (r - 1) * self.row + (c - 1) * self.col < self.values.len()
-    }
-}
-
-/// `C = alpha A B` (`(p, q, s)`: A is `p x q`, B `q x s`) by the
-/// `matrixmultiply` kernels, with every operand's extent checked.
-fn gemm(
-    (p, q, s): (usize, usize, usize),
-    alpha: f64,
-    a: Strided,
-    b: Strided,
-    (c, rs, cs): (&mut [f64], usize, usize),
-) {
-    let out = Strided::new(c, rs, cs);
-    assert!(
-        a.holds(p, q) && b.holds(q, s) && out.holds(p, s),
-        "operands in bounds"
-    );
-    // SAFETY: the assertion keeps every element the kernels read (A, B) or
-    // write (C) within its slice; C does not alias A or B (it is borrowed
-    // mutably).
-    unsafe {
-        matrixmultiply::dgemm(
-            p,
-            q,
-            s,
-            alpha,
-            a.values.as_ptr(),
-            a.row as isize,
-            a.col as isize,
-            b.values.as_ptr(),
-            b.row as isize,
-            b.col as isize,
-            0.0,
-            c.as_mut_ptr(),
-            rs as isize,
-            cs as isize,
-        );
-    }
 }
 
 /// `log det(I + K)` for a symmetric `m x m` matrix `K`, factorised in place

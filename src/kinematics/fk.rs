@@ -73,18 +73,15 @@ type Rows = [[f64; 6]; 6];
 
 /// Leg residuals `q_i3(pose) - (gain L_i + l_i)` and, when asked, the 6x6
 /// Jacobian by rows with respect to `(dp, dw)` (pose update `p + dp`,
-/// `exp(dw) R`): the six legs side by side when the kinematics has them,
-/// one by one otherwise (the same values to the bit).
+/// `exp(dw) R`), the six legs side by side.
 fn leg_residuals(
     kin: &Kinematics,
     targets: &[f64; 6],
     pose: &Pose,
     jac: Option<&mut Rows>,
 ) -> Result<Vector6<f64>, KinematicsError> {
-    let Some(lanes) = kin.lanes.as_ref() else {
-        return leg_residuals_by_leg(kin, targets, pose, jac);
-    };
-    let vals = lanes
+    let vals = kin
+        .lanes
         .eval(pose, jac.is_some())
         .map_err(|(i, reason)| KinematicsError::NoInverse { leg: i + 1, reason })?;
     if let Some(jm) = jac {
@@ -96,43 +93,6 @@ fn leg_residuals(
         }
     }
     Ok(Vector6::from_fn(|i, _| vals.q3[i] - targets[i]))
-}
-
-/// [`leg_residuals`] leg by leg.
-fn leg_residuals_by_leg(
-    kin: &Kinematics,
-    targets: &[f64; 6],
-    pose: &Pose,
-    jac: Option<&mut Rows>,
-) -> Result<Vector6<f64>, KinematicsError> {
-    let mut r = Vector6::zeros();
-    match jac {
-        None => {
-            for i in 0..6 {
-                let leg = &kin.legs[i];
-                let v = leg.ra_t * (pose.p + pose.r * leg.b) - leg.ra_t_a;
-                let q3 = leg
-                    .q3(&v)
-                    .map_err(|reason| KinematicsError::NoInverse { leg: i + 1, reason })?;
-                r[i] = q3 - targets[i];
-            }
-        }
-        Some(jm) => {
-            for (i, row) in jm.iter_mut().enumerate() {
-                let leg = &kin.legs[i];
-                let rb = pose.r * leg.b;
-                let v = leg.ra_t * (pose.p + rb) - leg.ra_t_a;
-                let (q3, grad) = leg
-                    .q3_with_gradient(&v)
-                    .map_err(|reason| KinematicsError::NoInverse { leg: i + 1, reason })?;
-                r[i] = q3 - targets[i];
-                let n = leg.ra * grad;
-                let w = rb.cross(&n);
-                *row = [n[0], n[1], n[2], w[0], w[1], w[2]];
-            }
-        }
-    }
-    Ok(r)
 }
 
 fn max_abs(v: &Vector6<f64>) -> f64 {

@@ -25,6 +25,8 @@ pub struct LegLanes {
     inv_sin_g: Lane,
     cos_g: Lane,
     d: Lane,
+    /// Whether leg `i`'s U-joint axes are parallel (no inverse).
+    degenerate: [bool; 6],
 }
 
 /// One evaluation of the six legs at a pose.
@@ -38,9 +40,12 @@ pub struct LegValues {
 }
 
 /// A lane's failure, in the order the scalar leg inverse checks.
-fn check(v: [f64; 3], r2: f64) -> Result<(), LegInverseError> {
+fn check(v: [f64; 3], degenerate: bool, r2: f64) -> Result<(), LegInverseError> {
     if !(v[0].is_finite() && v[1].is_finite() && v[2].is_finite()) {
         return Err(LegInverseError::NonFinite);
+    }
+    if degenerate {
+        return Err(LegInverseError::DegenerateUJoint);
     }
     if !(r2 > 0.0) {
         return Err(LegInverseError::TooClose);
@@ -49,12 +54,10 @@ fn check(v: [f64; 3], r2: f64) -> Result<(), LegInverseError> {
 }
 
 impl LegLanes {
-    /// The legs side by side, or `None` when a U-joint is degenerate
-    /// (`sin g` near 0): the scalar path then reports it.
-    pub fn new(legs: &[LegModel; 6]) -> Option<LegLanes> {
-        if legs.iter().any(|l| l.sin_g.abs() < 1e-9) {
-            return None;
-        }
+    /// The legs side by side. A leg whose U-joint is degenerate (`sin g`
+    /// near 0) computes garbage in its lane, and [`Self::eval`] reports it
+    /// as the scalar inverse does.
+    pub fn new(legs: &[LegModel; 6]) -> LegLanes {
         let leg = |l: usize| &legs[if l < 6 { l } else { 0 }];
         let m = |f: &dyn Fn(&LegModel) -> Matrix3<f64>| -> [Lane; 9] {
             std::array::from_fn(|e| std::array::from_fn(|l| f(leg(l))[(e / 3, e % 3)]))
@@ -63,7 +66,7 @@ impl LegLanes {
             std::array::from_fn(|c| std::array::from_fn(|l| f(leg(l))[c]))
         };
         let s = |f: &dyn Fn(&LegModel) -> f64| -> Lane { std::array::from_fn(|l| f(leg(l))) };
-        Some(LegLanes {
+        LegLanes {
             ra_t: m(&|l| l.ra_t),
             ra_t_a: v(&|l| l.ra_t_a.into()),
             ra: m(&|l| l.ra),
@@ -71,7 +74,8 @@ impl LegLanes {
             inv_sin_g: s(&|l| l.inv_sin_g),
             cos_g: s(&|l| l.cos_g),
             d: s(&|l| l.d),
-        })
+            degenerate: std::array::from_fn(|i| legs[i].sin_g.abs() < 1e-9),
+        }
     }
 
     /// `q_i3` of every leg at `pose`, with their gradients when
@@ -134,7 +138,7 @@ impl LegLanes {
             }
         }
         for l in 0..6 {
-            check([v[0][l], v[1][l], v[2][l]], r2[l]).map_err(|e| (l, e))?;
+            check([v[0][l], v[1][l], v[2][l]], self.degenerate[l], r2[l]).map_err(|e| (l, e))?;
         }
         if jacobian {
             self.gradients(&v, s_all, c_all, r_all, &mut out);
@@ -178,7 +182,7 @@ mod tests {
     #[test]
     fn lanes_equal_the_scalar_leg_inverse_to_the_bit() {
         let kin = Kinematics::new(&example_robot());
-        let lanes = LegLanes::new(&kin.legs).unwrap();
+        let lanes = LegLanes::new(&kin.legs);
         let mut checked = 0;
         for k in 0..500 {
             let t = k as f64;
@@ -222,12 +226,33 @@ mod tests {
     #[test]
     fn an_unreachable_leg_is_the_first_failing_one() {
         let kin = Kinematics::new(&example_robot());
-        let lanes = LegLanes::new(&kin.legs).unwrap();
+        let lanes = LegLanes::new(&kin.legs);
         let mut far = kin.home;
         far.p.x = f64::NAN;
         assert_eq!(
             lanes.eval(&far, false).err(),
             Some((0, LegInverseError::NonFinite))
+        );
+    }
+
+    /// A degenerate U-joint (beta = 90 deg on leg 3) is reported as the
+    /// scalar inverse reports it, and Newton forward kinematics fails on it.
+    #[test]
+    fn a_degenerate_u_joint_is_reported_as_the_scalar_inverse_does() {
+        let mut robot = example_robot();
+        robot.geometry.legs[2].beta = std::f64::consts::FRAC_PI_2;
+        let kin = Kinematics::new(&robot);
+        let leg = &kin.legs[2];
+        let v = leg.ra_t * (kin.home.p + kin.home.r * leg.b) - leg.ra_t_a;
+        assert_eq!(leg.q3(&v).err(), Some(LegInverseError::DegenerateUJoint));
+        let lanes = LegLanes::new(&kin.legs);
+        assert_eq!(
+            lanes.eval(&kin.home, true).err(),
+            Some((2, LegInverseError::DegenerateUJoint))
+        );
+        let legs = [650.0; 6];
+        assert!(
+            crate::kinematics::fk::newton(&kin, &legs, &kin.home, &Default::default()).is_err()
         );
     }
 }

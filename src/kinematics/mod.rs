@@ -79,9 +79,9 @@ pub struct Kinematics {
     pub home: Pose,
     /// Target points `t_k` in the platform frame.
     pub points: Vec<Vector3<f64>>,
-    /// The legs side by side for forward kinematics (`None` with a
-    /// degenerate U-joint), built from `legs` once.
-    lanes: Option<lanes::LegLanes>,
+    /// The legs side by side for forward kinematics, built from `legs`
+    /// once.
+    lanes: lanes::LegLanes,
 }
 
 impl Kinematics {

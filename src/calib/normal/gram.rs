@@ -2,6 +2,7 @@
 //! the `matrixmultiply` kernels with explicit strides: rows are written
 //! where they are computed, and one product adds a whole batch.
 
+use crate::matmul::{gemm, Strided};
 use nalgebra::DMatrix;
 
 /// Column block of [`Batch::flush_upper`].
@@ -166,29 +167,13 @@ impl Batch {
     /// the `matrixmultiply` kernels with explicit strides.
     fn gemm(&self, h: &mut DMatrix<f64>, i0: usize, ni: usize, j0: usize, nj: usize, sign: f64) {
         let (k, w) = (self.used, self.width);
-        assert!(i0 + ni <= w && j0 + nj <= w && h.nrows() == w && self.rows.len() >= k * w);
-        // SAFETY: A = B^T restricted to columns i0..i0 + ni reads
-        // `rows[l * w + i0 + i]`, B restricted to j0..j0 + nj reads
-        // `rows[l * w + j0 + j]` (l < k), C is `h` from (i0, j0) with
-        // column stride w: all within the slices checked above.
-        unsafe {
-            matrixmultiply::dgemm(
-                ni,
-                k,
-                nj,
-                sign,
-                self.rows.as_ptr().add(i0),
-                1,
-                w as isize,
-                self.rows.as_ptr().add(j0),
-                w as isize,
-                1,
-                1.0,
-                h.as_mut_ptr().add(i0 + j0 * w),
-                1,
-                w as isize,
-            );
-        }
+        assert!(i0 + ni <= w && j0 + nj <= w && h.nrows() == w);
+        let rows = &self.rows[..k * w];
+        // A = B^T over columns i0.., B over columns j0.., C = h from (i0, j0).
+        let a = Strided::new(&rows[i0..], 1, w);
+        let b = Strided::new(&rows[j0..], w, 1);
+        let c = &mut h.as_mut_slice()[i0 + j0 * w..];
+        gemm((ni, k, nj), sign, a, b, 1.0, (c, 1, w));
     }
 
     /// The batch's `(rows, width)`, checked against the `w x w` matrix `h`,
