@@ -232,15 +232,7 @@ impl<'p, 'a> Accumulator<'p, 'a> {
                 if q > 0 {
                     let rows = &sig.batch.rows[base * sig.batch.width..];
                     let at = (col0, sig.batch.width);
-                    let products = LatentProducts {
-                        v: &self.v,
-                        q,
-                        grp: &grp,
-                        rows,
-                        at,
-                        map,
-                    };
-                    products.add_to(&mut self.neg, neg_base);
+                    latent_products(&mut self.neg, neg_base, &self.v, q, &grp, rows, at, map);
                 }
                 col0 += width;
             }
@@ -359,58 +351,79 @@ impl<'p, 'a> Accumulator<'p, 'a> {
     }
 }
 
-/// One piece's share of the rows `sqrt(w) V^T J`: `rows` holds the
-/// group's batch rows (already scaled by `sqrt(w)`, row stride `at.1`),
-/// the piece from column `at.0`, over the columns of `map` (consecutive
-/// when it says so).
-struct LatentProducts<'a> {
-    v: &'a [f64],
+/// The rows `sqrt(w) V^T J` of one piece added to the subtracted batch
+/// `neg` (from row `neg_base`): `rows` holds the group's batch rows (already
+/// scaled by `sqrt(w)`, row stride `at.1`), the piece from column `at.0`,
+/// over the columns of `map` (consecutive when it says so). Each element
+/// sums the group's rows in row order.
+/// Compiled for AVX2 where the processor has it (the same sums, wider
+/// registers), plainly otherwise. The three functions repeat one argument
+/// list on purpose: gathered into a struct with one dispatch method, the
+/// M-III pass was 7 % slower (59.0 against 55.2 ms per 10,000
+/// configurations, fastest of 20, three runs each).
+#[allow(clippy::too_many_arguments)]
+fn latent_products(
+    neg: &mut Batch,
+    neg_base: usize,
+    v: &[f64],
     q: usize,
-    grp: &'a crate::calib::blocks::RowGroup,
-    rows: &'a [f64],
+    grp: &crate::calib::blocks::RowGroup,
+    rows: &[f64],
     at: (usize, usize),
-    map: &'a super::BlockMap,
+    map: &super::BlockMap,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor supports AVX2 (checked just above).
+        unsafe { latent_products_avx2(neg, neg_base, v, q, grp, rows, at, map) };
+        return;
+    }
+    latent_products_body(neg, neg_base, v, q, grp, rows, at, map);
 }
 
-impl LatentProducts<'_> {
-    /// Add them to the subtracted batch `neg` from row `neg_base`, each
-    /// element summing the group's rows in row order. Compiled for AVX2
-    /// where the processor has it (the same sums, wider registers).
-    fn add_to(&self, neg: &mut Batch, neg_base: usize) {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the processor supports AVX2 (checked just above).
-            unsafe { self.add_to_avx2(neg, neg_base) };
-            return;
-        }
-        self.add_to_body(neg, neg_base);
-    }
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn latent_products_avx2(
+    neg: &mut Batch,
+    neg_base: usize,
+    v: &[f64],
+    q: usize,
+    grp: &crate::calib::blocks::RowGroup,
+    rows: &[f64],
+    at: (usize, usize),
+    map: &super::BlockMap,
+) {
+    latent_products_body(neg, neg_base, v, q, grp, rows, at, map);
+}
 
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn add_to_avx2(&self, neg: &mut Batch, neg_base: usize) {
-        self.add_to_body(neg, neg_base);
-    }
-
-    #[inline(always)]
-    fn add_to_body(&self, neg: &mut Batch, neg_base: usize) {
-        let (v, q, grp, rows, map) = (self.v, self.q, self.grp, self.rows, self.map);
-        let ((col0, stride), width) = (self.at, map.cols.len());
-        for z in 0..q {
-            let dst = neg.row_mut(neg_base + z);
-            for row in 0..grp.rows {
-                let f = v[(grp.start + row) * q + z];
-                let vals = &rows[row * stride + col0..row * stride + col0 + width];
-                match map.contiguous {
-                    Some(c0) => {
-                        for (d, x) in dst[c0..c0 + width].iter_mut().zip(vals) {
-                            *d += f * x;
-                        }
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn latent_products_body(
+    neg: &mut Batch,
+    neg_base: usize,
+    v: &[f64],
+    q: usize,
+    grp: &crate::calib::blocks::RowGroup,
+    rows: &[f64],
+    at: (usize, usize),
+    map: &super::BlockMap,
+) {
+    let ((col0, stride), width) = (at, map.cols.len());
+    for z in 0..q {
+        let dst = neg.row_mut(neg_base + z);
+        for row in 0..grp.rows {
+            let f = v[(grp.start + row) * q + z];
+            let vals = &rows[row * stride + col0..row * stride + col0 + width];
+            match map.contiguous {
+                Some(c0) => {
+                    for (d, x) in dst[c0..c0 + width].iter_mut().zip(vals) {
+                        *d += f * x;
                     }
-                    None => {
-                        for (&c, x) in map.cols.iter().zip(vals) {
-                            dst[c] += f * x;
-                        }
+                }
+                None => {
+                    for (&c, x) in map.cols.iter().zip(vals) {
+                        dst[c] += f * x;
                     }
                 }
             }
