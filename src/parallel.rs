@@ -58,7 +58,13 @@ pub fn run_chunks<T: Send, E: Send>(
     chunks: &[std::ops::Range<usize>],
     work: impl Fn(std::ops::Range<usize>) -> Result<T, E> + Sync,
 ) -> Result<Vec<T>, E> {
-    let t = threads().min(chunks.len());
+    // One chunk never asks for the thread count (the first call reads
+    // cgroup files).
+    let t = if chunks.len() <= 1 {
+        1
+    } else {
+        threads().min(chunks.len())
+    };
     if t <= 1 {
         return chunks.iter().map(|c| work(c.clone())).collect();
     }
@@ -85,4 +91,80 @@ pub fn run_chunks<T: Send, E: Send>(
                 .expect("every chunk ran")
         })
         .collect()
+}
+
+/// Fill `data` in chunks of `size` values on the threads: `work(i, chunk)`
+/// writes chunk `i`. The first error in chunk order is returned, so the
+/// outcome does not depend on the threads either.
+pub fn fill_chunks<T: Send, E: Send>(
+    data: &mut [T],
+    size: usize,
+    work: impl Fn(usize, &mut [T]) -> Result<(), E> + Sync,
+) -> Result<(), E> {
+    use std::sync::Mutex;
+    let parts: Vec<Mutex<&mut [T]>> = data.chunks_mut(size.max(1)).map(Mutex::new).collect();
+    let t = if parts.len() <= 1 {
+        1
+    } else {
+        threads().min(parts.len())
+    };
+    if t <= 1 {
+        for (i, p) in parts.into_iter().enumerate() {
+            work(i, p.into_inner().expect("not poisoned"))?;
+        }
+        return Ok(());
+    }
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let errors: Vec<Mutex<Option<E>>> = parts.iter().map(|_| Mutex::new(None)).collect();
+    std::thread::scope(|s| {
+        for _ in 0..t {
+            s.spawn(|| loop {
+                let c = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                if c >= parts.len() {
+                    break;
+                }
+                let mut chunk = parts[c].lock().expect("no thread panics holding a chunk");
+                if let Err(e) = work(c, &mut chunk) {
+                    *errors[c].lock().expect("no thread panics holding a slot") = Some(e);
+                }
+            });
+        }
+    });
+    match errors
+        .into_iter()
+        .find_map(|m| m.into_inner().expect("no thread panics holding a slot"))
+    {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every value written by its chunk, and the first failing chunk's
+    /// error whatever the threads.
+    #[test]
+    fn fill_chunks_writes_every_chunk_and_reports_the_first_error() {
+        for t in [1, 3] {
+            with_threads(t, || {
+                let mut data = vec![0usize; 1000];
+                fill_chunks(&mut data, 64, |i, chunk| {
+                    for (j, x) in chunk.iter_mut().enumerate() {
+                        *x = i * 64 + j;
+                    }
+                    Ok::<_, usize>(())
+                })
+                .unwrap();
+                assert!(data.iter().enumerate().all(|(k, &x)| k == x));
+                let err = fill_chunks(
+                    &mut data,
+                    64,
+                    |i, _| if i % 5 == 3 { Err(i) } else { Ok(()) },
+                );
+                assert_eq!(err, Err(3));
+            });
+        }
+    }
 }

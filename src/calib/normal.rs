@@ -438,12 +438,41 @@ impl<'a> Problem<'a> {
     ) -> Result<DMatrix<f64>, EvalError> {
         let mut work = ConfigWork::default();
         self.form.eval(model, k, &mut work, Eval::WithJacobian)?;
+        self.factor_of(&work, k)
+    }
+
+    /// [`Problem::information_factor`] by rows into `out` (its rows times
+    /// [`Problem::dim`] values), reusing `work`; returns the rows.
+    ///
+    /// # Panics
+    /// When `out` does not hold the factor (a programming error).
+    pub fn information_factor_into(
+        &self,
+        model: &CalibModel,
+        k: usize,
+        work: &mut ConfigWork,
+        out: &mut [f64],
+    ) -> Result<usize, EvalError> {
+        self.form.eval(model, k, work, Eval::WithJacobian)?;
+        let f = self.factor_of(work, k)?;
+        let (rows, n) = f.shape();
+        assert_eq!(out.len(), rows * n, "a whole factor");
+        for (i, row) in out.chunks_exact_mut(n).enumerate() {
+            for (j, x) in row.iter_mut().enumerate() {
+                *x = f[(i, j)];
+            }
+        }
+        Ok(rows)
+    }
+
+    /// The information factor of an evaluated configuration `k`.
+    fn factor_of(&self, work: &ConfigWork, k: usize) -> Result<DMatrix<f64>, EvalError> {
         let (m, n, q) = (work.m(), self.dim(), work.latent);
         let mut j = DMatrix::zeros(m, n);
         let mut scratch = Vec::new();
         for g in &work.groups {
             for p in g.pieces.clone() {
-                let cols = self.map_piece(&work, g.rows, p, &mut scratch);
+                let cols = self.map_piece(work, g.rows, p, &mut scratch);
                 for row in 0..g.rows {
                     for (a, &c) in cols.iter().enumerate() {
                         j[(g.start + row, c)] += scratch[row * cols.len() + a];
@@ -454,7 +483,7 @@ impl<'a> Problem<'a> {
         if q == 0 {
             return Ok(j);
         }
-        latent_factor(&work, j).map_err(|f| f.at(k))
+        latent_factor(work, j).map_err(|f| f.at(k))
     }
 
     /// The active columns of the parameter block with id `id`.

@@ -4,7 +4,7 @@
 //! block update `det(M +- J_c^T J_c) = det(M) det(I +- J_c M^-1 J_c^T)`
 //! (m residuals per pose), never a full recomputation.
 
-use super::gains::{gains, Factor};
+use super::gains::{gains, largest_share, scores, Factor};
 use nalgebra::DMatrix;
 
 /// Column-scaled Jacobian blocks of every candidate pose: `m` rows per
@@ -133,47 +133,86 @@ pub struct DetmaxReport {
 /// Candidates whose gains are computed per round of the best-first search.
 const ROUND: usize = 256;
 
+/// Upper bounds on every candidate's gain and trace at the current design
+/// (infinite until first scored).
+struct Bounds {
+    /// Bounds on `log det(I + B_c M^-1 B_c^T)`.
+    gain: Vec<f64>,
+    /// Bounds on `tr(B_c M^-1 B_c^T)`.
+    trace: Vec<f64>,
+}
+
+impl Bounds {
+    fn unknown(len: usize) -> Bounds {
+        Bounds {
+            gain: vec![f64::INFINITY; len],
+            trace: vec![f64::INFINITY; len],
+        }
+    }
+
+    fn reset(&mut self) {
+        self.gain.fill(f64::INFINITY);
+        self.trace.fill(f64::INFINITY);
+    }
+}
+
 /// The candidate to add: the largest gain `log det(I + B_c M^-1 B_c^T)`
 /// over the candidates outside the design (ties to the largest index),
 /// with `M = L L^T` factorised in `f`. Candidates are scored best bound
 /// first, in rounds, and the search stops once every bound left is below
 /// the best gain found: the choice is the one full scoring would make.
-/// Scored candidates' bounds become their gains.
+/// Scored candidates' bounds become their gains and traces.
 fn best_addition(
     cands: &CandidateSet,
     f: &Factor,
     in_design: &[bool],
-    bound: &mut [f64],
+    bounds: &mut Bounds,
     scored: &mut usize,
 ) -> Option<usize> {
+    let bound = &bounds.gain;
     let mut order: Vec<usize> = (0..cands.len()).filter(|&c| !in_design[c]).collect();
     order.sort_by(|&a, &b| bound[b].total_cmp(&bound[a]).then(b.cmp(&a)));
     let mut best: Option<(f64, usize)> = None;
     for round in order.chunks(ROUND) {
         if let Some((g, _)) = best {
             // Margin for rounding in the gains and bounds.
-            if bound[round[0]] < g - 1e-6 * (1.0 + g.abs()) {
+            if bounds.gain[round[0]] < g - 1e-6 * (1.0 + g.abs()) {
                 break;
             }
         }
         *scored += round.len();
-        for (&c, g) in round.iter().zip(gains(cands, f, round, 1.0)) {
-            bound[c] = g;
-            if best.is_none_or(|(bg, bc)| g.total_cmp(&bg).then(c.cmp(&bc)).is_gt()) {
-                best = Some((g, c));
+        for (&c, s) in round.iter().zip(scores(cands, f, round, 1.0)) {
+            bounds.gain[c] = s.gain;
+            bounds.trace[c] = s.trace;
+            if best.is_none_or(|(bg, bc)| s.gain.total_cmp(&bg).then(c.cmp(&bc)).is_gt()) {
+                best = Some((s.gain, c));
             }
         }
     }
     best.map(|(_, c)| c)
 }
 
-/// Bounds on the gains after `remove` leaves the design factorised in `f`
-/// (whatever joins it): each gain rises by at most the loss of removing
-/// `remove` there. The removed candidate's own gain is unknown.
-fn raise_bounds(bound: &mut [f64], cands: &CandidateSet, f: &Factor, remove: usize) {
+/// Bounds after `remove` leaves the design factorised in `f` (whatever
+/// joins it). With `C_R = B_R L^-T` and `s` the largest eigenvalue of `C_R
+/// C_R^T`, each gain rises by at most the smaller of the loss of removing
+/// `remove` there and `s / (1 - s)` times the candidate's trace, and each
+/// trace grows by at most the factor `1 / (1 - s)` (docs/model.md). The
+/// removed candidate's own bounds are unknown.
+fn raise_bounds(bounds: &mut Bounds, cands: &CandidateSet, f: &Factor, remove: usize) {
     let loss = -gains(cands, f, &[remove], -1.0)[0];
-    bound.iter_mut().for_each(|x| *x += loss);
-    bound[remove] = f64::INFINITY;
+    let s = largest_share(cands, f, remove);
+    if !(s < 1.0) {
+        // Removing it leaves `M` singular: no bound survives.
+        bounds.reset();
+        return;
+    }
+    let rho = s / (1.0 - s);
+    for (g, t) in bounds.gain.iter_mut().zip(bounds.trace.iter_mut()) {
+        *g += loss.min(rho * *t);
+        *t *= 1.0 + rho;
+    }
+    bounds.gain[remove] = f64::INFINITY;
+    bounds.trace[remove] = f64::INFINITY;
 }
 
 /// Run DETMAX from `start` (distinct candidate indices). A singular start
@@ -183,8 +222,10 @@ fn raise_bounds(bound: &mut [f64], cands: &CandidateSet, f: &Factor, remove: usi
 /// candidate's gain has an upper bound: after `M' = M + A^T A - R^T R`
 /// (`A` added, `R` removed), `gain(M') <= gain(M) + loss_R(M)` with
 /// `loss_R(M) = -log det(I - R M^-1 R^T)` (adding `A` only lowers gains;
-/// removing `R` raises them by at most `loss_R`), so most candidates need
-/// no scoring once the first exchange has scored them all.
+/// removing `R` raises them by at most `loss_R`), and also by at most
+/// `rho_R tr(B_c M^-1 B_c^T)` with `rho_R = s / (1 - s)`, `s` the largest
+/// eigenvalue of `R M^-1 R^T`; so most candidates need no scoring once the
+/// first exchange has scored them all.
 pub fn detmax(cands: &CandidateSet, start: Vec<usize>, max_exchanges: usize) -> DetmaxReport {
     let n = cands.n;
     let mut design = start;
@@ -204,7 +245,7 @@ pub fn detmax(cands: &CandidateSet, start: Vec<usize>, max_exchanges: usize) -> 
     let mut current = factorise(&info);
     let mut ridged = current.as_ref().is_some_and(|f| f.1);
     let mut history = vec![log_det_of(&current)];
-    let mut bound = vec![f64::INFINITY; cands.len()];
+    let mut bounds = Bounds::unknown(cands.len());
     let (mut exchanges, mut scored) = (0, 0);
     let mut converged = false;
     while exchanges < max_exchanges {
@@ -213,10 +254,10 @@ pub fn detmax(cands: &CandidateSet, start: Vec<usize>, max_exchanges: usize) -> 
         };
         if r != ridged {
             // The bounds hold between matrices regularised alike.
-            bound.fill(f64::INFINITY);
+            bounds.reset();
             ridged = r;
         }
-        let Some(add) = best_addition(cands, &f, &in_design, &mut bound, &mut scored) else {
+        let Some(add) = best_addition(cands, &f, &in_design, &mut bounds, &mut scored) else {
             converged = true;
             break;
         };
@@ -243,7 +284,7 @@ pub fn detmax(cands: &CandidateSet, start: Vec<usize>, max_exchanges: usize) -> 
             converged = true;
             break;
         }
-        raise_bounds(&mut bound, cands, &f, remove);
+        raise_bounds(&mut bounds, cands, &f, remove);
         let rb = cands.block(remove);
         bigger.gemm_tr(-1.0, &rb, &rb, 1.0);
         info = bigger;
@@ -358,38 +399,49 @@ mod tests {
     }
 
     #[test]
-    fn raised_bounds_hold_after_an_exchange() {
+    fn raised_bounds_hold_over_exchanges() {
         let (k, m, n) = (300, 3, 8);
         let mut c = random_set(k, m, n);
         for (i, v) in c.data.iter_mut().enumerate() {
             *v *= 0.2 + 2.0 * ((i / (m * n)) as f64 * 0.618_034).fract();
         }
         let all: Vec<usize> = (0..k).collect();
-        let design: Vec<usize> = (0..8).collect();
-        let f = Factor::new(&c.information(&design)).unwrap();
-        let before = gains(&c, &f, &all, 1.0);
-        let mut bound = before.clone();
-        // Exchange: candidate 100 in, design member 3 out.
-        raise_bounds(&mut bound, &c, &f, 3);
-        let after_design: Vec<usize> = design
-            .iter()
-            .map(|&d| if d == 3 { 100 } else { d })
-            .collect();
-        let f2 = Factor::new(&c.information(&after_design)).unwrap();
-        let after = gains(&c, &f2, &all, 1.0);
-        let mut rose = 0;
-        for i in 8..k {
-            assert!(
-                after[i] <= bound[i] + 1e-12,
-                "candidate {i}: {} > {}",
-                after[i],
-                bound[i]
-            );
-            rose += usize::from(after[i] > before[i]);
+        let mut design: Vec<usize> = (0..8).collect();
+        let mut f = Factor::new(&c.information(&design)).unwrap();
+        let first = scores(&c, &f, &all, 1.0);
+        let mut bounds = Bounds {
+            gain: first.iter().map(|s| s.gain).collect(),
+            trace: first.iter().map(|s| s.trace).collect(),
+        };
+        // The bounds of the loss term alone, as before the trace term.
+        let mut loss_only = bounds.gain.clone();
+        let (mut rose, mut tighter) = (0, 0);
+        // Four exchanges without rescoring: (in, out).
+        for (add, remove) in [(100, 3), (150, 5), (200, 0), (250, 7)] {
+            let loss = -gains(&c, &f, &[remove], -1.0)[0];
+            loss_only.iter_mut().for_each(|x| *x += loss);
+            raise_bounds(&mut bounds, &c, &f, remove);
+            let before = gains(&c, &f, &all, 1.0);
+            let pos = design.iter().position(|&d| d == remove).unwrap();
+            design[pos] = add;
+            f = Factor::new(&c.information(&design)).unwrap();
+            let after = scores(&c, &f, &all, 1.0);
+            for i in (8..k).filter(|i| !design.contains(i) && ![3, 5, 0, 7].contains(i)) {
+                let (g, t) = (after[i].gain, after[i].trace);
+                assert!(g <= bounds.gain[i] + 1e-12, "{i}: {g} > {}", bounds.gain[i]);
+                assert!(
+                    t <= bounds.trace[i] + 1e-12,
+                    "{i}: {t} > {}",
+                    bounds.trace[i]
+                );
+                rose += usize::from(g > before[i]);
+                tighter += usize::from(bounds.gain[i] < loss_only[i] - 1e-9);
+            }
+            assert_eq!(bounds.gain[remove], f64::INFINITY);
         }
-        // Some gains rose: bounds left at the old gains would be wrong.
-        assert!(rose > 0);
-        assert_eq!(bound[3], f64::INFINITY);
+        // Some gains rose, so bounds left at the old gains would be wrong;
+        // the trace term tightens some bounds.
+        assert!(rose > 0 && tighter > 0, "{rose} rose, {tighter} tighter");
     }
 
     #[test]

@@ -41,20 +41,46 @@ const CHUNK: usize = 16;
 /// Columns of `U` per block of the triangular product.
 const BLOCK: usize = 16;
 
+/// A candidate's change of `log det(M)`, with the trace it came from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Score {
+    /// `log det(I + sign B_c M^-1 B_c^T)`.
+    pub gain: f64,
+    /// `tr(B_c M^-1 B_c^T)`.
+    pub trace: f64,
+}
+
 /// `log det(I + sign B_c M^-1 B_c^T)` for each candidate `c` of `which`, in
 /// that order (`sign` 1 to add, -1 to remove; `-inf` when the result is not
 /// positive definite). Chunks run on the threads; each value depends on its
 /// candidate only, so the result does not depend on the threads.
 pub fn gains(cands: &CandidateSet, f: &Factor, which: &[usize], sign: f64) -> Vec<f64> {
+    scores(cands, f, which, sign)
+        .into_iter()
+        .map(|s| s.gain)
+        .collect()
+}
+
+/// [`gains`] with each candidate's trace.
+pub fn scores(cands: &CandidateSet, f: &Factor, which: &[usize], sign: f64) -> Vec<Score> {
     let chunks = crate::parallel::chunks(which.len(), CHUNK);
-    crate::parallel::map_chunks(&chunks, |range| chunk_gains(cands, f, &which[range], sign))
+    crate::parallel::map_chunks(&chunks, |range| chunk_scores(cands, f, &which[range], sign))
         .into_iter()
         .flatten()
         .collect()
 }
 
-/// [`gains`] of one chunk of candidates.
-fn chunk_gains(cands: &CandidateSet, f: &Factor, which: &[usize], sign: f64) -> Vec<f64> {
+/// The largest eigenvalue of `B_c M^-1 B_c^T`: how much of `M` candidate
+/// `c` carries in its strongest direction (1 when removing it leaves `M`
+/// singular).
+pub fn largest_share(cands: &CandidateSet, f: &Factor, c: usize) -> f64 {
+    let cb = cands.block(c) * &f.u;
+    let k = &cb * cb.transpose();
+    k.symmetric_eigenvalues().max()
+}
+
+/// [`scores`] of one chunk of candidates.
+fn chunk_scores(cands: &CandidateSet, f: &Factor, which: &[usize], sign: f64) -> Vec<Score> {
     let (m, n) = (cands.rows(), cands.unknowns());
     let rows = which.len() * m;
     // The gathered blocks by rows (rows x n), and C = R U by columns.
@@ -86,7 +112,11 @@ fn chunk_gains(cands: &CandidateSet, f: &Factor, which: &[usize], sign: f64) -> 
             let a = Strided::new(&c[i * m..], 1, rows);
             let b = Strided::new(&c[i * m..], rows, 1);
             gemm((m, n, m), sign, a, b, 0.0, (&mut k, 1, m));
-            log_det_unit_plus(&mut k, m)
+            let trace = sign * (0..m).map(|a| k[a * m + a]).sum::<f64>();
+            Score {
+                gain: log_det_unit_plus(&mut k, m),
+                trace,
+            }
         })
         .collect()
 }
@@ -132,5 +162,46 @@ mod tests {
         // I - K with K = 2 I is not positive definite.
         let mut bad = (DMatrix::<f64>::identity(3, 3) * -2.0).as_slice().to_vec();
         assert_eq!(log_det_unit_plus(&mut bad, 3), f64::NEG_INFINITY);
+    }
+
+    /// Scores against nalgebra's dense products, adding outside candidates
+    /// and removing design members.
+    #[test]
+    fn scores_equal_dense_products() {
+        let (k, m, n) = (30, 13, 37);
+        let mut x = 0.123_f64;
+        let data: Vec<f64> = (0..k * m * n)
+            .map(|_| {
+                x = (x * 3.7 + 0.31).fract();
+                x - 0.5
+            })
+            .collect();
+        let cands = CandidateSet::from_blocks(data, m, n);
+        let info = cands.information(&(0..8).collect::<Vec<_>>());
+        let f = Factor::new(&info).unwrap();
+        let g = info.clone().cholesky().unwrap().inverse();
+        for (sign, which) in [(1.0, vec![11, 17, 29]), (-1.0, vec![3, 5])] {
+            let got = scores(&cands, &f, &which, sign);
+            for (&c, s) in which.iter().zip(&got) {
+                let b = cands.block(c);
+                let kk = &b * &g * b.transpose();
+                let direct = super::super::detmax::log_det(&(DMatrix::identity(m, m) + &kk * sign))
+                    .unwrap_or(f64::NEG_INFINITY);
+                assert!(
+                    (s.trace - kk.trace()).abs() < 1e-9 * kk.trace(),
+                    "{} {}",
+                    s.trace,
+                    kk.trace()
+                );
+                assert!(
+                    (s.gain - direct).abs() < 1e-9 * (1.0 + direct.abs()),
+                    "{c}: {} against {direct}",
+                    s.gain
+                );
+                // The largest share bounds the trace's mean and is below 1.
+                let share = largest_share(&cands, &f, c);
+                assert!(share * m as f64 >= kk.trace() - 1e-9 && share > 0.0);
+            }
+        }
     }
 }

@@ -5,6 +5,7 @@
 
 use super::detmax::{detmax, log_det, CandidateSet};
 use crate::calib::analysis;
+use crate::calib::blocks::ConfigWork;
 use crate::calib::forms::EvalError;
 use crate::calib::setup::Setup;
 use crate::calib::{CalibError, CalibrationOptions, Method};
@@ -259,24 +260,15 @@ fn candidate_blocks(
             unknowns: n,
         });
     }
-    let chunks = crate::parallel::chunks(poses.len(), 256);
-    let parts = crate::parallel::run_chunks(&chunks, |range| {
-        let mut out = Vec::with_capacity(range.len() * m * n);
-        for k in range {
-            // By rows: the transpose's column-major values.
-            out.extend_from_slice(
-                problem
-                    .information_factor(&model, k)?
-                    .transpose()
-                    .as_slice(),
-            );
+    // Each candidate's block by rows, written in place.
+    let mut data = vec![0.0; poses.len() * m * n];
+    crate::parallel::fill_chunks(&mut data, 256 * m * n, |i, chunk| {
+        let mut work = ConfigWork::default();
+        for (j, block) in chunk.chunks_exact_mut(m * n).enumerate() {
+            problem.information_factor_into(&model, i * 256 + j, &mut work, block)?;
         }
-        Ok::<_, PlanError>(out)
+        Ok::<_, PlanError>(())
     })?;
-    let mut data = Vec::with_capacity(poses.len() * m * n);
-    for part in parts {
-        data.extend(part);
-    }
     let mut cands = CandidateSet::from_blocks(data, m, n);
     cands.scale_columns();
     Ok(cands)
