@@ -71,17 +71,20 @@ pub fn run_chunks<T: Send, E: Send>(
     let next = std::sync::atomic::AtomicUsize::new(0);
     let slots: Vec<std::sync::Mutex<Option<Result<T, E>>>> =
         chunks.iter().map(|_| std::sync::Mutex::new(None)).collect();
-    std::thread::scope(|s| {
-        for _ in 0..t {
-            s.spawn(|| loop {
-                let c = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                if c >= chunks.len() {
-                    break;
-                }
-                let r = work(chunks[c].clone());
-                *slots[c].lock().expect("no thread panics holding a slot") = Some(r);
-            });
+    let worker = || loop {
+        let c = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        if c >= chunks.len() {
+            break;
         }
+        let r = work(chunks[c].clone());
+        *slots[c].lock().expect("no thread panics holding a slot") = Some(r);
+    };
+    // The calling thread works too: one thread fewer to start.
+    std::thread::scope(|s| {
+        for _ in 1..t {
+            s.spawn(worker);
+        }
+        worker();
     });
     slots
         .into_iter()
@@ -116,19 +119,21 @@ pub fn fill_chunks<T: Send, E: Send>(
     }
     let next = std::sync::atomic::AtomicUsize::new(0);
     let errors: Vec<Mutex<Option<E>>> = parts.iter().map(|_| Mutex::new(None)).collect();
-    std::thread::scope(|s| {
-        for _ in 0..t {
-            s.spawn(|| loop {
-                let c = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                if c >= parts.len() {
-                    break;
-                }
-                let mut chunk = parts[c].lock().expect("no thread panics holding a chunk");
-                if let Err(e) = work(c, &mut chunk) {
-                    *errors[c].lock().expect("no thread panics holding a slot") = Some(e);
-                }
-            });
+    let worker = || loop {
+        let c = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        if c >= parts.len() {
+            break;
         }
+        let mut chunk = parts[c].lock().expect("no thread panics holding a chunk");
+        if let Err(e) = work(c, &mut chunk) {
+            *errors[c].lock().expect("no thread panics holding a slot") = Some(e);
+        }
+    };
+    std::thread::scope(|s| {
+        for _ in 1..t {
+            s.spawn(worker);
+        }
+        worker();
     });
     match errors
         .into_iter()

@@ -324,14 +324,14 @@ pub fn plan(
     ));
     let uniform = (opts.candidates / 2).min(poses.len());
     let mut rrng = sim::rng(opts.seed.wrapping_add(2));
-    let random: Vec<DesignQuality> = (0..opts.random_designs)
-        .map(|_| {
-            quality(
-                &cands,
-                &sample(&mut rrng, uniform.max(opts.count), opts.count).into_vec(),
-            )
-        })
+    // Drawn in order, then assessed on the threads.
+    let designs: Vec<Vec<usize>> = (0..opts.random_designs)
+        .map(|_| sample(&mut rrng, uniform.max(opts.count), opts.count).into_vec())
         .collect();
+    let random: Vec<DesignQuality> =
+        crate::parallel::map_chunks(&crate::parallel::chunks(designs.len(), 1), |r| {
+            quality(&cands, &designs[r.start])
+        });
     let chosen: Vec<Pose> = report.design.iter().map(|&c| poses[c]).collect();
     let on_boundary = chosen
         .iter()
