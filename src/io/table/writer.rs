@@ -25,6 +25,11 @@ impl CsvText {
         }
     }
 
+    /// Room for `bytes` more bytes of text (no effect on the text).
+    pub fn reserve(&mut self, bytes: usize) {
+        self.text.reserve(bytes);
+    }
+
     /// Append comment lines (each given line gets `# `).
     pub fn comment(&mut self, text: &str) {
         for line in text.lines() {
