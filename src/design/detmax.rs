@@ -169,8 +169,8 @@ fn best_addition(
     bounds: &mut Bounds,
     scored: &mut usize,
 ) -> Option<usize> {
-    let bound = &bounds.gain;
     let mut order: Vec<usize> = (0..cands.len()).filter(|&c| !in_design[c]).collect();
+    let bound = &bounds.gain;
     order.sort_by(|&a, &b| bound[b].total_cmp(&bound[a]).then(b.cmp(&a)));
     let mut best: Option<(f64, usize)> = None;
     for round in order.chunks(ROUND) {
@@ -208,7 +208,12 @@ fn raise_bounds(bounds: &mut Bounds, cands: &CandidateSet, f: &Factor, remove: u
     }
     let rho = s / (1.0 - s);
     for (g, t) in bounds.gain.iter_mut().zip(bounds.trace.iter_mut()) {
-        *g += loss.min(rho * *t);
+        // A candidate never scored has no finite trace.
+        *g += if t.is_finite() {
+            loss.min(rho * *t)
+        } else {
+            loss
+        };
         *t *= 1.0 + rho;
     }
     bounds.gain[remove] = f64::INFINITY;
