@@ -442,7 +442,7 @@ impl<'a> Problem<'a> {
     }
 
     /// [`Problem::information_factor`] by rows into `out` (its rows times
-    /// [`Problem::dim`] values), reusing `work`; returns the rows.
+    /// [`Problem::dim`] values), reusing `work`.
     ///
     /// # Panics
     /// When `out` does not hold the factor (a programming error).
@@ -452,7 +452,7 @@ impl<'a> Problem<'a> {
         k: usize,
         work: &mut ConfigWork,
         out: &mut [f64],
-    ) -> Result<usize, EvalError> {
+    ) -> Result<(), EvalError> {
         self.form.eval(model, k, work, Eval::WithJacobian)?;
         let f = self.factor_of(work, k)?;
         let (rows, n) = f.shape();
@@ -462,7 +462,7 @@ impl<'a> Problem<'a> {
                 *x = f[(i, j)];
             }
         }
-        Ok(rows)
+        Ok(())
     }
 
     /// The information factor of an evaluated configuration `k`.

@@ -221,10 +221,10 @@ mod tests {
         assert_eq!(checked, 3000);
     }
 
-    /// A leg that cannot reach is reported as the scalar inverse reports it:
-    /// the first failing leg, and why.
+    /// A pose that is not finite fails on the first leg, as the scalar
+    /// inverse reports it: the leg, and why.
     #[test]
-    fn an_unreachable_leg_is_the_first_failing_one() {
+    fn a_non_finite_pose_fails_on_the_first_leg() {
         let kin = Kinematics::new(&example_robot());
         let lanes = LegLanes::new(&kin.legs);
         let mut far = kin.home;

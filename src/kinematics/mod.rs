@@ -101,7 +101,8 @@ impl Kinematics {
         let legs: [LegModel; 6] = std::array::from_fn(|i| LegModel::new(&g.legs[i]));
         let t = &g.target;
         let mut k = Kinematics {
-            legs: legs.clone(),
+            lanes: lanes::LegLanes::new(&legs),
+            legs,
             a0: Pose {
                 r: euler(&t.ra0),
                 p: t.a0,
@@ -114,7 +115,6 @@ impl Kinematics {
             limits,
             home,
             points: t.points.clone(),
-            lanes: lanes::LegLanes::new(&legs),
         };
         for i in 0..6 {
             if let Ok(q) = k.leg_inverse(i, &home) {

@@ -356,6 +356,7 @@ impl<'p, 'a> Accumulator<'p, 'a> {
 /// scaled by `sqrt(w)`, row stride `at.1`), the piece from column `at.0`,
 /// over the columns of `map` (consecutive when it says so). Each element
 /// sums the group's rows in row order.
+///
 /// Compiled for AVX2 where the processor has it (the same sums, wider
 /// registers), plainly otherwise. The three functions repeat one argument
 /// list on purpose: gathered into a struct with one dispatch method, the
