@@ -5,7 +5,7 @@
 use super::{Kinematics, KinematicsError};
 use crate::robot::Pose;
 use crate::rotation::{exp_so3, kabsch};
-use nalgebra::{Vector3, Vector6};
+use nalgebra::{Matrix3, Vector3, Vector6};
 
 /// Why forward kinematics gave no pose.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -74,6 +74,7 @@ type Rows = [[f64; 6]; 6];
 /// Leg residuals `q_i3(pose) - (gain L_i + l_i)` and, when asked, the 6x6
 /// Jacobian by rows with respect to `(dp, dw)` (pose update `p + dp`,
 /// `exp(dw) R`), the six legs side by side.
+#[inline(always)]
 fn leg_residuals(
     kin: &Kinematics,
     targets: &[f64; 6],
@@ -95,22 +96,32 @@ fn leg_residuals(
     Ok(Vector6::from_fn(|i, _| vals.q3[i] - targets[i]))
 }
 
+#[inline(always)]
 fn max_abs(v: &Vector6<f64>) -> f64 {
     v.iter().fold(0.0, |m, x| m.max(x.abs()))
 }
 
-/// The rotation of a small rotation vector (Rodrigues), exact.
-fn exp_small(w: &Vector3<f64>) -> nalgebra::Matrix3<f64> {
+/// `exp(w) R`, exact: for a small rotation vector, Rodrigues on each
+/// column `r` of `R` (`r + a w x r + b w x (w x r)`), which costs a third
+/// of forming `exp(w)` and multiplying.
+#[inline(always)]
+fn rotate(w: &Vector3<f64>, r: &Matrix3<f64>) -> Matrix3<f64> {
     let t2 = w.norm_squared();
     if t2 > 1e-4 {
-        return exp_so3(w);
+        return exp_so3(w) * r;
     }
     // sin(t)/t and (1 - cos t)/t^2 by their series to t^8: exact to
     // rounding for t < 0.01.
     let a = 1.0 - t2 / 6.0 * (1.0 - t2 / 20.0 * (1.0 - t2 / 42.0));
     let b = 0.5 * (1.0 - t2 / 12.0 * (1.0 - t2 / 30.0 * (1.0 - t2 / 56.0)));
-    let k = crate::rotation::skew(w);
-    nalgebra::Matrix3::identity() + k * a + k * k * b
+    let mut out = *r;
+    for j in 0..3 {
+        let c = Vector3::new(r[(0, j)], r[(1, j)], r[(2, j)]);
+        let u = w.cross(&c);
+        let v = w.cross(&u);
+        out.set_column(j, &(c + u * a + v * b));
+    }
+    out
 }
 
 /// LU factorisation with partial pivoting of a 6 x 6 matrix, in place on
@@ -119,30 +130,36 @@ fn exp_small(w: &Vector3<f64>) -> nalgebra::Matrix3<f64> {
 #[derive(Clone)]
 struct Lu6 {
     a: Rows,
+    /// The reciprocals of `U`'s diagonal, so the back substitution
+    /// multiplies instead of dividing in its dependent chain.
+    inv: [f64; 6],
     perm: [usize; 6],
     positive: bool,
 }
 
 impl Lu6 {
     /// Factorise `self.a` in place; `false` when singular or not finite.
+    #[inline(always)]
     fn factor(&mut self) -> bool {
         // On locals: no aliasing through `self` in the inner loops.
         let mut a = self.a;
+        let mut inv = [0.0; 6];
         let mut perm = [0, 1, 2, 3, 4, 5];
         let mut positive = true;
-        let done = eliminate::<0>(&mut a, &mut perm, &mut positive)
-            && eliminate::<1>(&mut a, &mut perm, &mut positive)
-            && eliminate::<2>(&mut a, &mut perm, &mut positive)
-            && eliminate::<3>(&mut a, &mut perm, &mut positive)
-            && eliminate::<4>(&mut a, &mut perm, &mut positive)
-            && eliminate::<5>(&mut a, &mut perm, &mut positive);
+        let done = eliminate::<0>(&mut a, &mut inv, &mut perm, &mut positive)
+            && eliminate::<1>(&mut a, &mut inv, &mut perm, &mut positive)
+            && eliminate::<2>(&mut a, &mut inv, &mut perm, &mut positive)
+            && eliminate::<3>(&mut a, &mut inv, &mut perm, &mut positive)
+            && eliminate::<4>(&mut a, &mut inv, &mut perm, &mut positive)
+            && eliminate::<5>(&mut a, &mut inv, &mut perm, &mut positive);
         if done {
-            (self.a, self.perm, self.positive) = (a, perm, positive);
+            (self.a, self.inv, self.perm, self.positive) = (a, inv, perm, positive);
         }
         done
     }
 
     /// [`Self::factor`], or the singular-Jacobian error of iteration `it`.
+    #[inline(always)]
     fn factor_at(&mut self, it: usize) -> Result<(), FkError> {
         if self.factor() {
             Ok(())
@@ -152,6 +169,7 @@ impl Lu6 {
     }
 
     /// Factorise the leg Jacobian at `pose` (iteration `it`).
+    #[inline(always)]
     fn refresh(
         &mut self,
         kin: &Kinematics,
@@ -164,6 +182,7 @@ impl Lu6 {
     }
 
     /// Solve `M x = b` with the factorisation.
+    #[inline(always)]
     fn solve(&self, b: &Vector6<f64>) -> Vector6<f64> {
         let a = &self.a;
         let mut x = [0.0; 6];
@@ -179,7 +198,7 @@ impl Lu6 {
             for j in i + 1..6 {
                 s -= a[i][j] * x[j];
             }
-            x[i] = s / a[i][i];
+            x[i] = s * self.inv[i];
         }
         Vector6::from(x)
     }
@@ -190,7 +209,12 @@ impl Lu6 {
 /// below it. `K` a constant makes every loop's length one, so the compiler
 /// unrolls them. `false` when the pivot is zero or not finite.
 #[inline(always)]
-fn eliminate<const K: usize>(a: &mut Rows, perm: &mut [usize; 6], positive: &mut bool) -> bool {
+fn eliminate<const K: usize>(
+    a: &mut Rows,
+    inv_diag: &mut [f64; 6],
+    perm: &mut [usize; 6],
+    positive: &mut bool,
+) -> bool {
     let mut p = K;
     let mut best = a[K][K].abs();
     for (i, row) in a.iter().enumerate().skip(K + 1) {
@@ -210,6 +234,7 @@ fn eliminate<const K: usize>(a: &mut Rows, perm: &mut [usize; 6], positive: &mut
     let pivot = a[K];
     *positive ^= pivot[K] < 0.0;
     let inv = 1.0 / pivot[K];
+    inv_diag[K] = inv;
     for row in a.iter_mut().skip(K + 1) {
         let f = row[K] * inv;
         row[K] = f;
@@ -234,8 +259,20 @@ pub struct Prepared {
 impl Prepared {
     /// Prepare `pose`.
     pub fn new(kin: &Kinematics, pose: &Pose) -> Result<Prepared, FkError> {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the processor supports AVX-512F (checked just above).
+            return unsafe { prepare_avx512(kin, pose) };
+        }
+        Prepared::new_body(kin, pose)
+    }
+
+    /// [`Self::new`] without the dispatch.
+    #[inline(always)]
+    fn new_body(kin: &Kinematics, pose: &Pose) -> Result<Prepared, FkError> {
         let mut lu = Lu6 {
             a: [[0.0; 6]; 6],
+            inv: [0.0; 6],
             perm: [0; 6],
             positive: true,
         };
@@ -267,11 +304,60 @@ pub fn newton(
     start: &Pose,
     opts: &NewtonOptions,
 ) -> Result<FkSolution, FkError> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the processor supports AVX-512F (checked just above).
+        return unsafe { newton_avx512(kin, legs, start, opts) };
+    }
+    newton_body(kin, legs, start, opts)
+}
+
+/// [`Prepared::new`] compiled for AVX-512: the legs' lanes, the LU and
+/// the solves inlined and built with the wider instructions. The results
+/// are the same to the bit (no fused multiply-adds either way).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn prepare_avx512(kin: &Kinematics, pose: &Pose) -> Result<Prepared, FkError> {
+    Prepared::new_body(kin, pose)
+}
+
+/// [`newton`] compiled for AVX-512 (see [`prepare_avx512`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn newton_avx512(
+    kin: &Kinematics,
+    legs: &[f64; 6],
+    start: &Pose,
+    opts: &NewtonOptions,
+) -> Result<FkSolution, FkError> {
+    newton_body(kin, legs, start, opts)
+}
+
+/// [`newton_from`] compiled for AVX-512 (see [`prepare_avx512`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn newton_from_avx512(
+    kin: &Kinematics,
+    legs: &[f64; 6],
+    start: &Prepared,
+    opts: &NewtonOptions,
+) -> Result<(FkSolution, Prepared), FkError> {
+    newton_from_body(kin, legs, start, opts)
+}
+
+/// [`newton`] without the dispatch.
+#[inline(always)]
+fn newton_body(
+    kin: &Kinematics,
+    legs: &[f64; 6],
+    start: &Pose,
+    opts: &NewtonOptions,
+) -> Result<FkSolution, FkError> {
     if legs.iter().any(|x| !x.is_finite()) {
         return Err(FkError::NonFinite);
     }
-    let prepared = Prepared::new(kin, start)?;
-    newton_from(kin, legs, &prepared, opts).map(|(s, _)| s)
+    let prepared = Prepared::new_body(kin, start)?;
+    newton_from_body(kin, legs, &prepared, opts).map(|(s, _)| s)
 }
 
 /// A residual must fall by this factor per step for the Jacobian to be
@@ -291,6 +377,22 @@ const CHORD_BELOW: f64 = 0.5;
 /// `mode_changed` compares the determinant's sign there and at the start.
 /// Divergence is an error, never a wrong pose.
 pub fn newton_from(
+    kin: &Kinematics,
+    legs: &[f64; 6],
+    start: &Prepared,
+    opts: &NewtonOptions,
+) -> Result<(FkSolution, Prepared), FkError> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the processor supports AVX-512F (checked just above).
+        return unsafe { newton_from_avx512(kin, legs, start, opts) };
+    }
+    newton_from_body(kin, legs, start, opts)
+}
+
+/// [`newton_from`] without the dispatch.
+#[inline(always)]
+fn newton_from_body(
     kin: &Kinematics,
     legs: &[f64; 6],
     start: &Prepared,
@@ -348,7 +450,7 @@ pub fn newton_from(
         lu.refresh(kin, &targets, &tp, it)?;
         (pose, r, err, fresh) = (tp, tr, te, true);
     }
-    let solved = Prepared::new(kin, &pose)?;
+    let solved = Prepared::new_body(kin, &pose)?;
     Ok((
         FkSolution {
             pose,
@@ -361,16 +463,18 @@ pub fn newton_from(
 }
 
 /// The pose after a Newton step scaled by `t`.
+#[inline(always)]
 fn update(pose: &Pose, step: &Vector6<f64>, t: f64) -> Pose {
     let dp = Vector3::new(step[0], step[1], step[2]) * t;
     let dw = Vector3::new(step[3], step[4], step[5]) * t;
     Pose {
-        r: exp_small(&(-dw)) * pose.r,
+        r: rotate(&(-dw), &pose.r),
         p: pose.p - dp,
     }
 }
 
 /// The first of the halved steps that reduces the largest residual.
+#[inline(always)]
 fn try_steps(
     kin: &Kinematics,
     targets: &[f64; 6],
@@ -476,4 +580,54 @@ pub fn batch(
             .collect::<Result<Vec<_>, _>>()
     })?;
     Ok(parts.into_iter().flatten().collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The column-wise Rodrigues update equals `exp(w) R` to rounding, on
+    /// both sides of the series' threshold (`|w|^2 = 1e-4`), and keeps `R`
+    /// orthonormal.
+    #[test]
+    fn rotate_equals_the_exponential_times_r() {
+        let r = exp_so3(&Vector3::new(0.3, -0.5, 0.9));
+        for (k, scale) in [1e-9, 1e-6, 1e-3, 9.9e-3, 1.01e-2, 0.3].into_iter().enumerate() {
+            let w = Vector3::new(0.6, -0.48, 0.64) * scale;
+            let got = rotate(&w, &r);
+            let want = exp_so3(&w) * r;
+            let err = (got - want).abs().max();
+            assert!(err < 4e-16, "case {k}: |w| = {scale}, error {err:e}");
+            let ortho = (got.transpose() * got - Matrix3::identity()).abs().max();
+            assert!(ortho < 1e-15, "case {k}: orthogonality {ortho:e}");
+        }
+    }
+
+    /// The LU with reciprocal pivots solves a 6 x 6 system that needs row
+    /// swaps to 1e-15, and gives the determinant's sign.
+    #[test]
+    fn lu6_solves_with_pivoting_and_gives_the_sign() {
+        let a: Rows = std::array::from_fn(|i| {
+            std::array::from_fn(|j| {
+                let x = (i * 6 + j) as f64;
+                (0.7 * x).sin() + if (i + 1) % 6 == j { 3.0 } else { 0.0 }
+            })
+        });
+        let m = nalgebra::Matrix6::from_fn(|i, j| a[i][j]);
+        let mut lu = Lu6 {
+            a,
+            inv: [0.0; 6],
+            perm: [0; 6],
+            positive: true,
+        };
+        assert!(lu.factor());
+        assert_ne!(lu.perm, [0, 1, 2, 3, 4, 5], "the test needs row swaps");
+        let x = Vector6::new(1.0, -2.0, 0.5, 3.0, -1.5, 2.5);
+        let got = lu.solve(&(m * x));
+        assert!((got - x).abs().max() < 1e-14, "{got}");
+        assert_eq!(lu.positive, m.determinant() > 0.0);
+        let mut singular = lu.clone();
+        singular.a = [[1.0; 6]; 6];
+        assert!(!singular.factor());
+    }
 }

@@ -79,28 +79,11 @@ impl LegLanes {
     }
 
     /// `q_i3` of every leg at `pose`, with their gradients when
-    /// `jacobian`; the first failing leg (0-based) and why.
-    pub fn eval(&self, pose: &Pose, jacobian: bool) -> Result<LegValues, (usize, LegInverseError)> {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the processor supports AVX-512F (checked just above).
-            return unsafe { self.eval_avx512(pose, jacobian) };
-        }
-        self.eval_body(pose, jacobian)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
-    unsafe fn eval_avx512(
-        &self,
-        pose: &Pose,
-        jacobian: bool,
-    ) -> Result<LegValues, (usize, LegInverseError)> {
-        self.eval_body(pose, jacobian)
-    }
-
+    /// `jacobian`; the first failing leg (0-based) and why. Always inlined:
+    /// Newton forward kinematics is compiled for AVX-512 as a whole, with
+    /// this inside it.
     #[inline(always)]
-    fn eval_body(
+    pub(super) fn eval(
         &self,
         pose: &Pose,
         jacobian: bool,
