@@ -71,16 +71,17 @@ pub struct FkSolution {
 /// A 6 x 6 matrix by rows.
 type Rows = [[f64; 6]; 6];
 
-/// Leg residuals `q_i3(pose) - (gain L_i + l_i)` and, when asked, the 6x6
-/// Jacobian by rows with respect to `(dp, dw)` (pose update `p + dp`,
-/// `exp(dw) R`), the six legs side by side.
+/// Leg residuals `q_i3(pose) - (gain L_i + l_i)` with the `q_i3`
+/// themselves and, when asked, the 6x6 Jacobian by rows with respect to
+/// `(dp, dw)` (pose update `p + dp`, `exp(dw) R`), the six legs side by
+/// side.
 #[inline(always)]
 fn leg_residuals(
     kin: &Kinematics,
     targets: &[f64; 6],
     pose: &Pose,
     jac: Option<&mut Rows>,
-) -> Result<Vector6<f64>, KinematicsError> {
+) -> Result<(Vector6<f64>, [f64; 6]), KinematicsError> {
     let vals = kin
         .lanes
         .eval(pose, jac.is_some())
@@ -93,7 +94,8 @@ fn leg_residuals(
             *row = [n[0], n[1], n[2], w[0], w[1], w[2]];
         }
     }
-    Ok(Vector6::from_fn(|i, _| vals.q3[i] - targets[i]))
+    let q3 = std::array::from_fn(|i| vals.q3[i]);
+    Ok((Vector6::from_fn(|i, _| q3[i] - targets[i]), q3))
 }
 
 #[inline(always)]
@@ -276,11 +278,12 @@ impl Prepared {
             perm: [0; 6],
             positive: true,
         };
-        let q3 = leg_residuals(kin, &[0.0; 6], pose, Some(&mut lu.a)).map_err(FkError::Start)?;
+        let (_, q3) =
+            leg_residuals(kin, &[0.0; 6], pose, Some(&mut lu.a)).map_err(FkError::Start)?;
         lu.factor_at(0)?;
         Ok(Prepared {
             pose: *pose,
-            q3: q3.into(),
+            q3,
             lu,
         })
     }
@@ -403,11 +406,16 @@ fn newton_from_body(
     }
     let targets: [f64; 6] = std::array::from_fn(|i| kin.legs[i].q3_from_reading(legs[i]));
     let mut pose = start.pose;
-    let mut r = Vector6::from_fn(|i, _| start.q3[i] - targets[i]);
+    let mut q3 = start.q3;
+    let mut r = Vector6::from_fn(|i, _| q3[i] - targets[i]);
     let mut err = max_abs(&r);
+    // `lu` is the factorised Jacobian at `pose` while `fresh`.
     let mut lu = start.lu.clone();
     let mut fresh = true;
+    // The last step's contraction, to foresee the last chord step.
+    let mut ratio = CONTRACTION;
     let mut it = 0;
+    let mut jac = [[0.0; 6]; 6];
     while err > opts.tolerance {
         if it == opts.max_iterations {
             return Err(FkError::Diverged {
@@ -421,18 +429,23 @@ fn newton_from_body(
             return Err(FkError::Singular { iteration: it });
         }
         let full = err > CHORD_BELOW;
+        // A chord step foreseen to converge brings its Jacobian, which the
+        // solution needs: no second evaluation there.
+        let last = !full && err * ratio <= opts.tolerance;
         let trial = update(&pose, &step, 1.0);
-        let mut jac = [[0.0; 6]; 6];
-        if let Ok(rt) = leg_residuals(kin, &targets, &trial, full.then_some(&mut jac)) {
+        if let Ok((rt, qt)) =
+            leg_residuals(kin, &targets, &trial, (full || last).then_some(&mut jac))
+        {
             let et = max_abs(&rt);
-            if full && et < err {
+            let chord_ok = et <= opts.tolerance || et <= CONTRACTION * err || (fresh && et < err);
+            if (full && et < err) || (last && chord_ok) {
                 lu.a = jac;
                 lu.factor_at(it)?;
-                (pose, r, err, fresh) = (trial, rt, et, true);
+                (ratio, pose, q3, r, err, fresh) = (et / err, trial, qt, rt, et, true);
                 continue;
             }
-            if !full && (et <= opts.tolerance || et <= CONTRACTION * err || (fresh && et < err)) {
-                (pose, r, err, fresh) = (trial, rt, et, false);
+            if !full && chord_ok {
+                (ratio, pose, q3, r, err, fresh) = (et / err, trial, qt, rt, et, false);
                 continue;
             }
         }
@@ -442,15 +455,19 @@ fn newton_from_body(
             fresh = true;
             continue;
         }
-        let (tp, tr, te) =
+        let (tp, tr, tq, te) =
             try_steps(kin, &targets, &pose, &step, err, opts).ok_or(FkError::Diverged {
                 iterations: it,
                 residual: err,
             })?;
         lu.refresh(kin, &targets, &tp, it)?;
-        (pose, r, err, fresh) = (tp, tr, te, true);
+        (ratio, pose, q3, r, err, fresh) = (te / err, tp, tq, tr, te, true);
     }
-    let solved = Prepared::new_body(kin, &pose)?;
+    let solved = if fresh {
+        Prepared { pose, q3, lu }
+    } else {
+        Prepared::new_body(kin, &pose)?
+    };
     Ok((
         FkSolution {
             pose,
@@ -482,14 +499,14 @@ fn try_steps(
     step: &Vector6<f64>,
     err: f64,
     opts: &NewtonOptions,
-) -> Option<(Pose, Vector6<f64>, f64)> {
+) -> Option<(Pose, Vector6<f64>, [f64; 6], f64)> {
     let mut t = 0.5;
     for _ in 0..12 {
         let trial = update(pose, step, t);
-        if let Ok(rt) = leg_residuals(kin, targets, &trial, None) {
+        if let Ok((rt, q3)) = leg_residuals(kin, targets, &trial, None) {
             let et = max_abs(&rt);
             if et < err || et <= opts.tolerance {
-                return Some((trial, rt, et));
+                return Some((trial, rt, q3, et));
             }
         }
         t *= 0.5;
@@ -592,7 +609,10 @@ mod tests {
     #[test]
     fn rotate_equals_the_exponential_times_r() {
         let r = exp_so3(&Vector3::new(0.3, -0.5, 0.9));
-        for (k, scale) in [1e-9, 1e-6, 1e-3, 9.9e-3, 1.01e-2, 0.3].into_iter().enumerate() {
+        for (k, scale) in [1e-9, 1e-6, 1e-3, 9.9e-3, 1.01e-2, 0.3]
+            .into_iter()
+            .enumerate()
+        {
             let w = Vector3::new(0.6, -0.48, 0.64) * scale;
             let got = rotate(&w, &r);
             let want = exp_so3(&w) * r;
