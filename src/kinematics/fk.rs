@@ -228,12 +228,25 @@ fn eliminate<const K: usize>(
     if !(best > 0.0 && best.is_finite()) {
         return false;
     }
-    if p != K {
-        a.swap(p, K);
-        perm.swap(p, K);
-        *positive = !*positive;
+    // The swap of rows `K` and `p` by selects on every row below `K`: no
+    // branch to mispredict and no index known only at run time, so the
+    // matrix can stay in registers.
+    let row_k = a[K];
+    let perm_k = perm[K];
+    let mut pivot = row_k;
+    for i in K + 1..6 {
+        let take = i == p;
+        for j in 0..6 {
+            let (x, y) = (a[i][j], pivot[j]);
+            pivot[j] = if take { x } else { y };
+            a[i][j] = if take { row_k[j] } else { x };
+        }
+        let q = perm[i];
+        perm[K] = if take { q } else { perm[K] };
+        perm[i] = if take { perm_k } else { q };
     }
-    let pivot = a[K];
+    a[K] = pivot;
+    *positive ^= p != K;
     *positive ^= pivot[K] < 0.0;
     let inv = 1.0 / pivot[K];
     inv_diag[K] = inv;
