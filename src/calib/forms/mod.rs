@@ -242,24 +242,30 @@ pub fn per_config<T: Copy + Send + Sync>(
     failed: T,
     value: impl Fn(usize) -> Result<T, EvalFailure> + Sync,
 ) -> (Vec<T>, Vec<(usize, EvalFailure)>) {
-    let chunks = crate::parallel::chunks(configs, 4096);
-    let parts = crate::parallel::map_chunks(&chunks, |range| {
-        let mut values = Vec::with_capacity(range.len());
+    // Written in place, chunk by chunk: no chunk vectors to copy into the
+    // whole (each a second round of fresh pages and a copy).
+    const SIZE: usize = 4096;
+    let mut values = vec![failed; configs];
+    let found: Vec<std::sync::Mutex<Vec<(usize, EvalFailure)>>> = (0..configs.div_ceil(SIZE))
+        .map(|_| std::sync::Mutex::new(Vec::new()))
+        .collect();
+    let filled = crate::parallel::fill_chunks(&mut values, SIZE, |c, chunk| {
         let mut failures = Vec::new();
-        for k in range {
-            values.push(value(k).unwrap_or_else(|f| {
-                failures.push((k, f));
-                failed
-            }));
+        for (i, slot) in chunk.iter_mut().enumerate() {
+            let k = c * SIZE + i;
+            match value(k) {
+                Ok(v) => *slot = v,
+                Err(f) => failures.push((k, f)),
+            }
         }
-        (values, failures)
+        *found[c].lock().expect("no thread panics holding a chunk") = failures;
+        Ok::<(), std::convert::Infallible>(())
     });
-    let mut values = Vec::with_capacity(configs);
-    let mut failures = Vec::new();
-    for (v, f) in parts {
-        values.extend_from_slice(&v);
-        failures.extend(f);
-    }
+    let Ok(()) = filled;
+    let failures = found
+        .into_iter()
+        .flat_map(|m| m.into_inner().expect("no thread panics holding a chunk"))
+        .collect();
     (values, failures)
 }
 
@@ -322,5 +328,38 @@ pub(crate) mod test_support {
             .eval(&model, 2, &mut work, Eval::WithJacobian)
             .unwrap();
         assert_eq!(work.m(), rows);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Values land in their configuration's slot and failures come back
+    /// in configuration order, over three chunks, with 1 and 3 threads.
+    #[test]
+    fn per_config_fills_every_slot_and_keeps_failures_in_order() {
+        for threads in [1, 3] {
+            let (values, failures) = crate::parallel::with_threads(threads, || {
+                per_config(10_000, -1.0, |k| {
+                    if k % 3_001 == 7 {
+                        Err(EvalFailure::NonFinite)
+                    } else {
+                        Ok(k as f64 * 0.5)
+                    }
+                })
+            });
+            assert_eq!(values.len(), 10_000);
+            let failed: Vec<usize> = failures.iter().map(|(k, _)| *k).collect();
+            assert_eq!(failed, vec![7, 3_008, 6_009, 9_010], "{threads} threads");
+            for (k, v) in values.iter().enumerate() {
+                let want = if failed.contains(&k) {
+                    -1.0
+                } else {
+                    k as f64 * 0.5
+                };
+                assert_eq!(*v, want, "slot {k}, {threads} threads");
+            }
+        }
     }
 }
