@@ -636,6 +636,47 @@ mod tests {
         }
     }
 
+    /// The solution comes prepared exactly as preparing its pose afresh
+    /// would: the Jacobian's LU kept from the iteration (a converged full
+    /// step, or a last chord step foreseen) is the one at the solution,
+    /// to the bit, from home and from nearby starts.
+    #[test]
+    fn the_prepared_solution_equals_preparing_it_afresh() {
+        use crate::robot::example_robot;
+        let robot = example_robot();
+        let kin = Kinematics::new(&robot);
+        let poses =
+            crate::sim::random_poses(&kin, &robot.workspace, 200, &mut crate::sim::rng(4)).unwrap();
+        let home = Prepared::new(&kin, &kin.home).unwrap();
+        let opts = NewtonOptions::default();
+        let mut iterated = 0;
+        for (k, p) in poses.iter().enumerate() {
+            let legs = kin.readings(&kin.inverse(p).unwrap()).legs;
+            let near = Prepared::new(
+                &kin,
+                &Pose {
+                    r: exp_so3(&Vector3::new(1e-4, -2e-4, 1e-4)) * p.r,
+                    p: p.p + Vector3::new(0.01, -0.02, 0.015),
+                },
+            )
+            .unwrap();
+            for start in [&home, &near] {
+                let (sol, solved) = newton_from(&kin, &legs, start, &opts).unwrap();
+                let afresh = Prepared::new(&kin, &sol.pose).unwrap();
+                let bits = |x: &Prepared| {
+                    let mut v: Vec<u64> = x.q3.iter().map(|q| q.to_bits()).collect();
+                    v.extend(x.lu.a.iter().flatten().map(|a| a.to_bits()));
+                    v.extend(x.lu.inv.iter().map(|a| a.to_bits()));
+                    (v, x.lu.perm, x.lu.positive, x.pose)
+                };
+                assert_eq!(bits(&solved), bits(&afresh), "pose {k}");
+                assert!(sol.residual <= opts.tolerance);
+                iterated += usize::from(sol.iterations > 0);
+            }
+        }
+        assert_eq!(iterated, 400);
+    }
+
     /// The LU with reciprocal pivots solves a 6 x 6 system that needs row
     /// swaps to 1e-15, and gives the determinant's sign.
     #[test]
