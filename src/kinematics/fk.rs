@@ -128,7 +128,8 @@ fn rotate(w: &Vector3<f64>, r: &Matrix3<f64>) -> Matrix3<f64> {
 
 /// LU factorisation with partial pivoting of a 6 x 6 matrix, in place on
 /// the stack. Written out because the generic factorisation costs about
-/// 180 ns at this size, and Newton forward kinematics does little else.
+/// 180 ns at this size (this one about 50 ns inside the AVX-512 build),
+/// and Newton forward kinematics does little else.
 #[derive(Clone)]
 struct Lu6 {
     a: Rows,
@@ -616,6 +617,15 @@ pub fn batch(
 mod tests {
     use super::*;
 
+    /// The example robot's kinematics and `n` random reachable poses.
+    fn example_and_poses(n: usize, seed: u64) -> (Kinematics, Vec<Pose>) {
+        let robot = crate::robot::example_robot();
+        let kin = Kinematics::new(&robot);
+        let poses = crate::sim::random_poses(&kin, &robot.workspace, n, &mut crate::sim::rng(seed))
+            .expect("the example robot reaches random poses");
+        (kin, poses)
+    }
+
     /// The column-wise Rodrigues update equals `exp(w) R` to rounding, on
     /// both sides of the series' threshold (`|w|^2 = 1e-4`), and keeps `R`
     /// orthonormal.
@@ -642,11 +652,7 @@ mod tests {
     /// to the bit, from home and from nearby starts.
     #[test]
     fn the_prepared_solution_equals_preparing_it_afresh() {
-        use crate::robot::example_robot;
-        let robot = example_robot();
-        let kin = Kinematics::new(&robot);
-        let poses =
-            crate::sim::random_poses(&kin, &robot.workspace, 200, &mut crate::sim::rng(4)).unwrap();
+        let (kin, poses) = example_and_poses(200, 4);
         let home = Prepared::new(&kin, &kin.home).unwrap();
         let opts = NewtonOptions::default();
         let mut iterated = 0;
@@ -675,6 +681,27 @@ mod tests {
             }
         }
         assert_eq!(iterated, 400);
+    }
+
+    /// The build for AVX-512 and the plain build give the same solutions
+    /// to the bit (where the processor has AVX-512; elsewhere both calls
+    /// run the plain build), from home and tracking.
+    #[test]
+    fn the_avx512_build_equals_the_plain_build_to_the_bit() {
+        let (kin, poses) = example_and_poses(100, 5);
+        let opts = NewtonOptions::default();
+        let mut from = Prepared::new_body(&kin, &kin.home).unwrap();
+        for (k, p) in poses.iter().enumerate() {
+            let legs = kin.readings(&kin.inverse(p).unwrap()).legs;
+            let plain = newton_body(&kin, &legs, &kin.home, &opts).unwrap();
+            let wide = newton(&kin, &legs, &kin.home, &opts).unwrap();
+            assert_eq!(plain.pose, wide.pose, "pose {k} from home");
+            assert_eq!(plain.iterations, wide.iterations);
+            let (a, next) = newton_from_body(&kin, &legs, &from, &opts).unwrap();
+            let (b, _) = newton_from(&kin, &legs, &from, &opts).unwrap();
+            assert_eq!(a.pose, b.pose, "pose {k} tracking");
+            from = next;
+        }
     }
 
     /// The LU with reciprocal pivots solves a 6 x 6 system that needs row
