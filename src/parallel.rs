@@ -97,72 +97,49 @@ pub fn run_chunks<T: Send, E: Send>(
 }
 
 /// Fill `data` in chunks of `size` values on the threads: `work(i, chunk)`
-/// writes chunk `i`. The first error in chunk order is returned, so the
-/// outcome does not depend on the threads either.
-pub fn fill_chunks<T: Send, E: Send>(
+/// writes chunk `i` and returns its result, by [`run_chunks`]. The results
+/// come in chunk order, and the first error in chunk order is returned, so
+/// the outcome does not depend on the threads either.
+pub fn fill_chunks<T: Send, R: Send, E: Send>(
     data: &mut [T],
     size: usize,
-    work: impl Fn(usize, &mut [T]) -> Result<(), E> + Sync,
-) -> Result<(), E> {
-    use std::sync::Mutex;
-    let parts: Vec<Mutex<&mut [T]>> = data.chunks_mut(size.max(1)).map(Mutex::new).collect();
-    let t = if parts.len() <= 1 {
-        1
-    } else {
-        threads().min(parts.len())
-    };
-    if t <= 1 {
-        for (i, p) in parts.into_iter().enumerate() {
-            work(i, p.into_inner().expect("not poisoned"))?;
-        }
-        return Ok(());
-    }
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let errors: Vec<Mutex<Option<E>>> = parts.iter().map(|_| Mutex::new(None)).collect();
-    let worker = || loop {
-        let c = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        if c >= parts.len() {
-            break;
-        }
-        let mut chunk = parts[c].lock().expect("no thread panics holding a chunk");
-        if let Err(e) = work(c, &mut chunk) {
-            *errors[c].lock().expect("no thread panics holding a slot") = Some(e);
-        }
-    };
-    std::thread::scope(|s| {
-        for _ in 1..t {
-            s.spawn(worker);
-        }
-        worker();
-    });
-    match errors
-        .into_iter()
-        .find_map(|m| m.into_inner().expect("no thread panics holding a slot"))
-    {
-        Some(e) => Err(e),
-        None => Ok(()),
-    }
+    work: impl Fn(usize, &mut [T]) -> Result<R, E> + Sync,
+) -> Result<Vec<R>, E> {
+    let parts: Vec<std::sync::Mutex<&mut [T]>> = data
+        .chunks_mut(size.max(1))
+        .map(std::sync::Mutex::new)
+        .collect();
+    let index: Vec<std::ops::Range<usize>> = (0..parts.len()).map(|k| k..k + 1).collect();
+    run_chunks(&index, |r| {
+        let mut chunk = parts[r.start]
+            .lock()
+            .expect("no thread panics holding a chunk");
+        work(r.start, &mut chunk)
+    })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// Every value written by its chunk, and the first failing chunk's
-    /// error whatever the threads.
+    /// Every value written by its chunk, the chunks' results in order, and
+    /// the first failing chunk's error whatever the threads.
     #[test]
     fn fill_chunks_writes_every_chunk_and_reports_the_first_error() {
         for t in [1, 3] {
             with_threads(t, || {
                 let mut data = vec![0usize; 1000];
-                fill_chunks(&mut data, 64, |i, chunk| {
+                let lens = fill_chunks(&mut data, 64, |i, chunk| {
                     for (j, x) in chunk.iter_mut().enumerate() {
                         *x = i * 64 + j;
                     }
-                    Ok::<_, usize>(())
+                    Ok::<_, usize>(chunk.len())
                 })
                 .unwrap();
                 assert!(data.iter().enumerate().all(|(k, &x)| k == x));
+                // The chunks' results in chunk order: 15 of 64, then 40.
+                assert_eq!(lens.len(), 16);
+                assert!(lens[..15].iter().all(|&l| l == 64) && lens[15] == 40);
                 let err = fill_chunks(
                     &mut data,
                     64,

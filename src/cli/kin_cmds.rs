@@ -221,7 +221,8 @@ fn fk_text(sols: &[fk::FkSolution], format: &table::PoseFormat) -> Vec<String> {
     let chunks = hexcal::parallel::chunks(sols.len(), 16_384);
     let rows = hexcal::parallel::map_chunks(&chunks, |range| {
         let mut t = table::CsvText::new(Some(table::POSE_ROUNDING));
-        // About 10 bytes per number, so the text rarely grows by copying.
+        // 96 bytes a row (about 80 are written), so the text rarely grows
+        // by copying.
         t.reserve(range.len() * 8 * 12);
         let mut cells = Vec::with_capacity(8);
         for s in &sols[range] {

@@ -338,7 +338,9 @@ unsafe fn prepare_avx512(kin: &Kinematics, pose: &Pose) -> Result<Prepared, FkEr
     Prepared::new_body(kin, pose)
 }
 
-/// [`newton`] compiled for AVX-512 (see [`prepare_avx512`]).
+/// [`newton`] compiled for AVX-512 (see [`prepare_avx512`]). Its own
+/// entry, rather than [`Prepared::new`] then [`newton_from`]: the two calls
+/// took 0.85 against 0.79 us from home (fastest batches, alternated).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 unsafe fn newton_avx512(

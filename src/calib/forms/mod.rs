@@ -246,10 +246,7 @@ pub fn per_config<T: Copy + Send + Sync>(
     // whole (each a second round of fresh pages and a copy).
     const SIZE: usize = 4096;
     let mut values = vec![failed; configs];
-    let found: Vec<std::sync::Mutex<Vec<(usize, EvalFailure)>>> = (0..configs.div_ceil(SIZE))
-        .map(|_| std::sync::Mutex::new(Vec::new()))
-        .collect();
-    let filled = crate::parallel::fill_chunks(&mut values, SIZE, |c, chunk| {
+    let Ok(parts) = crate::parallel::fill_chunks(&mut values, SIZE, |c, chunk| {
         let mut failures = Vec::new();
         for (i, slot) in chunk.iter_mut().enumerate() {
             let k = c * SIZE + i;
@@ -258,14 +255,9 @@ pub fn per_config<T: Copy + Send + Sync>(
                 Err(f) => failures.push((k, f)),
             }
         }
-        *found[c].lock().expect("no thread panics holding a chunk") = failures;
-        Ok::<(), std::convert::Infallible>(())
+        Ok::<_, std::convert::Infallible>(failures)
     });
-    let Ok(()) = filled;
-    let failures = found
-        .into_iter()
-        .flat_map(|m| m.into_inner().expect("no thread panics holding a chunk"))
-        .collect();
+    let failures = parts.into_iter().flatten().collect();
     (values, failures)
 }
 
