@@ -1,6 +1,6 @@
 //! Matrix products on the `matrixmultiply` kernels over strided slices,
 //! with every operand's extent checked: the one place that calls the
-//! kernels (the Gram batches of the normal equations, DETMAX's gains).
+//! kernels (the Gram batches of the normal equations).
 
 /// A matrix operand: values with their row and column strides.
 #[derive(Clone, Copy)]

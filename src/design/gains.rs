@@ -2,17 +2,138 @@
 //! a design: `log det(I +- B M^-1 B^T)`, for many candidates at once. With
 //! `M = L L^T` and `U = L^-T` (upper triangular), `B M^-1 B^T = C C^T` for
 //! `C = B U`: one product per candidate that skips `U`'s zero triangle
-//! (60 % of the dense product's work), done for a chunk of gathered
-//! candidates by the matrix-product kernels ([`crate::matmul`]), then `C C^T` and a small
-//! Cholesky factorisation per candidate.
+//! (about 40 % of the dense product's work), then `C C^T` and a small
+//! Cholesky factorisation per candidate. The products are a kernel of
+//! their own ([`product`], [`gram`]): blocked four rows by two groups of
+//! eight columns, read straight from the candidate set, and compiled for
+//! AVX-512 where the processor has it. The general matrix-product kernels
+//! spent half their time packing and gathering at these sizes.
 
 use super::detmax::CandidateSet;
-use crate::matmul::{gemm, Strided};
 use nalgebra::DMatrix;
+
+/// Columns per group: the lanes of an AVX-512 register.
+const LANES: usize = 8;
+
+/// One group of columns, aligned to a cache line so that no load of it is
+/// split across two (split loads made the kernel about twice as slow).
+#[derive(Clone, Copy, Default)]
+#[repr(C, align(64))]
+struct Lanes([f64; LANES]);
+
+impl Lanes {
+    /// The sum of the lanes, pairwise.
+    #[inline(always)]
+    fn sum(&self) -> f64 {
+        let s = &self.0;
+        ((s[0] + s[4]) + (s[2] + s[6])) + ((s[1] + s[5]) + (s[3] + s[7]))
+    }
+}
+
+/// The vector operations of the kernels, on one group of lanes: plain
+/// arrays, or AVX-512 registers ([`zmm::Zmm`]). Written out for the
+/// registers because the compiler's vectoriser turned the plain
+/// accumulators of [`gram`] into gathers.
+trait Vector: Copy {
+    /// All lanes zero.
+    fn zero() -> Self;
+    /// A group's lanes.
+    fn load(x: &Lanes) -> Self;
+    /// `x` in every lane.
+    fn splat(x: f64) -> Self;
+    /// `self + a b`, lane by lane, fused.
+    fn fma(self, a: Self, b: Self) -> Self;
+    /// The lanes.
+    fn lanes(self) -> Lanes;
+}
+
+impl Vector for Lanes {
+    #[inline(always)]
+    fn zero() -> Lanes {
+        Lanes::default()
+    }
+
+    #[inline(always)]
+    fn load(x: &Lanes) -> Lanes {
+        *x
+    }
+
+    #[inline(always)]
+    fn splat(x: f64) -> Lanes {
+        Lanes([x; LANES])
+    }
+
+    #[inline(always)]
+    fn fma(self, a: Lanes, b: Lanes) -> Lanes {
+        Lanes(std::array::from_fn(|l| a.0[l].mul_add(b.0[l], self.0[l])))
+    }
+
+    #[inline(always)]
+    fn lanes(self) -> Lanes {
+        self
+    }
+}
+
+/// AVX-512 registers.
+#[cfg(target_arch = "x86_64")]
+mod zmm {
+    use super::{Lanes, Vector};
+    use std::arch::x86_64::{
+        __m512d, _mm512_fmadd_pd, _mm512_load_pd, _mm512_set1_pd, _mm512_setzero_pd,
+        _mm512_store_pd,
+    };
+
+    /// One AVX-512 register of lanes. Used only by
+    /// [`super::chunk_scores_avx512`], which runs after the processor was
+    /// checked for AVX-512F: that check is what makes its operations sound.
+    #[derive(Clone, Copy)]
+    pub(super) struct Zmm(__m512d);
+
+    impl Vector for Zmm {
+        #[inline(always)]
+        fn zero() -> Zmm {
+            // SAFETY: AVX-512F is present (see the type's doc).
+            Zmm(unsafe { _mm512_setzero_pd() })
+        }
+
+        #[inline(always)]
+        fn load(x: &Lanes) -> Zmm {
+            // SAFETY: AVX-512F is present; `Lanes` is 64 bytes, aligned to 64.
+            Zmm(unsafe { _mm512_load_pd(x.0.as_ptr()) })
+        }
+
+        #[inline(always)]
+        fn splat(x: f64) -> Zmm {
+            // SAFETY: AVX-512F is present.
+            Zmm(unsafe { _mm512_set1_pd(x) })
+        }
+
+        #[inline(always)]
+        fn fma(self, a: Zmm, b: Zmm) -> Zmm {
+            // SAFETY: AVX-512F is present.
+            Zmm(unsafe { _mm512_fmadd_pd(a.0, b.0, self.0) })
+        }
+
+        #[inline(always)]
+        fn lanes(self) -> Lanes {
+            let mut out = Lanes::default();
+            // SAFETY: AVX-512F is present; `out` is 64 bytes, aligned to 64.
+            unsafe { _mm512_store_pd(out.0.as_mut_ptr(), self.0) };
+            out
+        }
+    }
+}
 
 /// `U = L^-T` for the information matrix `M = L L^T`, with `log det(M)`.
 pub struct Factor {
     u: DMatrix<f64>,
+    /// `U` in panels of two groups of [`LANES`] columns (zero-padded to
+    /// an even number of groups), each panel by rows down to the last row
+    /// with a nonzero in it: what [`product`] reads, in the order it reads
+    /// it (30 KB for 78 unknowns, within the first-level cache).
+    panels: Vec<[Lanes; 2]>,
+    /// Groups of columns (even).
+    stride: usize,
     log_det: f64,
 }
 
@@ -23,8 +144,27 @@ impl Factor {
         let l = m.clone().cholesky()?.unpack();
         let log_det = 2.0 * l.diagonal().iter().map(|d| d.ln()).sum::<f64>();
         let l_inv = l.solve_lower_triangular(&DMatrix::identity(n, n))?;
+        let u = l_inv.transpose();
+        let stride = n.div_ceil(2 * LANES) * 2;
+        let mut panels = Vec::new();
+        for g in (0..stride).step_by(2) {
+            for k in 0..panel_rows(n, g) {
+                panels.push(std::array::from_fn(|h| {
+                    Lanes(std::array::from_fn(|l| {
+                        let j = (g + h) * LANES + l;
+                        if j < n {
+                            u[(k, j)]
+                        } else {
+                            0.0
+                        }
+                    }))
+                }));
+            }
+        }
         Some(Factor {
-            u: l_inv.transpose(),
+            u,
+            panels,
+            stride,
             log_det,
         })
     }
@@ -35,12 +175,6 @@ impl Factor {
     }
 }
 
-/// Candidates gathered per matrix product.
-const CHUNK: usize = 16;
-
-/// Columns of `U` per block of the triangular product.
-const BLOCK: usize = 16;
-
 /// A candidate's change of `log det(M)`, with the trace it came from.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Score {
@@ -49,6 +183,9 @@ pub struct Score {
     /// `tr(B_c M^-1 B_c^T)`.
     pub trace: f64,
 }
+
+/// Candidates per chunk of work on the threads.
+const CHUNK: usize = 16;
 
 /// `log det(I + sign B_c M^-1 B_c^T)` for each candidate `c` of `which`, in
 /// that order (`sign` 1 to add, -1 to remove; `-inf` when the result is not
@@ -79,70 +216,209 @@ pub fn largest_share(cands: &CandidateSet, f: &Factor, c: usize) -> f64 {
     k.symmetric_eigenvalues().max()
 }
 
-/// [`scores`] of one chunk of candidates.
+/// [`scores`] of one chunk of candidates, by the fastest build the
+/// processor runs. Every build rounds alike (fused multiply-adds in all of
+/// them), so the scores do not depend on the processor.
 fn chunk_scores(cands: &CandidateSet, f: &Factor, which: &[usize], sign: f64) -> Vec<Score> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the processor supports AVX-512F (checked just above).
+            return unsafe { chunk_scores_avx512(cands, f, which, sign) };
+        }
+        if std::arch::is_x86_feature_detected!("fma") {
+            // SAFETY: the processor supports FMA (checked just above).
+            return unsafe { chunk_scores_fma(cands, f, which, sign) };
+        }
+    }
+    chunk_scores_body::<Lanes>(cands, f, which, sign)
+}
+
+/// [`chunk_scores`] compiled for AVX-512, on its registers.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,fma")]
+unsafe fn chunk_scores_avx512(
+    cands: &CandidateSet,
+    f: &Factor,
+    which: &[usize],
+    sign: f64,
+) -> Vec<Score> {
+    chunk_scores_body::<zmm::Zmm>(cands, f, which, sign)
+}
+
+/// [`chunk_scores`] compiled for FMA (AVX2 processors).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn chunk_scores_fma(
+    cands: &CandidateSet,
+    f: &Factor,
+    which: &[usize],
+    sign: f64,
+) -> Vec<Score> {
+    chunk_scores_body::<Lanes>(cands, f, which, sign)
+}
+
+/// [`chunk_scores`] without the dispatch, on vectors `V`.
+#[inline(always)]
+fn chunk_scores_body<V: Vector>(
+    cands: &CandidateSet,
+    f: &Factor,
+    which: &[usize],
+    sign: f64,
+) -> Vec<Score> {
     let (m, n) = (cands.rows(), cands.unknowns());
-    let rows = which.len() * m;
-    // The gathered blocks by rows (rows x n), and C = R U by columns.
-    let mut r = Vec::with_capacity(rows * n);
-    for &c in which {
-        r.extend_from_slice(cands.raw(c));
-    }
-    let mut c = vec![0.0; rows * n];
-    let u = f.u.as_slice();
-    for j0 in (0..n).step_by(BLOCK) {
-        let w = BLOCK.min(n - j0);
-        let j1 = j0 + w;
-        // C[:, j0..j1] = R[:, ..j1] U[..j1, j0..j1]: U is zero below.
-        let a = Strided::new(&r, n, 1);
-        let b = Strided::new(&u[j0 * n..], 1, n);
-        gemm(
-            (rows, j1, w),
-            1.0,
-            a,
-            b,
-            0.0,
-            (&mut c[j0 * rows..], 1, rows),
-        );
-    }
+    let zero = vec![0.0; n];
+    let mut c = vec![Lanes::default(); m.next_multiple_of(ROWS).next_multiple_of(4) * f.stride];
     let mut k = vec![0.0; m * m];
-    (0..which.len())
-        .map(|i| {
-            // K = sign C_i C_i^T, C_i the candidate's m rows of C.
-            let a = Strided::new(&c[i * m..], 1, rows);
-            let b = Strided::new(&c[i * m..], rows, 1);
-            gemm((m, n, m), sign, a, b, 0.0, (&mut k, 1, m));
-            let trace = sign * (0..m).map(|a| k[a * m + a]).sum::<f64>();
-            Score {
-                gain: log_det_unit_plus(&mut k, m),
-                trace,
+    // A loop, not a closure: closures do not take the caller's target
+    // features, and the kernels must be inlined into this body.
+    let mut out = Vec::with_capacity(which.len());
+    for (i, &cand) in which.iter().enumerate() {
+        if let Some(&next) = which.get(i + 1) {
+            prefetch(cands.raw(next));
+        }
+        product::<V>(cands.raw(cand), n, f, &zero, &mut c);
+        gram::<V>(&c, m, f.stride, sign, &mut k);
+        let mut trace = 0.0;
+        for a in 0..m {
+            trace += k[a * m + a];
+        }
+        out.push(Score {
+            trace: sign * trace,
+            gain: log_det_unit_plus(&mut k, m),
+        });
+    }
+    out
+}
+
+/// Ask for `values` in the cache ahead of their use: the next candidate's
+/// block while this one is scored (the blocks come from memory, in the
+/// order of the bounds).
+#[inline(always)]
+fn prefetch(values: &[f64]) {
+    #[cfg(target_arch = "x86_64")]
+    for line in values.chunks(LANES) {
+        // SAFETY: SSE is part of x86_64; a prefetch reads nothing.
+        unsafe {
+            std::arch::x86_64::_mm_prefetch(line.as_ptr().cast(), std::arch::x86_64::_MM_HINT_T0)
+        };
+    }
+}
+
+/// Rows of `B` per block of [`product`]: the built-in methods' blocks have
+/// 6, 12 or 18 rows.
+const ROWS: usize = 6;
+
+/// `C = B U` for a block `B` by rows (`n` columns), into `c` by rows of
+/// `f.stride` groups: [`ROWS`] rows of `B` and two groups of columns at a
+/// time, in twelve accumulators. Group pair `g, g + 1` needs only the rows
+/// `k < 8 (g + 2)` of `U`: the rest of its columns is `U`'s zero triangle.
+/// Rows past the block's end read `zero`.
+#[inline(always)]
+fn product<V: Vector>(b: &[f64], n: usize, f: &Factor, zero: &[f64], c: &mut [Lanes]) {
+    let m = b.len() / n;
+    let stride = f.stride;
+    for q in (0..m).step_by(ROWS) {
+        let mut r = [zero; ROWS];
+        for (i, ri) in r.iter_mut().enumerate() {
+            if q + i < m {
+                *ri = &b[(q + i) * n..(q + i + 1) * n];
             }
-        })
-        .collect()
+        }
+        let mut panel = f.panels.as_slice();
+        for g in (0..stride).step_by(2) {
+            let (this, rest) = panel.split_at(panel_rows(n, g));
+            panel = rest;
+            let mut acc = [V::zero(); 2 * ROWS];
+            for (k, [u0, u1]) in this.iter().enumerate() {
+                let (u0, u1) = (V::load(u0), V::load(u1));
+                for (i, ri) in r.iter().enumerate() {
+                    let x = V::splat(ri[k]);
+                    acc[2 * i] = acc[2 * i].fma(x, u0);
+                    acc[2 * i + 1] = acc[2 * i + 1].fma(x, u1);
+                }
+            }
+            for i in 0..ROWS {
+                c[(q + i) * stride + g] = acc[2 * i].lanes();
+                c[(q + i) * stride + g + 1] = acc[2 * i + 1].lanes();
+            }
+        }
+    }
+}
+
+/// Rows of `U` with a nonzero in the panel of groups `g, g + 1`: `U` is
+/// upper triangular, so those below `8 (g + 2)`.
+fn panel_rows(n: usize, g: usize) -> usize {
+    n.min(LANES * (g + 2))
+}
+
+/// The upper triangle (and diagonal) of `K = sign C C^T` by rows, for the
+/// first `m` rows of `c` (`stride` groups each; `c` holds whole fours of
+/// rows, zero past `m`): blocks of two rows by four, in eight accumulators
+/// summed lane-wise, then across their lanes.
+#[inline(always)]
+fn gram<V: Vector>(c: &[Lanes], m: usize, stride: usize, sign: f64, k: &mut [f64]) {
+    let row = |i: usize| &c[i * stride..(i + 1) * stride];
+    for a0 in (0..m).step_by(2) {
+        let ra = [row(a0), row(a0 + 1)];
+        for b0 in (a0 - a0 % 4..m).step_by(4) {
+            let rb = [row(b0), row(b0 + 1), row(b0 + 2), row(b0 + 3)];
+            let mut acc = [V::zero(); 8];
+            for g in 0..stride {
+                let a = [V::load(&ra[0][g]), V::load(&ra[1][g])];
+                let b = [
+                    V::load(&rb[0][g]),
+                    V::load(&rb[1][g]),
+                    V::load(&rb[2][g]),
+                    V::load(&rb[3][g]),
+                ];
+                for (i, ai) in a.iter().enumerate() {
+                    for (j, bj) in b.iter().enumerate() {
+                        acc[4 * i + j] = acc[4 * i + j].fma(*ai, *bj);
+                    }
+                }
+            }
+            let sums = acc.map(|s| sign * s.lanes().sum());
+            for (ij, &v) in sums.iter().enumerate() {
+                let (a, b) = (a0 + ij / 4, b0 + ij % 4);
+                if a < m && b < m && b >= a {
+                    k[a * m + b] = v;
+                }
+            }
+        }
+    }
 }
 
 /// `log det(I + K)` for a symmetric `m x m` matrix `K`, factorised in place
 /// (`I + K = U^T U`, `U` written over the upper triangle by rows; only
 /// that triangle is read); `-inf` when `I + K` is not positive definite.
+/// Right-looking: each row of `U`, once known, updates the rows below it
+/// along their length, which vectorises; every entry takes the same
+/// operations in the same order as the dot-product form.
+#[inline(always)]
 pub fn log_det_unit_plus(k: &mut [f64], m: usize) -> f64 {
+    for a in 0..m {
+        k[a * m + a] += 1.0;
+    }
     let mut sum = 0.0;
     for a in 0..m {
-        let mut d = 1.0 + k[a * m + a];
-        for p in 0..a {
-            d -= k[p * m + a] * k[p * m + a];
-        }
+        let (head, below) = k.split_at_mut((a + 1) * m);
+        let row = &mut head[a * m..];
+        let d = row[a];
         if !(d > 0.0) {
             return f64::NEG_INFINITY;
         }
         let u = d.sqrt();
         sum += u.ln();
-        k[a * m + a] = u;
-        for b in a + 1..m {
-            let mut s = k[a * m + b];
-            for p in 0..a {
-                s -= k[p * m + a] * k[p * m + b];
+        row[a] = u;
+        for x in &mut row[a + 1..] {
+            *x /= u;
+        }
+        for (b, lower) in (a + 1..m).zip(below.chunks_exact_mut(m)) {
+            let x = row[b];
+            for (y, r) in lower[b..].iter_mut().zip(&row[b..]) {
+                *y -= x * r;
             }
-            k[a * m + b] = s / u;
         }
     }
     2.0 * sum
@@ -164,11 +440,63 @@ mod tests {
         assert_eq!(log_det_unit_plus(&mut bad, 3), f64::NEG_INFINITY);
     }
 
-    /// Scores against nalgebra's dense products, adding outside candidates
-    /// and removing design members.
+    /// The dot-product (left-looking) form the right-looking one replaced.
+    fn left_looking(k: &mut [f64], m: usize) -> f64 {
+        let mut sum = 0.0;
+        for a in 0..m {
+            let mut d = 1.0 + k[a * m + a];
+            for p in 0..a {
+                d -= k[p * m + a] * k[p * m + a];
+            }
+            if !(d > 0.0) {
+                return f64::NEG_INFINITY;
+            }
+            let u = d.sqrt();
+            sum += u.ln();
+            k[a * m + a] = u;
+            for b in a + 1..m {
+                let mut s = k[a * m + b];
+                for p in 0..a {
+                    s -= k[p * m + a] * k[p * m + b];
+                }
+                k[a * m + b] = s / u;
+            }
+        }
+        2.0 * sum
+    }
+
+    /// Same operations in the same order: the same bits, on 18 x 18
+    /// matrices of both signs of the update (the third is not positive
+    /// definite: both give `-inf`, and the factors are then not compared).
     #[test]
-    fn scores_equal_dense_products() {
-        let (k, m, n) = (30, 13, 37);
+    fn right_looking_equals_left_looking_to_the_bit() {
+        for (seed, scale, finite) in [(1, 1.0, true), (2, -0.5, true), (3, -2.0, false)] {
+            let a = DMatrix::from_fn(18, 30, |i, j| ((i * 31 + j * 7 + seed) as f64 * 0.61).sin());
+            let aat = &a * a.transpose();
+            // Negative scales relative to the largest eigenvalue.
+            let sign = if scale > 0.0 {
+                scale
+            } else {
+                scale / aat.symmetric_eigenvalues().max()
+            };
+            let k = (aat * sign).as_slice().to_vec();
+            let (mut x, mut y) = (k.clone(), k);
+            let got = log_det_unit_plus(&mut x, 18);
+            assert_eq!(got.to_bits(), left_looking(&mut y, 18).to_bits());
+            assert_eq!(got.is_finite(), finite, "{got}");
+            if !finite {
+                continue;
+            }
+            for a in 0..18 {
+                for b in a..18 {
+                    assert_eq!(x[a * 18 + b].to_bits(), y[a * 18 + b].to_bits());
+                }
+            }
+        }
+    }
+
+    /// `k` candidate blocks of `m x n` with values in `[-0.5, 0.5)`.
+    fn random_set(k: usize, m: usize, n: usize) -> CandidateSet {
         let mut x = 0.123_f64;
         let data: Vec<f64> = (0..k * m * n)
             .map(|_| {
@@ -176,7 +504,45 @@ mod tests {
                 x - 0.5
             })
             .collect();
-        let cands = CandidateSet::from_blocks(data, m, n);
+        CandidateSet::from_blocks(data, m, n)
+    }
+
+    /// The AVX-512 registers and the plain lanes give the same scores to
+    /// the bit (both fused), for blocks of 18 rows (three of the product's
+    /// blocks) and of 13 (a partial one), over 78 and 37 unknowns.
+    #[test]
+    fn the_register_build_equals_the_plain_build_to_the_bit() {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if !std::arch::is_x86_feature_detected!("avx512f") {
+                eprintln!("no AVX-512F here: only the plain build runs");
+                return;
+            }
+            for (m, n) in [(18, 78), (13, 37)] {
+                let cands = random_set(40, m, n);
+                let info = cands.information(&(0..12).collect::<Vec<_>>());
+                let f = Factor::new(&info).unwrap();
+                let which: Vec<usize> = (12..40).collect();
+                for sign in [1.0, -1.0] {
+                    // SAFETY: AVX-512F is present (checked above).
+                    let fast = unsafe { chunk_scores_avx512(&cands, &f, &which, sign) };
+                    let plain = chunk_scores_body::<Lanes>(&cands, &f, &which, sign);
+                    for (a, b) in fast.iter().zip(&plain) {
+                        assert_eq!(a.gain.to_bits(), b.gain.to_bits());
+                        assert_eq!(a.trace.to_bits(), b.trace.to_bits());
+                    }
+                    assert!(fast.iter().all(|s| s.trace.is_finite()));
+                }
+            }
+        }
+    }
+
+    /// Scores against nalgebra's dense products, adding outside candidates
+    /// and removing design members.
+    #[test]
+    fn scores_equal_dense_products() {
+        let (m, n) = (13, 37);
+        let cands = random_set(30, m, n);
         let info = cands.information(&(0..8).collect::<Vec<_>>());
         let f = Factor::new(&info).unwrap();
         let g = info.clone().cholesky().unwrap().inverse();
