@@ -134,10 +134,11 @@ pub(super) fn split(line: &[u8], delim: u8, out: &mut Vec<(usize, usize)>) {
     out.clear();
     let mut start = 0;
     let mut quoted = false;
-    for (i, &b) in line.iter().enumerate() {
-        if b == b'"' {
+    // Only quotes and delimiters matter: found by the vector search.
+    for i in memchr::memchr2_iter(b'"', delim, line) {
+        if line[i] == b'"' {
             quoted = !quoted;
-        } else if b == delim && !quoted {
+        } else if !quoted {
             out.push(trim(line, start, i));
             start = i + 1;
         }
