@@ -601,18 +601,27 @@ pub fn batch(
         return Ok(out);
     }
     let home = Prepared::new(kin, &kin.home).map_err(at(0))?;
-    let chunks = crate::parallel::chunks(legs.len(), FK_CHUNK);
-    let parts = crate::parallel::run_chunks(&chunks, |range| {
-        range
-            .map(|row| match starts {
-                Starts::PerRow(p) => newton(kin, &legs[row], &p[row], opts).map_err(at(row)),
+    // Solved in place: every slot is written, or the batch fails.
+    let unsolved = FkSolution {
+        pose: kin.home,
+        iterations: 0,
+        residual: f64::NAN,
+        mode_changed: false,
+    };
+    let mut out = vec![unsolved; legs.len()];
+    crate::parallel::fill_chunks(&mut out, FK_CHUNK, |i, chunk| {
+        for (j, slot) in chunk.iter_mut().enumerate() {
+            let row = i * FK_CHUNK + j;
+            *slot = match starts {
+                Starts::PerRow(p) => newton(kin, &legs[row], &p[row], opts).map_err(at(row))?,
                 _ => newton_from(kin, &legs[row], &home, opts)
                     .map(|(s, _)| s)
-                    .map_err(at(row)),
-            })
-            .collect::<Result<Vec<_>, _>>()
+                    .map_err(at(row))?,
+            };
+        }
+        Ok(())
     })?;
-    Ok(parts.into_iter().flatten().collect())
+    Ok(out)
 }
 
 #[cfg(test)]
