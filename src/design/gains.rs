@@ -4,7 +4,7 @@
 //! `C = B U`: one product per candidate that skips `U`'s zero triangle
 //! (about 40 % of the dense product's work), then `C C^T` and a small
 //! Cholesky factorisation per candidate. The products are a kernel of
-//! their own ([`product`], [`gram`]): blocked four rows by two groups of
+//! their own ([`product`], [`gram`]): blocked six rows by two groups of
 //! eight columns, read straight from the candidate set, and compiled for
 //! AVX-512 where the processor has it. The general matrix-product kernels
 //! spent half their time packing and gathering at these sizes.
