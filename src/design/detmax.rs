@@ -9,7 +9,7 @@ use nalgebra::DMatrix;
 
 /// Column-scaled Jacobian blocks of every candidate pose: `m` rows per
 /// candidate over `n` unknowns, each block by rows and contiguous (the
-/// gains gather candidates by copying whole blocks).
+/// gains read each block in place, row by row).
 #[derive(Clone, Debug)]
 pub struct CandidateSet {
     data: Vec<f64>,

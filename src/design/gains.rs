@@ -15,8 +15,9 @@ use nalgebra::DMatrix;
 /// Columns per group: the lanes of an AVX-512 register.
 const LANES: usize = 8;
 
-/// One group of columns, aligned to a cache line so that no load of it is
-/// split across two (split loads made the kernel about twice as slow).
+/// One group of columns, aligned to a cache line: the AVX-512 build loads
+/// and stores it whole with the aligned instructions, and no load is split
+/// across two lines.
 #[derive(Clone, Copy, Default)]
 #[repr(C, align(64))]
 struct Lanes([f64; LANES]);
