@@ -157,6 +157,9 @@ struct BlockMap {
     /// The first column when the columns are consecutive, so that rows
     /// over them are added as slices.
     contiguous: Option<usize>,
+    /// The columns as runs of consecutive ones: `(first unknown, first
+    /// column, length)`, in order.
+    runs: Vec<(usize, usize, usize)>,
 }
 
 impl BlockMap {
@@ -165,6 +168,13 @@ impl BlockMap {
             [first, ..] if self.cols.windows(2).all(|w| w[1] == w[0] + 1) => Some(*first),
             _ => None,
         };
+        self.runs.clear();
+        for (a, &c) in self.cols.iter().enumerate() {
+            match self.runs.last_mut() {
+                Some((_, c0, len)) if *c0 + *len == c => *len += 1,
+                _ => self.runs.push((a, c, 1)),
+            }
+        }
         self.gather = self
             .comps
             .iter()
@@ -660,4 +670,6 @@ fn run_chunks<T: Send>(
 
 mod accumulate;
 mod gram;
+mod latent_products;
+mod syrk;
 use accumulate::Accumulator;

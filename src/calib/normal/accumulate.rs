@@ -13,6 +13,7 @@
 //! * an experiment's lock values (`J_c`) are eliminated at its end.
 
 use super::gram::{mirror_upper, Batch};
+use super::latent_products::latent_products;
 use super::{Latent, NormalEquations, Problem, Units, BATCH_ROWS};
 use crate::calib::blocks::{ConfigWork, Eval, MAX_BLOCKS, MAX_LATENT};
 use crate::calib::forms::{EvalError, EvalFailure};
@@ -348,86 +349,5 @@ impl<'p, 'a> Accumulator<'p, 'a> {
             self.lock_diag[c] += gt.column(c).norm_squared();
         }
         Ok(())
-    }
-}
-
-/// The rows `sqrt(w) V^T J` of one piece added to the subtracted batch
-/// `neg` (from row `neg_base`): `rows` holds the group's batch rows (already
-/// scaled by `sqrt(w)`, row stride `at.1`), the piece from column `at.0`,
-/// over the columns of `map` (consecutive when it says so). Each element
-/// sums the group's rows in row order.
-///
-/// Compiled for AVX2 where the processor has it (the same sums, wider
-/// registers), plainly otherwise. The three functions repeat one argument
-/// list on purpose: gathered into a struct with one dispatch method, the
-/// M-III pass was 7 % slower (59.0 against 55.2 ms per 10,000
-/// configurations, fastest of 20, three runs each).
-#[allow(clippy::too_many_arguments)]
-fn latent_products(
-    neg: &mut Batch,
-    neg_base: usize,
-    v: &[f64],
-    q: usize,
-    grp: &crate::calib::blocks::RowGroup,
-    rows: &[f64],
-    at: (usize, usize),
-    map: &super::BlockMap,
-) {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the processor supports AVX2 (checked just above).
-        unsafe { latent_products_avx2(neg, neg_base, v, q, grp, rows, at, map) };
-        return;
-    }
-    latent_products_body(neg, neg_base, v, q, grp, rows, at, map);
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn latent_products_avx2(
-    neg: &mut Batch,
-    neg_base: usize,
-    v: &[f64],
-    q: usize,
-    grp: &crate::calib::blocks::RowGroup,
-    rows: &[f64],
-    at: (usize, usize),
-    map: &super::BlockMap,
-) {
-    latent_products_body(neg, neg_base, v, q, grp, rows, at, map);
-}
-
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn latent_products_body(
-    neg: &mut Batch,
-    neg_base: usize,
-    v: &[f64],
-    q: usize,
-    grp: &crate::calib::blocks::RowGroup,
-    rows: &[f64],
-    at: (usize, usize),
-    map: &super::BlockMap,
-) {
-    let ((col0, stride), width) = (at, map.cols.len());
-    for z in 0..q {
-        let dst = neg.row_mut(neg_base + z);
-        for row in 0..grp.rows {
-            let f = v[(grp.start + row) * q + z];
-            let vals = &rows[row * stride + col0..row * stride + col0 + width];
-            match map.contiguous {
-                Some(c0) => {
-                    for (d, x) in dst[c0..c0 + width].iter_mut().zip(vals) {
-                        *d += f * x;
-                    }
-                }
-                None => {
-                    for (&c, x) in map.cols.iter().zip(vals) {
-                        dst[c] += f * x;
-                    }
-                }
-            }
-        }
     }
 }

@@ -1,12 +1,9 @@
-//! `H += s B^T B` for a batch of rows stored contiguously (row-major), by
-//! the `matrixmultiply` kernels with explicit strides: rows are written
-//! where they are computed, and one product adds a whole batch.
+//! `H += s B^T B` for a batch of rows stored contiguously (row-major):
+//! rows are written where they are computed, and one symmetric update
+//! ([`super::syrk`]) adds a whole batch.
 
-use crate::matmul::{gemm, Strided};
+use super::syrk::syrk_upper;
 use nalgebra::DMatrix;
-
-/// Column block of [`Batch::flush_upper`].
-pub(super) const SYMMETRIC_BLOCK: usize = 24;
 
 /// Copy the upper triangle of the square `h` onto its lower triangle.
 pub(super) fn mirror_upper(h: &mut DMatrix<f64>) {
@@ -19,8 +16,8 @@ pub(super) fn mirror_upper(h: &mut DMatrix<f64>) {
 }
 
 /// Widths up to which [`Batch`] adds its product by [`upper_gram`]
-/// rather than by `matrixmultiply`, whose packing of both operands costs
-/// as much as its kernel when the batch is this narrow.
+/// rather than by [`syrk_upper`], whose tiles of six columns by 32 rows
+/// are mostly empty when the batch is this narrow.
 pub(super) const NARROW: usize = 16;
 
 /// `h[a + b w] += sign sum_l rows[l][a] rows[l][b]` for `a <= b` (the upper
@@ -123,12 +120,8 @@ impl Batch {
     /// `h += sign B^T B` and, when given, `g += B^T r`; then empty.
     pub fn flush(&mut self, h: &mut DMatrix<f64>, g: Option<&mut [f64]>, sign: f64) {
         let Some((k, w)) = self.extent(h) else { return };
-        if w <= NARROW {
-            upper_gram(&self.rows, k, w, h.as_mut_slice(), sign);
-            mirror_upper(h);
-        } else {
-            self.gemm(h, 0, w, 0, w, sign);
-        }
+        self.add_upper(h, k, w, sign);
+        mirror_upper(h);
         if let Some(g) = g {
             for l in 0..k {
                 let (row, r) = (&self.rows[l * w..(l + 1) * w], self.r[l]);
@@ -140,40 +133,25 @@ impl Batch {
         self.clear();
     }
 
-    /// `h += sign B^T B` on the blocks on and above the diagonal only (in
-    /// column blocks of [`SYMMETRIC_BLOCK`]; a narrow batch by
-    /// [`upper_gram`]), for a batch whose product is symmetric: about half
-    /// the work of [`Self::flush`]. The blocks below the diagonal are left
-    /// as they were; the caller copies the upper triangle down when it is
-    /// done ([`mirror_upper`]).
+    /// `h += sign B^T B` on and above the diagonal only, for a batch whose
+    /// product is symmetric: about half the work of a full product. The
+    /// entries below the diagonal are left as they were; the caller copies
+    /// the upper triangle down when it is done ([`mirror_upper`]).
     pub fn flush_upper(&mut self, h: &mut DMatrix<f64>, sign: f64) {
         let Some((k, w)) = self.extent(h) else { return };
-        if w <= NARROW {
-            upper_gram(&self.rows, k, w, h.as_mut_slice(), sign);
-            self.clear();
-            return;
-        }
-        for i0 in (0..w).step_by(SYMMETRIC_BLOCK) {
-            let ni = SYMMETRIC_BLOCK.min(w - i0);
-            for j0 in (i0..w).step_by(SYMMETRIC_BLOCK) {
-                let nj = SYMMETRIC_BLOCK.min(w - j0);
-                self.gemm(h, i0, ni, j0, nj, sign);
-            }
-        }
+        self.add_upper(h, k, w, sign);
         self.clear();
     }
 
-    /// `h[i0.., j0..] += sign B[:, i0..]^T B[:, j0..]` over `ni x nj`, by
-    /// the `matrixmultiply` kernels with explicit strides.
-    fn gemm(&self, h: &mut DMatrix<f64>, i0: usize, ni: usize, j0: usize, nj: usize, sign: f64) {
-        let (k, w) = (self.used, self.width);
-        assert!(i0 + ni <= w && j0 + nj <= w && h.nrows() == w);
-        let rows = &self.rows[..k * w];
-        // A = B^T over columns i0.., B over columns j0.., C = h from (i0, j0).
-        let a = Strided::new(&rows[i0..], 1, w);
-        let b = Strided::new(&rows[j0..], w, 1);
-        let c = &mut h.as_mut_slice()[i0 + j0 * w..];
-        gemm((ni, k, nj), sign, a, b, 1.0, (c, 1, w));
+    /// `h += sign B^T B` on and above the diagonal: a narrow batch by
+    /// [`upper_gram`], a wider one by [`syrk_upper`] (`sign` 1 or -1).
+    fn add_upper(&self, h: &mut DMatrix<f64>, k: usize, w: usize, sign: f64) {
+        if w <= NARROW {
+            upper_gram(&self.rows, k, w, h.as_mut_slice(), sign);
+        } else {
+            assert!(sign.abs() == 1.0, "a batch is added or subtracted");
+            syrk_upper(&self.rows, k, w, h.as_mut_slice(), sign < 0.0);
+        }
     }
 
     /// The batch's `(rows, width)`, checked against the `w x w` matrix `h`,
@@ -258,7 +236,7 @@ mod tests {
     /// for a width that spans several column blocks with a short last one.
     #[test]
     fn upper_product_mirrored_equals_the_full_product() {
-        let (w, k) = (2 * SYMMETRIC_BLOCK + 5, 7);
+        let (w, k) = (2 * 24 + 5, 7);
         let mut b = Batch::new(w, k);
         b.push_zeroed(k);
         for (i, v) in b.rows.iter_mut().enumerate() {
