@@ -40,7 +40,6 @@ pub mod export;
 pub mod generate;
 pub mod io;
 pub mod kinematics;
-pub mod matmul;
 pub mod method;
 pub mod parallel;
 pub mod params;

@@ -160,7 +160,7 @@ impl ConfigWork {
         self.jz.clear();
         self.locks.clear();
         self.latent = latent;
-        self.prior = [0.0; MAX_LATENT * MAX_LATENT];
+        self.prior.fill(0.0);
     }
 
     /// Number of residuals.
@@ -242,7 +242,8 @@ impl ConfigWork {
             _ => mix_rows_any(n, w, v, stride, cols),
         };
         assert!(n <= 9, "whitening groups have at most 9 rows");
-        if (0..n * n).all(|x| x / n == x % n || w[x] == 0.0) {
+        let diagonal = (0..n).all(|a| (0..n).all(|b| a == b || w[a * n + b] == 0.0));
+        if diagonal {
             let diag: [f64; 9] = std::array::from_fn(|a| if a < n { w[a * n + a] } else { 0.0 });
             return self.scale_group(g, &diag[..n]);
         }

@@ -2,7 +2,9 @@
 //! the stack, written out. Every configuration with a latent (its platform
 //! pose, or the device's noise) factors one per pass, and a weighted M-II
 //! pose fit one per Gauss-Newton step; nalgebra's generic factorisation
-//! costs several times more at this size.
+//! costs several times more at this size. The reciprocals of the pivots
+//! are kept, so that the solves, run once per residual row, multiply
+//! instead of dividing.
 
 use nalgebra::{Matrix6, Vector6};
 
@@ -10,6 +12,8 @@ use nalgebra::{Matrix6, Vector6};
 #[derive(Clone, Copy, Debug)]
 pub struct Chol6 {
     l: [[f64; 6]; 6],
+    /// `1 / L[i][i]`.
+    inv: [f64; 6],
 }
 
 impl Chol6 {
@@ -17,6 +21,7 @@ impl Chol6 {
     /// is positive.
     pub fn new(a: &Matrix6<f64>) -> Option<Chol6> {
         let mut l = [[0.0; 6]; 6];
+        let mut inv = [0.0; 6];
         for j in 0..6 {
             let mut d = a[(j, j)];
             for k in 0..j {
@@ -27,15 +32,16 @@ impl Chol6 {
             }
             let ljj = d.sqrt();
             l[j][j] = ljj;
+            inv[j] = 1.0 / ljj;
             for i in j + 1..6 {
                 let mut s = a[(i, j)];
                 for k in 0..j {
                     s -= l[i][k] * l[j][k];
                 }
-                l[i][j] = s / ljj;
+                l[i][j] = s * inv[j];
             }
         }
-        Some(Chol6 { l })
+        Some(Chol6 { l, inv })
     }
 
     /// The smallest diagonal element of `L`.
@@ -51,7 +57,7 @@ impl Chol6 {
             for k in 0..i {
                 s -= self.l[i][k] * x[k];
             }
-            x[i] = s / self.l[i][i];
+            x[i] = s * self.inv[i];
         }
         x
     }
@@ -64,7 +70,7 @@ impl Chol6 {
             for k in i + 1..6 {
                 s -= self.l[k][i] * x[k];
             }
-            x[i] = s / self.l[i][i];
+            x[i] = s * self.inv[i];
         }
         x
     }

@@ -48,6 +48,18 @@ pub struct JointDerivatives {
     pub dd: Vector3<f64>,
 }
 
+/// The intermediate values of `q_i3` (see [`LegModel::q3_derivatives`]).
+struct Q3Parts {
+    s: f64,
+    /// `s cos(gamma)`.
+    sc: f64,
+    /// `r - d`.
+    c: f64,
+    q3: f64,
+    inv_q3: f64,
+    inv_r: f64,
+}
+
 /// The constant part of one leg's chain, precomputed from its parameters.
 #[derive(Clone, Debug)]
 pub struct LegModel {
@@ -231,36 +243,53 @@ impl LegModel {
         &self,
         v: &Vector3<f64>,
     ) -> Result<(f64, Vector3<f64>), LegInverseError> {
+        let p = self.q3_parts(v)?;
+        Ok((p.q3, self.q3_gradient(v, &p)))
+    }
+
+    /// The values `q_i3` and its derivatives are built from.
+    #[inline(always)]
+    fn q3_parts(&self, v: &Vector3<f64>) -> Result<Q3Parts, LegInverseError> {
         let (s, sc, r) = self.solve_s_r(v)?;
         let c = r - self.d;
         let q3 = (s * s + c * c).sqrt(); // no overflow risk at robot scales
-        let inv_q3 = 1.0 / q3;
-        let inv_r = 1.0 / r;
-        let dr_ds = -sc * self.cos_g * inv_r;
-        let k = c * inv_r * inv_q3;
-        let g = Vector3::new(
-            (s + c * dr_ds) * inv_q3 * self.inv_sin_g,
+        Ok(Q3Parts {
+            s,
+            sc,
+            c,
+            q3,
+            inv_q3: 1.0 / q3,
+            inv_r: 1.0 / r,
+        })
+    }
+
+    /// The gradient of `q_i3` with respect to `v`.
+    #[inline(always)]
+    fn q3_gradient(&self, v: &Vector3<f64>, p: &Q3Parts) -> Vector3<f64> {
+        let dr_ds = -p.sc * self.cos_g * p.inv_r;
+        let k = p.c * p.inv_r * p.inv_q3;
+        Vector3::new(
+            (p.s + p.c * dr_ds) * p.inv_q3 * self.inv_sin_g,
             k * v[1],
             k * v[2],
-        );
-        Ok((q3, g))
+        )
     }
 
     /// `q_i3` with its gradient with respect to `v` (leg frame) and its
-    /// derivatives with respect to `d` and `beta` at fixed `v`.
+    /// derivatives with respect to `d` and `beta` at fixed `v`, from one
+    /// solve (one square root of each kind, two divisions).
     pub fn q3_derivatives(
         &self,
         v: &Vector3<f64>,
     ) -> Result<(f64, Vector3<f64>, f64, f64), LegInverseError> {
-        let (q3, grad) = self.q3_with_gradient(v)?;
-        let (sg, cg) = (self.sin_g, self.cos_g);
-        let s = v[0] / sg;
-        let r = (v[1] * v[1] + v[2] * v[2] - (s * cg).powi(2)).sqrt();
-        let c = r - self.d;
-        let ds = -v[0] * cg / (sg * sg);
+        let p = self.q3_parts(v)?;
+        let grad = self.q3_gradient(v, &p);
+        let (sg, cg, s) = (self.sin_g, self.cos_g, p.s);
+        let ds = -v[0] * cg * self.inv_sin_g * self.inv_sin_g;
         let dsc2 = 2.0 * s * ds * cg * cg - 2.0 * s * s * cg * sg;
-        let dr = -dsc2 / (2.0 * r);
-        Ok((q3, grad, -c / q3, (s * ds + c * dr) / q3))
+        let dr = -0.5 * dsc2 * p.inv_r;
+        let dd = -p.c * p.inv_q3;
+        Ok((p.q3, grad, dd, (s * ds + p.c * dr) * p.inv_q3))
     }
 
     /// The homogeneous chain `H_i = Rx(q1) Rz(pi/2+beta) Tz(d) Rx(q2) Tz(q3)

@@ -119,9 +119,14 @@ impl General<'_> {
             Some(p) => p,
             None => st.poses[pos],
         };
+        let locks = if st.locks.is_empty() {
+            Vec::new()
+        } else {
+            st.locks.clone()
+        };
         Ok(Fitted {
             pose,
-            locks: st.locks.clone(),
+            locks,
             rows_ready,
         })
     }
