@@ -310,14 +310,21 @@ impl ConfigWork {
 /// bits.
 fn mix_rows<const N: usize>(w: &[f64], v: &mut [f64], stride: usize, cols: usize) {
     let w: [[f64; N]; N] = std::array::from_fn(|a| std::array::from_fn(|b| w[a * N + b]));
+    // The rows as slices of `cols` values, so that the loop indexes no
+    // strides and checks no bounds.
+    let mut chunks = v.chunks_mut(stride);
+    let mut rows: [&mut [f64]; N] = std::array::from_fn(|_| {
+        let row = chunks.next().expect("a row per weight row");
+        row.split_at_mut(cols).0
+    });
     for c in 0..cols {
-        let x: [f64; N] = std::array::from_fn(|b| v[b * stride + c]);
-        for a in 0..N {
+        let x: [f64; N] = std::array::from_fn(|b| rows[b][c]);
+        for (a, row) in rows.iter_mut().enumerate() {
             let mut acc = 0.0;
             for b in 0..N {
                 acc += w[a][b] * x[b];
             }
-            v[a * stride + c] = acc;
+            row[c] = acc;
         }
     }
 }

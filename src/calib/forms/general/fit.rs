@@ -32,16 +32,20 @@ fn negligible(d: &Vector6<f64>, x: &Pose) -> bool {
     dp <= 1e-13 * (1.0 + x.p.norm()) && dw <= 1e-14
 }
 
-/// `U^T U` and `U^T r` of a configuration's rows.
+/// `U^T U` (its lower triangle, all that [`damped`] reads; the rest zero)
+/// and `U^T r` of a configuration's rows.
 fn normal6(work: &ConfigWork) -> (Matrix6<f64>, Vector6<f64>) {
-    let mut h = Matrix6::zeros();
-    let mut g = Vector6::zeros();
-    for row in 0..work.m() {
-        let u = Vector6::from_column_slice(&work.jz[row * 6..(row + 1) * 6]);
-        h += u * u.transpose();
-        g += u * work.r[row];
+    let mut h = [[0.0; 6]; 6];
+    let mut g = [0.0; 6];
+    for (u, r) in work.jz.chunks_exact(6).zip(&work.r) {
+        for i in 0..6 {
+            for j in 0..=i {
+                h[j][i] += u[i] * u[j];
+            }
+            g[i] += u[i] * r;
+        }
     }
-    (h, g)
+    (Matrix6::from(h), Vector6::from(g))
 }
 
 /// A pose fit stops when the undamped Gauss-Newton step `d` is predicted
@@ -354,6 +358,7 @@ impl General<'_> {
         for (pos, &k) in configs.iter().enumerate() {
             self.rows(model, k, &st.poses[pos], &st.locks, work, Eval::Residuals)?;
             let (mut h, g) = normal6(work);
+            h.fill_upper_triangle_with_lower_triangle();
             for i in 0..6 {
                 h[(i, i)] *= 1.0 + mu;
             }

@@ -165,16 +165,18 @@ impl General<'_> {
         let g = work.group(1, &[ParamBlock::Leg(i)], mode.jacobian());
         let row = work.groups[g].start;
         let reading = self.legs[k][i];
-        work.set_residual(row, s.q[2] - model.legs[i].q3_from_reading(reading));
+        let w = 1.0 / self.sigma_leg[i];
+        let raw = s.q[2] - model.legs[i].q3_from_reading(reading);
+        work.set_whitened(row, raw, raw * w);
         work.jz_row_mut(row)
-            .copy_from_slice(&joint_latent(model, i, s, 2));
+            .copy_from_slice(&scaled(joint_latent(model, i, s, 2), w));
         if mode.jacobian() {
             let piece = work.piece_mut(g, 0);
             joint_row(model, i, s, 2, pose, piece);
             piece[leg_offset::L] = -1.0;
             piece[leg_offset::GAIN] = -reading;
+            piece.iter_mut().for_each(|v| *v *= w);
         }
-        work.whiten_group(g, &[1.0 / self.sigma_leg[i]]);
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -192,15 +194,17 @@ impl General<'_> {
         let g = work.group(1, &[ParamBlock::Leg(i)], mode.jacobian());
         let row = work.groups[g].start;
         let reading = self.phi[k][i][j] + model.legs[i].theta[j];
-        work.set_residual(row, s.q[j] - reading);
+        let w = 1.0 / self.sigma_encoder;
+        let raw = s.q[j] - reading;
+        work.set_whitened(row, raw, raw * w);
         work.jz_row_mut(row)
-            .copy_from_slice(&joint_latent(model, i, s, j));
+            .copy_from_slice(&scaled(joint_latent(model, i, s, j), w));
         if mode.jacobian() {
             let piece = work.piece_mut(g, 0);
             joint_row(model, i, s, j, pose, piece);
             piece[leg_offset::THETA1 + j] = -1.0;
+            piece.iter_mut().for_each(|v| *v *= w);
         }
-        work.whiten_group(g, &[1.0 / self.sigma_encoder]);
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -218,19 +222,22 @@ impl General<'_> {
     ) {
         let g = work.group(1, &[ParamBlock::Leg(i)], mode.jacobian());
         let row = work.groups[g].start;
-        work.set_residual(row, s.q[j] - locks[slot]);
-        work.jz_row_mut(row)
-            .copy_from_slice(&joint_latent(model, i, s, j));
-        work.locks.push((row, slot, -1.0));
-        if mode.jacobian() {
-            joint_row(model, i, s, j, pose, work.piece_mut(g, 0));
-        }
         let sigma = if j == 2 {
             self.sigma_leg[i]
         } else {
             self.sigma_encoder
         };
-        work.whiten_group(g, &[1.0 / sigma]);
+        let w = 1.0 / sigma;
+        let raw = s.q[j] - locks[slot];
+        work.set_whitened(row, raw, raw * w);
+        work.jz_row_mut(row)
+            .copy_from_slice(&scaled(joint_latent(model, i, s, j), w));
+        work.locks.push((row, slot, -w));
+        if mode.jacobian() {
+            let piece = work.piece_mut(g, 0);
+            joint_row(model, i, s, j, pose, piece);
+            piece.iter_mut().for_each(|v| *v *= w);
+        }
     }
 
     /// The device's pose reading: position (3 rows) and rotation (3 rows).
@@ -331,9 +338,11 @@ impl General<'_> {
         let start = work.groups[g].start;
         let e = rt * w - meas;
         let lat = point_latent(model, &rt_j);
+        let s = 1.0 / self.sigma_point;
         for a in 0..3 {
-            work.set_residual(start + a, e[a]);
-            work.jz_row_mut(start + a).copy_from_slice(&lat[a]);
+            work.set_whitened(start + a, e[a], e[a] * s);
+            work.jz_row_mut(start + a)
+                .copy_from_slice(&scaled(lat[a], s));
         }
         if jac {
             let piece = work.piece_mut(g, 0);
@@ -351,10 +360,17 @@ impl General<'_> {
                     piece[a * 3 + c] = rtr[(a, c)];
                 }
             }
+            for p in 0..2 {
+                work.piece_mut(g, p).iter_mut().for_each(|v| *v *= s);
+            }
         }
-        let s = 1.0 / self.sigma_point;
-        work.whiten_group(g, &[s, 0.0, 0.0, 0.0, s, 0.0, 0.0, 0.0, s]);
     }
+}
+
+/// `v` times the whitening `s` of its row (written as the rows are
+/// computed: the same products as whitening them afterwards).
+fn scaled<const N: usize>(v: [f64; N], s: f64) -> [f64; N] {
+    v.map(|x| x * s)
 }
 
 fn state(legs: &[Option<LegState>; 6], i: usize) -> &LegState {
