@@ -237,10 +237,7 @@ mod tests {
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn the_register_build_equals_the_plain_build_to_the_bit() {
-        if !std::arch::is_x86_feature_detected!("avx512f")
-            || !std::arch::is_x86_feature_detected!("fma")
-        {
-            eprintln!("skipped: no AVX-512F and FMA on this processor");
+        if !super::super::syrk::registers_testable() {
             return;
         }
         for runs in [false, true] {

@@ -69,6 +69,18 @@ fn syrk_plain(rows: &[f64], k: usize, w: usize, h: &mut [f64], subtract: bool) {
 #[cfg(target_arch = "x86_64")]
 pub(super) use zmm::mask;
 
+/// Whether this processor runs both the AVX-512 and the FMA builds, which
+/// the tests comparing them to the bit need (says so when it does not).
+#[cfg(all(test, target_arch = "x86_64"))]
+pub(super) fn registers_testable() -> bool {
+    let yes = std::arch::is_x86_feature_detected!("avx512f")
+        && std::arch::is_x86_feature_detected!("fma");
+    if !yes {
+        eprintln!("skipped: no AVX-512F and FMA on this processor");
+    }
+    yes
+}
+
 /// The AVX-512 build.
 #[cfg(target_arch = "x86_64")]
 mod zmm {
@@ -230,10 +242,7 @@ mod tests {
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn the_register_build_equals_the_plain_build_to_the_bit() {
-        if !std::arch::is_x86_feature_detected!("avx512f")
-            || !std::arch::is_x86_feature_detected!("fma")
-        {
-            eprintln!("skipped: no AVX-512F and FMA on this processor");
+        if !registers_testable() {
             return;
         }
         for (k, w) in [(70, 17), (129, 45), (384, 78)] {
