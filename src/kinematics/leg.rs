@@ -50,6 +50,7 @@ pub struct JointDerivatives {
 
 /// The intermediate values of `q_i3` (see [`LegModel::q3_derivatives`]).
 struct Q3Parts {
+    /// `v_x / sin(gamma)`.
     s: f64,
     /// `s cos(gamma)`.
     sc: f64,
@@ -277,7 +278,7 @@ impl LegModel {
 
     /// `q_i3` with its gradient with respect to `v` (leg frame) and its
     /// derivatives with respect to `d` and `beta` at fixed `v`, from one
-    /// solve (one square root of each kind, two divisions).
+    /// solve of the leg (two square roots, two divisions).
     pub fn q3_derivatives(
         &self,
         v: &Vector3<f64>,

@@ -35,6 +35,7 @@ fn negligible(d: &Vector6<f64>, x: &Pose) -> bool {
 /// `U^T U` (its lower triangle, all that [`damped`] reads; the rest zero)
 /// and `U^T r` of a configuration's rows.
 fn normal6(work: &ConfigWork) -> (Matrix6<f64>, Vector6<f64>) {
+    // By columns, as `Matrix6::from` reads it: `h[j][i]` is entry (i, j).
     let mut h = [[0.0; 6]; 6];
     let mut g = [0.0; 6];
     for (u, r) in work.jz.chunks_exact(6).zip(&work.r) {
