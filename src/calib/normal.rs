@@ -154,20 +154,14 @@ struct BlockMap {
     /// When every unknown is one parameter with weight 1 (no gauge
     /// direction): its offset in the block, so mapping is a gather.
     gather: Option<Vec<usize>>,
-    /// The first column when the columns are consecutive, so that rows
-    /// over them are added as slices.
-    contiguous: Option<usize>,
-    /// The columns as runs of consecutive ones: `(first unknown, first
-    /// column, length)`, in order.
+    /// The columns as runs of consecutive ones, so that rows over them
+    /// are added as slices: `(first unknown, first column, length)`, in
+    /// order.
     runs: Vec<(usize, usize, usize)>,
 }
 
 impl BlockMap {
     fn finish(&mut self) {
-        self.contiguous = match self.cols.as_slice() {
-            [first, ..] if self.cols.windows(2).all(|w| w[1] == w[0] + 1) => Some(*first),
-            _ => None,
-        };
         self.runs.clear();
         for (a, &c) in self.cols.iter().enumerate() {
             match self.runs.last_mut() {

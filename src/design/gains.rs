@@ -223,12 +223,15 @@ pub fn largest_share(cands: &CandidateSet, f: &Factor, c: usize) -> f64 {
 fn chunk_scores(cands: &CandidateSet, f: &Factor, which: &[usize], sign: f64) -> Vec<Score> {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the processor supports AVX-512F (checked just above).
+        let fma = std::arch::is_x86_feature_detected!("fma");
+        if fma && std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the processor supports AVX-512F and FMA (checked just
+            // above), the features the build is compiled for.
             return unsafe { chunk_scores_avx512(cands, f, which, sign) };
         }
-        if std::arch::is_x86_feature_detected!("fma") {
-            // SAFETY: the processor supports FMA (checked just above).
+        if fma && std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor supports AVX2 and FMA (checked just
+            // above), the features the build is compiled for.
             return unsafe { chunk_scores_fma(cands, f, which, sign) };
         }
     }

@@ -19,7 +19,7 @@ use crate::calib::blocks::{RowGroup, MAX_LATENT};
 /// The rows `sqrt(w) V^T J` of one piece added to the subtracted batch
 /// `neg` (from row `neg_base`): `rows` holds the group's batch rows (already
 /// scaled by `sqrt(w)`, row stride `at.1`), the piece from column `at.0`,
-/// over the columns of `map` (consecutive when it says so). `v` is `V`,
+/// over the columns of `map` (by its runs of consecutive ones). `v` is `V`,
 /// `q` values a row.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn latent_products(
@@ -77,22 +77,15 @@ fn latent_products_body(
     at: (usize, usize),
     map: &BlockMap,
 ) {
-    let ((col0, stride), width) = (at, map.cols.len());
+    let (col0, stride) = at;
     for z in 0..q {
         let dst = neg.row_mut(neg_base + z);
         for row in 0..grp.rows {
             let f = v[(grp.start + row) * q + z];
-            let vals = &rows[row * stride + col0..row * stride + col0 + width];
-            match map.contiguous {
-                Some(c0) => {
-                    for (d, x) in dst[c0..c0 + width].iter_mut().zip(vals) {
-                        *d = f.mul_add(*x, *d);
-                    }
-                }
-                None => {
-                    for (&c, x) in map.cols.iter().zip(vals) {
-                        dst[c] = f.mul_add(*x, dst[c]);
-                    }
+            let vals = &rows[row * stride + col0..];
+            for &(a0, c0, len) in &map.runs {
+                for (d, x) in dst[c0..c0 + len].iter_mut().zip(&vals[a0..a0 + len]) {
+                    *d = f.mul_add(*x, *d);
                 }
             }
         }
