@@ -48,5 +48,6 @@ pub mod robot;
 pub mod rotation;
 pub mod sensors;
 pub mod sim;
+mod simd;
 pub mod study;
 pub mod validate;

@@ -36,6 +36,12 @@ impl Lanes {
 /// registers because the compiler's vectoriser turned the plain
 /// accumulators of [`gram`] into gathers.
 trait Vector: Copy {
+    /// Whether one value holds a whole group in one register, with
+    /// registers to spare: the kernels then work on two groups of columns
+    /// at a time. A value of two AVX2 registers takes one group at a time
+    /// (and narrower blocks of `K`), so that the accumulators stay in
+    /// registers. Either way every entry takes the same operations.
+    const WIDE: bool = true;
     /// All lanes zero.
     fn zero() -> Self;
     /// A group's lanes.
@@ -120,6 +126,69 @@ mod zmm {
             let mut out = Lanes::default();
             // SAFETY: AVX-512F is present; `out` is 64 bytes, aligned to 64.
             unsafe { _mm512_store_pd(out.0.as_mut_ptr(), self.0) };
+            out
+        }
+    }
+}
+
+/// AVX2 registers, two per group.
+#[cfg(target_arch = "x86_64")]
+mod ymm {
+    use super::{Lanes, Vector};
+    use std::arch::x86_64::{
+        __m256d, _mm256_fmadd_pd, _mm256_load_pd, _mm256_set1_pd, _mm256_setzero_pd,
+        _mm256_store_pd,
+    };
+
+    /// One group of lanes in two AVX2 registers. Used only by
+    /// [`super::chunk_scores_avx2`], which runs after the processor was
+    /// checked for AVX2 and FMA: that check is what makes its operations
+    /// sound.
+    #[derive(Clone, Copy)]
+    pub(super) struct Ymm2([__m256d; 2]);
+
+    impl Vector for Ymm2 {
+        const WIDE: bool = false;
+
+        #[inline(always)]
+        fn zero() -> Ymm2 {
+            // SAFETY: AVX is present (see the type's doc).
+            Ymm2(unsafe { [_mm256_setzero_pd(); 2] })
+        }
+
+        #[inline(always)]
+        fn load(x: &Lanes) -> Ymm2 {
+            let p = x.0.as_ptr();
+            // SAFETY: AVX is present; `Lanes` is 64 bytes, aligned to 64.
+            Ymm2(unsafe { [_mm256_load_pd(p), _mm256_load_pd(p.add(4))] })
+        }
+
+        #[inline(always)]
+        fn splat(x: f64) -> Ymm2 {
+            // SAFETY: AVX is present.
+            Ymm2(unsafe { [_mm256_set1_pd(x); 2] })
+        }
+
+        #[inline(always)]
+        fn fma(self, a: Ymm2, b: Ymm2) -> Ymm2 {
+            // SAFETY: FMA is present.
+            Ymm2(unsafe {
+                [
+                    _mm256_fmadd_pd(a.0[0], b.0[0], self.0[0]),
+                    _mm256_fmadd_pd(a.0[1], b.0[1], self.0[1]),
+                ]
+            })
+        }
+
+        #[inline(always)]
+        fn lanes(self) -> Lanes {
+            let mut out = Lanes::default();
+            let p = out.0.as_mut_ptr();
+            // SAFETY: AVX is present; `out` is 64 bytes, aligned to 64.
+            unsafe {
+                _mm256_store_pd(p, self.0[0]);
+                _mm256_store_pd(p.add(4), self.0[1]);
+            }
             out
         }
     }
@@ -223,16 +292,15 @@ pub fn largest_share(cands: &CandidateSet, f: &Factor, c: usize) -> f64 {
 fn chunk_scores(cands: &CandidateSet, f: &Factor, which: &[usize], sign: f64) -> Vec<Score> {
     #[cfg(target_arch = "x86_64")]
     {
-        let fma = std::arch::is_x86_feature_detected!("fma");
-        if fma && std::arch::is_x86_feature_detected!("avx512f") {
+        if crate::simd::has_avx512() {
             // SAFETY: the processor supports AVX-512F and FMA (checked just
             // above), the features the build is compiled for.
             return unsafe { chunk_scores_avx512(cands, f, which, sign) };
         }
-        if fma && std::arch::is_x86_feature_detected!("avx2") {
+        if crate::simd::has_avx2() {
             // SAFETY: the processor supports AVX2 and FMA (checked just
             // above), the features the build is compiled for.
-            return unsafe { chunk_scores_fma(cands, f, which, sign) };
+            return unsafe { chunk_scores_avx2(cands, f, which, sign) };
         }
     }
     chunk_scores_body::<Lanes>(cands, f, which, sign)
@@ -250,10 +318,23 @@ unsafe fn chunk_scores_avx512(
     chunk_scores_body::<zmm::Zmm>(cands, f, which, sign)
 }
 
-/// [`chunk_scores`] compiled for FMA (AVX2 processors).
+/// [`chunk_scores`] compiled for AVX2 and FMA, on pairs of its registers.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn chunk_scores_fma(
+unsafe fn chunk_scores_avx2(
+    cands: &CandidateSet,
+    f: &Factor,
+    which: &[usize],
+    sign: f64,
+) -> Vec<Score> {
+    chunk_scores_body::<ymm::Ymm2>(cands, f, which, sign)
+}
+
+/// The plain lanes compiled with FMA: what the register builds are
+/// checked against to the bit.
+#[cfg(all(test, target_arch = "x86_64"))]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn chunk_scores_plain_fma(
     cands: &CandidateSet,
     f: &Factor,
     which: &[usize],
@@ -333,6 +414,21 @@ fn product<V: Vector>(b: &[f64], n: usize, f: &Factor, zero: &[f64], c: &mut [La
         for g in (0..stride).step_by(2) {
             let (this, rest) = panel.split_at(panel_rows(n, g));
             panel = rest;
+            if !V::WIDE {
+                for h in 0..2 {
+                    let mut acc = [V::zero(); ROWS];
+                    for (k, u) in this.iter().enumerate() {
+                        let u = V::load(&u[h]);
+                        for (i, ri) in r.iter().enumerate() {
+                            acc[i] = acc[i].fma(V::splat(ri[k]), u);
+                        }
+                    }
+                    for (i, a) in acc.iter().enumerate() {
+                        c[(q + i) * stride + g + h] = a.lanes();
+                    }
+                }
+                continue;
+            }
             let mut acc = [V::zero(); 2 * ROWS];
             for (k, [u0, u1]) in this.iter().enumerate() {
                 let (u0, u1) = (V::load(u0), V::load(u1));
@@ -358,35 +454,48 @@ fn panel_rows(n: usize, g: usize) -> usize {
 
 /// The upper triangle (and diagonal) of `K = sign C C^T` by rows, for the
 /// first `m` rows of `c` (`stride` groups each; `c` holds whole fours of
-/// rows, zero past `m`): blocks of two rows by four, in eight accumulators
-/// summed lane-wise, then across their lanes.
+/// rows, zero past `m`): blocks of two rows by four (by two for values of
+/// two registers, see [`Vector::WIDE`]), in accumulators summed
+/// lane-wise, then across their lanes.
 #[inline(always)]
 fn gram<V: Vector>(c: &[Lanes], m: usize, stride: usize, sign: f64, k: &mut [f64]) {
+    if V::WIDE {
+        gram_blocks::<V, 4>(c, m, stride, sign, k);
+    } else {
+        gram_blocks::<V, 2>(c, m, stride, sign, k);
+    }
+}
+
+/// [`gram`] in blocks of two rows by `B` (which divides four).
+#[inline(always)]
+fn gram_blocks<V: Vector, const B: usize>(
+    c: &[Lanes],
+    m: usize,
+    stride: usize,
+    sign: f64,
+    k: &mut [f64],
+) {
     let row = |i: usize| &c[i * stride..(i + 1) * stride];
     for a0 in (0..m).step_by(2) {
         let ra = [row(a0), row(a0 + 1)];
-        for b0 in (a0 - a0 % 4..m).step_by(4) {
-            let rb = [row(b0), row(b0 + 1), row(b0 + 2), row(b0 + 3)];
-            let mut acc = [V::zero(); 8];
+        for b0 in (a0 - a0 % B..m).step_by(B) {
+            let rb: [&[Lanes]; B] = std::array::from_fn(|j| row(b0 + j));
+            let mut acc = [[V::zero(); B]; 2];
             for g in 0..stride {
                 let a = [V::load(&ra[0][g]), V::load(&ra[1][g])];
-                let b = [
-                    V::load(&rb[0][g]),
-                    V::load(&rb[1][g]),
-                    V::load(&rb[2][g]),
-                    V::load(&rb[3][g]),
-                ];
+                let b: [V; B] = std::array::from_fn(|j| V::load(&rb[j][g]));
                 for (i, ai) in a.iter().enumerate() {
                     for (j, bj) in b.iter().enumerate() {
-                        acc[4 * i + j] = acc[4 * i + j].fma(*ai, *bj);
+                        acc[i][j] = acc[i][j].fma(*ai, *bj);
                     }
                 }
             }
-            let sums = acc.map(|s| sign * s.lanes().sum());
-            for (ij, &v) in sums.iter().enumerate() {
-                let (a, b) = (a0 + ij / 4, b0 + ij % 4);
-                if a < m && b < m && b >= a {
-                    k[a * m + b] = v;
+            for (i, row_acc) in acc.iter().enumerate() {
+                for (j, s) in row_acc.iter().enumerate() {
+                    let (a, b) = (a0 + i, b0 + j);
+                    if a < m && b < m && b >= a {
+                        k[a * m + b] = sign * s.lanes().sum();
+                    }
                 }
             }
         }
@@ -511,29 +620,33 @@ mod tests {
         CandidateSet::from_blocks(data, m, n)
     }
 
-    /// The AVX-512 registers and the plain lanes give the same scores to
-    /// the bit (both fused), for blocks of 18 rows (three of the product's
-    /// blocks) and of 13 (a partial one), over 78 and 37 unknowns.
+    /// The register builds and the plain lanes give the same scores to
+    /// the bit (all fused), each where the processor has it, for blocks of
+    /// 18 rows (three of the product's blocks) and of 13 (a partial one),
+    /// over 78 and 37 unknowns.
+    #[cfg(target_arch = "x86_64")]
     #[test]
-    fn the_register_build_equals_the_plain_build_to_the_bit() {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if !std::arch::is_x86_feature_detected!("avx512f") {
-                eprintln!("no AVX-512F here: only the plain build runs");
-                return;
-            }
+    fn the_register_builds_equal_the_plain_build_to_the_bit() {
+        use crate::simd::Build;
+        for build in crate::simd::testable_builds() {
             for (m, n) in [(18, 78), (13, 37)] {
                 let cands = random_set(40, m, n);
                 let info = cands.information(&(0..12).collect::<Vec<_>>());
                 let f = Factor::new(&info).unwrap();
                 let which: Vec<usize> = (12..40).collect();
                 for sign in [1.0, -1.0] {
-                    // SAFETY: AVX-512F is present (checked above).
-                    let fast = unsafe { chunk_scores_avx512(&cands, &f, &which, sign) };
-                    let plain = chunk_scores_body::<Lanes>(&cands, &f, &which, sign);
+                    // SAFETY: the build runs on this processor.
+                    let (fast, plain) = unsafe {
+                        let fast = match build {
+                            Build::Avx512 => chunk_scores_avx512(&cands, &f, &which, sign),
+                            Build::Avx2 => chunk_scores_avx2(&cands, &f, &which, sign),
+                        };
+                        (fast, chunk_scores_plain_fma(&cands, &f, &which, sign))
+                    };
+                    assert_eq!(fast.len(), which.len());
                     for (a, b) in fast.iter().zip(&plain) {
-                        assert_eq!(a.gain.to_bits(), b.gain.to_bits());
-                        assert_eq!(a.trace.to_bits(), b.trace.to_bits());
+                        assert_eq!(a.gain.to_bits(), b.gain.to_bits(), "{build:?}");
+                        assert_eq!(a.trace.to_bits(), b.trace.to_bits(), "{build:?}");
                     }
                     assert!(fast.iter().all(|s| s.trace.is_finite()));
                 }

@@ -276,9 +276,15 @@ impl Prepared {
     /// Prepare `pose`.
     pub fn new(kin: &Kinematics, pose: &Pose) -> Result<Prepared, FkError> {
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the processor supports AVX-512F (checked just above).
-            return unsafe { prepare_avx512(kin, pose) };
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the processor supports AVX-512F (checked just above).
+                return unsafe { prepare_avx512(kin, pose) };
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the processor supports AVX2 (checked just above).
+                return unsafe { prepare_avx2(kin, pose) };
+            }
         }
         Prepared::new_body(kin, pose)
     }
@@ -322,9 +328,15 @@ pub fn newton(
     opts: &NewtonOptions,
 ) -> Result<FkSolution, FkError> {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx512f") {
-        // SAFETY: the processor supports AVX-512F (checked just above).
-        return unsafe { newton_avx512(kin, legs, start, opts) };
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the processor supports AVX-512F (checked just above).
+            return unsafe { newton_avx512(kin, legs, start, opts) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor supports AVX2 (checked just above).
+            return unsafe { newton_avx2(kin, legs, start, opts) };
+        }
     }
     newton_body(kin, legs, start, opts)
 }
@@ -356,6 +368,39 @@ unsafe fn newton_avx512(
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 unsafe fn newton_from_avx512(
+    kin: &Kinematics,
+    legs: &[f64; 6],
+    start: &Prepared,
+    opts: &NewtonOptions,
+) -> Result<(FkSolution, Prepared), FkError> {
+    newton_from_body(kin, legs, start, opts)
+}
+
+/// [`Prepared::new`] compiled for AVX2 (see [`prepare_avx512`]): 0.68
+/// against 0.91 us per nearby solve with the whole crate so compiled, on
+/// an AVX2 processor without AVX-512.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn prepare_avx2(kin: &Kinematics, pose: &Pose) -> Result<Prepared, FkError> {
+    Prepared::new_body(kin, pose)
+}
+
+/// [`newton`] compiled for AVX2 (see [`prepare_avx2`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn newton_avx2(
+    kin: &Kinematics,
+    legs: &[f64; 6],
+    start: &Pose,
+    opts: &NewtonOptions,
+) -> Result<FkSolution, FkError> {
+    newton_body(kin, legs, start, opts)
+}
+
+/// [`newton_from`] compiled for AVX2 (see [`prepare_avx2`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn newton_from_avx2(
     kin: &Kinematics,
     legs: &[f64; 6],
     start: &Prepared,
@@ -402,9 +447,15 @@ pub fn newton_from(
     opts: &NewtonOptions,
 ) -> Result<(FkSolution, Prepared), FkError> {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx512f") {
-        // SAFETY: the processor supports AVX-512F (checked just above).
-        return unsafe { newton_from_avx512(kin, legs, start, opts) };
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the processor supports AVX-512F (checked just above).
+            return unsafe { newton_from_avx512(kin, legs, start, opts) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor supports AVX2 (checked just above).
+            return unsafe { newton_from_avx2(kin, legs, start, opts) };
+        }
     }
     newton_from_body(kin, legs, start, opts)
 }
@@ -694,11 +745,11 @@ mod tests {
         assert_eq!(iterated, 400);
     }
 
-    /// The build for AVX-512 and the plain build give the same solutions
-    /// to the bit (where the processor has AVX-512; elsewhere both calls
-    /// run the plain build), from home and tracking.
+    /// The build the processor runs (for AVX-512 or AVX2) and the plain
+    /// build give the same solutions to the bit (on a processor with
+    /// neither, both calls run the plain build), from home and tracking.
     #[test]
-    fn the_avx512_build_equals_the_plain_build_to_the_bit() {
+    fn the_register_build_equals_the_plain_build_to_the_bit() {
         let (kin, poses) = example_and_poses(100, 5);
         let opts = NewtonOptions::default();
         let mut from = Prepared::new_body(&kin, &kin.home).unwrap();

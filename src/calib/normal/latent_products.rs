@@ -2,19 +2,20 @@
 //! coordinate), added piece by piece to the subtracted batch: for each
 //! of the [`MAX_LATENT`] rows, `sum_row V[row, z] J[row, cols]`.
 //!
-//! Compiled for AVX-512 where the processor has it, over a piece's
-//! columns in registers of eight (all six rows held in registers while
-//! the group's rows are added), for AVX2 with FMA otherwise, plainly
-//! elsewhere. Every element is its start followed by one fused
-//! multiply-add per row of the group, in row order, in every build.
-//! The three entries repeat one argument list on purpose: gathered into
-//! a struct with one dispatch method, the M-III pass was 7 % slower
-//! (59.0 against 55.2 ms per 10,000 configurations, fastest of 20, three
-//! runs each).
+//! Compiled for AVX-512 and for AVX2 with FMA ([`crate::simd`]), over a
+//! piece's columns a register at a time (all six rows held in registers
+//! while the group's rows are added), plainly elsewhere. Every element is
+//! its start followed by one fused multiply-add per row of the group, in
+//! row order, in every build.
+//! The entries repeat one argument list on purpose: gathered into a
+//! struct with one dispatch method, the M-III pass was 7 % slower (59.0
+//! against 55.2 ms per 10,000 configurations, fastest of 20, three runs
+//! each).
 
 use super::gram::Batch;
 use super::BlockMap;
 use crate::calib::blocks::{RowGroup, MAX_LATENT};
+use crate::simd::Reg;
 
 /// The rows `sqrt(w) V^T J` of one piece added to the subtracted batch
 /// `neg` (from row `neg_base`): `rows` holds the group's batch rows (already
@@ -33,23 +34,27 @@ pub(super) fn latent_products(
     map: &BlockMap,
 ) {
     #[cfg(target_arch = "x86_64")]
-    {
-        if q == MAX_LATENT && std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the processor supports AVX-512F (checked just above).
+    if q == MAX_LATENT {
+        check_bounds(neg, neg_base, v, grp, rows, at, map);
+        if crate::simd::has_avx512() {
+            // SAFETY: the processor supports AVX-512F and FMA (checked just
+            // above); `check_bounds` keeps every access within the slices.
             unsafe { latent_products_avx512(neg, neg_base, v, grp, rows, at, map) };
             return;
         }
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
-            // SAFETY: the processor supports AVX2 and FMA (checked just above).
-            unsafe { latent_products_fma(neg, neg_base, v, q, grp, rows, at, map) };
+        if crate::simd::has_avx2() {
+            // SAFETY: the processor supports AVX2 and FMA (checked just
+            // above); `check_bounds` keeps every access within the slices.
+            unsafe { latent_products_avx2(neg, neg_base, v, grp, rows, at, map) };
             return;
         }
     }
     latent_products_body(neg, neg_base, v, q, grp, rows, at, map);
 }
 
-#[cfg(target_arch = "x86_64")]
+/// The plain build compiled with FMA: what the register builds are
+/// checked against to the bit.
+#[cfg(all(test, target_arch = "x86_64"))]
 #[target_feature(enable = "avx2,fma")]
 #[allow(clippy::too_many_arguments)]
 unsafe fn latent_products_fma(
@@ -92,13 +97,37 @@ fn latent_products_body(
     }
 }
 
-/// The AVX-512 build, for [`MAX_LATENT`] rows, by runs of consecutive
-/// columns.
+/// Panics unless every access of the register builds (for [`MAX_LATENT`]
+/// rows) lies within the slices.
+#[cfg(target_arch = "x86_64")]
+fn check_bounds(
+    neg: &Batch,
+    neg_base: usize,
+    v: &[f64],
+    grp: &RowGroup,
+    rows: &[f64],
+    at: (usize, usize),
+    map: &BlockMap,
+) {
+    let (col0, stride) = at;
+    let n = neg.width;
+    let last = grp.rows.saturating_sub(1);
+    assert!(
+        grp.rows > 0
+            && map.runs.iter().all(|&(_, c0, len)| c0 + len <= n)
+            && (neg_base + MAX_LATENT) * n <= neg.rows.len()
+            && last * stride + col0 + map.cols.len() <= rows.len()
+            && (grp.start + grp.rows) * MAX_LATENT <= v.len(),
+        "operands in bounds"
+    );
+}
+
+/// The AVX-512 build, for [`MAX_LATENT`] rows.
 ///
 /// # Safety
-/// AVX-512F is present.
+/// AVX-512F and FMA are present, and [`check_bounds`] passed.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
+#[target_feature(enable = "avx512f,avx2,fma")]
 unsafe fn latent_products_avx512(
     neg: &mut Batch,
     neg_base: usize,
@@ -108,41 +137,63 @@ unsafe fn latent_products_avx512(
     at: (usize, usize),
     map: &BlockMap,
 ) {
-    use super::syrk::mask;
-    use std::arch::x86_64::{
-        _mm512_fmadd_pd, _mm512_mask_storeu_pd, _mm512_maskz_loadu_pd, _mm512_set1_pd,
-        _mm512_setzero_pd,
-    };
+    by_runs::<crate::simd::Zmm>(neg, neg_base, v, grp, rows, at, map);
+}
+
+/// The AVX2 build, for [`MAX_LATENT`] rows.
+///
+/// # Safety
+/// AVX2 and FMA are present, and [`check_bounds`] passed.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn latent_products_avx2(
+    neg: &mut Batch,
+    neg_base: usize,
+    v: &[f64],
+    grp: &RowGroup,
+    rows: &[f64],
+    at: (usize, usize),
+    map: &BlockMap,
+) {
+    by_runs::<crate::simd::Ymm>(neg, neg_base, v, grp, rows, at, map);
+}
+
+/// The register builds, by runs of consecutive columns, a register of
+/// columns at a time.
+///
+/// # Safety
+/// `V`'s instructions are present, and [`check_bounds`] passed.
+#[inline(always)]
+unsafe fn by_runs<V: Reg>(
+    neg: &mut Batch,
+    neg_base: usize,
+    v: &[f64],
+    grp: &RowGroup,
+    rows: &[f64],
+    at: (usize, usize),
+    map: &BlockMap,
+) {
     const Q: usize = MAX_LATENT;
     let (col0, stride) = at;
     let n = neg.width;
-    let last = grp.rows.saturating_sub(1);
-    assert!(
-        grp.rows > 0
-            && map.runs.iter().all(|&(_, c0, len)| c0 + len <= n)
-            && (neg_base + Q) * n <= neg.rows.len()
-            && last * stride + col0 + map.cols.len() <= rows.len()
-            && (grp.start + grp.rows) * Q <= v.len(),
-        "operands in bounds"
-    );
     for &(a0, c0, width) in &map.runs {
         let dst = neg.rows.as_mut_ptr().add(neg_base * n + c0);
         let src = rows.as_ptr().add(col0 + a0);
-        for ch in (0..width).step_by(8) {
-            let m = mask(ch, width);
-            let mut acc = [_mm512_setzero_pd(); Q];
+        for ch in (0..width).step_by(V::LANES) {
+            let m = V::first(width - ch);
+            let mut acc = [V::zero(); Q];
             for (z, a) in acc.iter_mut().enumerate() {
-                *a = _mm512_maskz_loadu_pd(m, dst.add(z * n + ch));
+                *a = V::load(m, dst.add(z * n + ch));
             }
             for row in 0..grp.rows {
-                let x = _mm512_maskz_loadu_pd(m, src.add(row * stride + ch));
+                let x = V::load(m, src.add(row * stride + ch));
                 let vr = v.as_ptr().add((grp.start + row) * Q);
                 for (z, a) in acc.iter_mut().enumerate() {
-                    *a = _mm512_fmadd_pd(x, _mm512_set1_pd(*vr.add(z)), *a);
+                    *a = a.fma(x, V::splat(*vr.add(z)));
                 }
             }
             for (z, a) in acc.iter().enumerate() {
-                _mm512_mask_storeu_pd(dst.add(z * n + ch), m, *a);
+                a.store(m, dst.add(z * n + ch));
             }
         }
     }
@@ -225,24 +276,35 @@ mod tests {
         }
     }
 
-    /// The AVX-512 build gives the plain build's bits (compiled with FMA,
-    /// as the dispatch does), where the processor has both.
+    /// The register builds give the plain build's bits (compiled with
+    /// FMA, as the dispatch does), each where the processor has it.
     #[cfg(target_arch = "x86_64")]
     #[test]
-    fn the_register_build_equals_the_plain_build_to_the_bit() {
-        if !super::super::syrk::registers_testable() {
-            return;
-        }
-        for runs in [false, true] {
-            let (mut reg, v, grp, rows, m) = operands(runs);
-            let (mut plain, ..) = operands(runs);
-            // SAFETY: AVX-512F and FMA (checked above); AVX-512F implies AVX2.
-            unsafe {
-                latent_products_avx512(&mut reg, 2, &v, &grp, &rows, (5, 23), &m);
-                latent_products_fma(&mut plain, 2, &v, MAX_LATENT, &grp, &rows, (5, 23), &m);
+    fn the_register_builds_equal_the_plain_build_to_the_bit() {
+        use crate::simd::Build;
+        for build in crate::simd::testable_builds() {
+            for runs in [false, true] {
+                let (mut reg, v, grp, rows, m) = operands(runs);
+                let (mut plain, ..) = operands(runs);
+                check_bounds(&reg, 2, &v, &grp, &rows, (5, 23), &m);
+                // SAFETY: the build runs on this processor; bounds checked.
+                unsafe {
+                    match build {
+                        Build::Avx512 => {
+                            latent_products_avx512(&mut reg, 2, &v, &grp, &rows, (5, 23), &m)
+                        }
+                        Build::Avx2 => {
+                            latent_products_avx2(&mut reg, 2, &v, &grp, &rows, (5, 23), &m)
+                        }
+                    }
+                    latent_products_fma(&mut plain, 2, &v, MAX_LATENT, &grp, &rows, (5, 23), &m);
+                }
+                let same = reg.rows.iter().zip(&plain.rows);
+                assert!(
+                    same.clone().all(|(a, b)| a.to_bits() == b.to_bits()),
+                    "{build:?} {runs}"
+                );
             }
-            let same = reg.rows.iter().zip(&plain.rows);
-            assert!(same.clone().all(|(a, b)| a.to_bits() == b.to_bits()));
         }
     }
 }
