@@ -376,9 +376,9 @@ unsafe fn newton_from_avx512(
     newton_from_body(kin, legs, start, opts)
 }
 
-/// [`Prepared::new`] compiled for AVX2 (see [`prepare_avx512`]): 0.68
-/// against 0.91 us per nearby solve with the whole crate so compiled, on
-/// an AVX2 processor without AVX-512.
+/// [`Prepared::new`] compiled for AVX2 (see [`prepare_avx512`]), for
+/// processors without AVX-512: a nearby solve took 0.70 against 0.91 us
+/// (criterion medians) on one.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn prepare_avx2(kin: &Kinematics, pose: &Pose) -> Result<Prepared, FkError> {
