@@ -279,11 +279,11 @@ impl Prepared {
         {
             if std::arch::is_x86_feature_detected!("avx512f") {
                 // SAFETY: the processor supports AVX-512F (checked just above).
-                return unsafe { prepare_avx512(kin, pose) };
+                return unsafe { avx512::prepare(kin, pose) };
             }
             if std::arch::is_x86_feature_detected!("avx2") {
                 // SAFETY: the processor supports AVX2 (checked just above).
-                return unsafe { prepare_avx2(kin, pose) };
+                return unsafe { avx2::prepare(kin, pose) };
             }
         }
         Prepared::new_body(kin, pose)
@@ -331,83 +331,69 @@ pub fn newton(
     {
         if std::arch::is_x86_feature_detected!("avx512f") {
             // SAFETY: the processor supports AVX-512F (checked just above).
-            return unsafe { newton_avx512(kin, legs, start, opts) };
+            return unsafe { avx512::newton(kin, legs, start, opts) };
         }
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the processor supports AVX2 (checked just above).
-            return unsafe { newton_avx2(kin, legs, start, opts) };
+            return unsafe { avx2::newton(kin, legs, start, opts) };
         }
     }
     newton_body(kin, legs, start, opts)
 }
 
-/// [`Prepared::new`] compiled for AVX-512: the legs' lanes, the LU and
-/// the solves inlined and built with the wider instructions. The results
-/// are the same to the bit (no fused multiply-adds either way).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn prepare_avx512(kin: &Kinematics, pose: &Pose) -> Result<Prepared, FkError> {
-    Prepared::new_body(kin, pose)
-}
-
-/// [`newton`] compiled for AVX-512 (see [`prepare_avx512`]). Its own
+/// The entries compiled for one instruction set (`$feature`), in a module
+/// of their own (`$name`): the legs' lanes, the LU and the solves inlined
+/// and built with its instructions. The results are the same to the bit
+/// in every build (no fused multiply-adds in any). [`newton`] has its own
 /// entry, rather than [`Prepared::new`] then [`newton_from`]: the two calls
-/// took 0.85 against 0.79 us from home (fastest batches, alternated).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn newton_avx512(
-    kin: &Kinematics,
-    legs: &[f64; 6],
-    start: &Pose,
-    opts: &NewtonOptions,
-) -> Result<FkSolution, FkError> {
-    newton_body(kin, legs, start, opts)
+/// took 0.85 against 0.79 us from home (fastest batches, alternated, the
+/// AVX-512 build). The AVX2 build, for processors without AVX-512, took a
+/// nearby solve from 0.91 to 0.70 us on one (criterion medians).
+macro_rules! register_build {
+    ($name:ident, $feature:literal) => {
+        #[cfg(target_arch = "x86_64")]
+        mod $name {
+            use super::{
+                newton_body, newton_from_body, FkError, FkSolution, Kinematics, NewtonOptions,
+                Pose, Prepared,
+            };
+
+            /// [`Prepared::new`] in this build.
+            #[target_feature(enable = $feature)]
+            pub(super) unsafe fn prepare(
+                kin: &Kinematics,
+                pose: &Pose,
+            ) -> Result<Prepared, FkError> {
+                Prepared::new_body(kin, pose)
+            }
+
+            /// [`super::newton`] in this build.
+            #[target_feature(enable = $feature)]
+            pub(super) unsafe fn newton(
+                kin: &Kinematics,
+                legs: &[f64; 6],
+                start: &Pose,
+                opts: &NewtonOptions,
+            ) -> Result<FkSolution, FkError> {
+                newton_body(kin, legs, start, opts)
+            }
+
+            /// [`super::newton_from`] in this build.
+            #[target_feature(enable = $feature)]
+            pub(super) unsafe fn newton_from(
+                kin: &Kinematics,
+                legs: &[f64; 6],
+                start: &Prepared,
+                opts: &NewtonOptions,
+            ) -> Result<(FkSolution, Prepared), FkError> {
+                newton_from_body(kin, legs, start, opts)
+            }
+        }
+    };
 }
 
-/// [`newton_from`] compiled for AVX-512 (see [`prepare_avx512`]).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn newton_from_avx512(
-    kin: &Kinematics,
-    legs: &[f64; 6],
-    start: &Prepared,
-    opts: &NewtonOptions,
-) -> Result<(FkSolution, Prepared), FkError> {
-    newton_from_body(kin, legs, start, opts)
-}
-
-/// [`Prepared::new`] compiled for AVX2 (see [`prepare_avx512`]), for
-/// processors without AVX-512: a nearby solve took 0.70 against 0.91 us
-/// (criterion medians) on one.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn prepare_avx2(kin: &Kinematics, pose: &Pose) -> Result<Prepared, FkError> {
-    Prepared::new_body(kin, pose)
-}
-
-/// [`newton`] compiled for AVX2 (see [`prepare_avx2`]).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn newton_avx2(
-    kin: &Kinematics,
-    legs: &[f64; 6],
-    start: &Pose,
-    opts: &NewtonOptions,
-) -> Result<FkSolution, FkError> {
-    newton_body(kin, legs, start, opts)
-}
-
-/// [`newton_from`] compiled for AVX2 (see [`prepare_avx2`]).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn newton_from_avx2(
-    kin: &Kinematics,
-    legs: &[f64; 6],
-    start: &Prepared,
-    opts: &NewtonOptions,
-) -> Result<(FkSolution, Prepared), FkError> {
-    newton_from_body(kin, legs, start, opts)
-}
+register_build!(avx512, "avx512f");
+register_build!(avx2, "avx2");
 
 /// [`newton`] without the dispatch.
 #[inline(always)]
@@ -450,11 +436,11 @@ pub fn newton_from(
     {
         if std::arch::is_x86_feature_detected!("avx512f") {
             // SAFETY: the processor supports AVX-512F (checked just above).
-            return unsafe { newton_from_avx512(kin, legs, start, opts) };
+            return unsafe { avx512::newton_from(kin, legs, start, opts) };
         }
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the processor supports AVX2 (checked just above).
-            return unsafe { newton_from_avx2(kin, legs, start, opts) };
+            return unsafe { avx2::newton_from(kin, legs, start, opts) };
         }
     }
     newton_from_body(kin, legs, start, opts)

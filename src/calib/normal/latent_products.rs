@@ -122,41 +122,31 @@ fn check_bounds(
     );
 }
 
-/// The AVX-512 build, for [`MAX_LATENT`] rows.
+/// The build `$name` of [`by_runs`] on registers `$reg`, compiled for
+/// `$feature`, for [`MAX_LATENT`] rows.
 ///
 /// # Safety
-/// AVX-512F and FMA are present, and [`check_bounds`] passed.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx2,fma")]
-unsafe fn latent_products_avx512(
-    neg: &mut Batch,
-    neg_base: usize,
-    v: &[f64],
-    grp: &RowGroup,
-    rows: &[f64],
-    at: (usize, usize),
-    map: &BlockMap,
-) {
-    by_runs::<crate::simd::Zmm>(neg, neg_base, v, grp, rows, at, map);
+/// The features are present, and [`check_bounds`] passed.
+macro_rules! register_build {
+    ($name:ident, $reg:ty, $feature:literal) => {
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $feature)]
+        unsafe fn $name(
+            neg: &mut Batch,
+            neg_base: usize,
+            v: &[f64],
+            grp: &RowGroup,
+            rows: &[f64],
+            at: (usize, usize),
+            map: &BlockMap,
+        ) {
+            by_runs::<$reg>(neg, neg_base, v, grp, rows, at, map);
+        }
+    };
 }
 
-/// The AVX2 build, for [`MAX_LATENT`] rows.
-///
-/// # Safety
-/// AVX2 and FMA are present, and [`check_bounds`] passed.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn latent_products_avx2(
-    neg: &mut Batch,
-    neg_base: usize,
-    v: &[f64],
-    grp: &RowGroup,
-    rows: &[f64],
-    at: (usize, usize),
-    map: &BlockMap,
-) {
-    by_runs::<crate::simd::Ymm>(neg, neg_base, v, grp, rows, at, map);
-}
+register_build!(latent_products_avx512, crate::simd::Zmm, "avx512f,avx2,fma");
+register_build!(latent_products_avx2, crate::simd::Ymm, "avx2,fma");
 
 /// The register builds, by runs of consecutive columns, a register of
 /// columns at a time.
