@@ -48,6 +48,7 @@ pub mod robot;
 pub mod rotation;
 pub mod sensors;
 pub mod sim;
+#[cfg(target_arch = "x86_64")]
 mod simd;
 pub mod study;
 pub mod validate;

@@ -1,8 +1,9 @@
 //! The vector registers of the hand-blocked kernels (the normal
 //! equations' batch products and latent rows): one trait, [`Reg`], with an
 //! AVX-512 build ([`Zmm`], eight lanes) and an AVX2 build ([`Ymm`], four
-//! lanes), so that each kernel is written once and compiled for both. The
-//! loads and stores are unaligned and masked: lanes past the mask are
+//! lanes), so that each kernel is written once and compiled for both
+//! (x86-64 only; elsewhere the kernels' plain builds run). The loads and
+//! stores are unaligned and masked: lanes past the mask are
 //! neither read nor written, and load as zero.
 //!
 //! Every operation of a register is the same lane by lane in both builds

@@ -15,6 +15,7 @@
 use super::gram::Batch;
 use super::BlockMap;
 use crate::calib::blocks::{RowGroup, MAX_LATENT};
+#[cfg(target_arch = "x86_64")]
 use crate::simd::Reg;
 
 /// The rows `sqrt(w) V^T J` of one piece added to the subtracted batch
@@ -153,6 +154,7 @@ register_build!(latent_products_avx2, crate::simd::Ymm, "avx2,fma");
 ///
 /// # Safety
 /// `V`'s instructions are present, and [`check_bounds`] passed.
+#[cfg(target_arch = "x86_64")]
 #[inline(always)]
 unsafe fn by_runs<V: Reg>(
     neg: &mut Batch,

@@ -10,6 +10,7 @@
 //! of `B`, in row order, in every build: the results do not depend on the
 //! build nor on [`PASS`].
 
+#[cfg(target_arch = "x86_64")]
 use crate::simd::Reg;
 
 /// Columns of `H` per tile.
@@ -95,6 +96,7 @@ fn syrk_plain(rows: &[f64], k: usize, w: usize, h: &mut [f64], subtract: bool) {
 /// # Safety
 /// `V`'s instructions are present, `rows` holds `k x w` values and `h`
 /// `w x w`.
+#[cfg(target_arch = "x86_64")]
 #[inline(always)]
 unsafe fn blocked<V: Reg>(rows: &[f64], k: usize, w: usize, h: &mut [f64], subtract: bool) {
     for l0 in (0..k).step_by(PASS) {
@@ -129,6 +131,7 @@ unsafe fn blocked<V: Reg>(rows: &[f64], k: usize, w: usize, h: &mut [f64], subtr
 
 /// One tile: `R` registers of rows of `H` from row `a0`, by the [`COLS`]
 /// columns from `b0`, over one pass of rows of `B`.
+#[cfg(target_arch = "x86_64")]
 #[derive(Clone, Copy)]
 struct Tile<'a> {
     pass: &'a [f64],
@@ -143,6 +146,7 @@ struct Tile<'a> {
 ///
 /// # Safety
 /// As [`blocked`].
+#[cfg(target_arch = "x86_64")]
 #[inline(always)]
 unsafe fn tile<V: Reg, const R: usize, const NEG: bool>(t: Tile, h: &mut [f64]) -> usize {
     let Tile {
