@@ -6,8 +6,9 @@
 //! Cholesky factorisation per candidate. The products are a kernel of
 //! their own ([`product`], [`gram`]): blocked six rows by two groups of
 //! eight columns, read straight from the candidate set, and compiled for
-//! AVX-512 where the processor has it. The general matrix-product kernels
-//! spent half their time packing and gathering at these sizes.
+//! AVX-512 or for AVX2 with FMA, whichever the processor has (on AVX2 one
+//! group at a time, see [`Vector::WIDE`]). The general matrix-product
+//! kernels spent half their time packing and gathering at these sizes.
 
 use super::detmax::CandidateSet;
 use nalgebra::DMatrix;
@@ -32,7 +33,8 @@ impl Lanes {
 }
 
 /// The vector operations of the kernels, on one group of lanes: plain
-/// arrays, or AVX-512 registers ([`zmm::Zmm`]). Written out for the
+/// arrays, AVX-512 registers ([`zmm::Zmm`]), or pairs of AVX2 registers
+/// ([`ymm::Ymm2`]). Written out for the
 /// registers because the compiler's vectoriser turned the plain
 /// accumulators of [`gram`] into gathers.
 trait Vector: Copy {
@@ -396,9 +398,11 @@ const ROWS: usize = 6;
 
 /// `C = B U` for a block `B` by rows (`n` columns), into `c` by rows of
 /// `f.stride` groups: [`ROWS`] rows of `B` and two groups of columns at a
-/// time, in twelve accumulators. Group pair `g, g + 1` needs only the rows
-/// `k < 8 (g + 2)` of `U`: the rest of its columns is `U`'s zero triangle.
-/// Rows past the block's end read `zero`.
+/// time, in twelve accumulators (one group at a time, in six, for values
+/// that are not [`Vector::WIDE`]: each over the pair's rows, so every
+/// entry takes the same operations). Group pair `g, g + 1` needs only the
+/// rows `k < 8 (g + 2)` of `U`: the rest of its columns is `U`'s zero
+/// triangle. Rows past the block's end read `zero`.
 #[inline(always)]
 fn product<V: Vector>(b: &[f64], n: usize, f: &Factor, zero: &[f64], c: &mut [Lanes]) {
     let m = b.len() / n;
