@@ -41,150 +41,138 @@ pub(crate) trait Reg: Copy {
     unsafe fn fnma(self, a: Self, b: Self) -> Self;
 }
 
-#[cfg(target_arch = "x86_64")]
-pub(crate) use x86::{Ymm, Zmm};
+use std::arch::x86_64::{
+    __m256d, __m256i, __m512d, _mm256_cmpgt_epi64, _mm256_fmadd_pd, _mm256_fnmadd_pd,
+    _mm256_maskload_pd, _mm256_maskstore_pd, _mm256_set1_epi64x, _mm256_set1_pd,
+    _mm256_setr_epi64x, _mm256_setzero_pd, _mm512_fmadd_pd, _mm512_fnmadd_pd,
+    _mm512_mask_storeu_pd, _mm512_maskz_loadu_pd, _mm512_set1_pd, _mm512_setzero_pd,
+};
 
-#[cfg(target_arch = "x86_64")]
-mod x86 {
-    use super::Reg;
-    use std::arch::x86_64::{
-        __m256d, __m256i, __m512d, _mm256_cmpgt_epi64, _mm256_fmadd_pd, _mm256_fnmadd_pd,
-        _mm256_maskload_pd, _mm256_maskstore_pd, _mm256_set1_epi64x, _mm256_set1_pd,
-        _mm256_setr_epi64x, _mm256_setzero_pd, _mm512_fmadd_pd, _mm512_fnmadd_pd,
-        _mm512_mask_storeu_pd, _mm512_maskz_loadu_pd, _mm512_set1_pd, _mm512_setzero_pd,
-    };
+/// An AVX-512 register: its operations need AVX-512F.
+#[derive(Clone, Copy)]
+pub(crate) struct Zmm(__m512d);
 
-    /// An AVX-512 register: its operations need AVX-512F.
-    #[derive(Clone, Copy)]
-    pub(crate) struct Zmm(__m512d);
+impl Reg for Zmm {
+    const LANES: usize = 8;
+    const TILE_REGS: usize = 4;
+    type Mask = u8;
 
-    impl Reg for Zmm {
-        const LANES: usize = 8;
-        const TILE_REGS: usize = 4;
-        type Mask = u8;
+    #[inline(always)]
+    unsafe fn first(n: usize) -> u8 {
+        ((1u32 << n.min(8)) - 1) as u8
+    }
 
-        #[inline(always)]
-        unsafe fn first(n: usize) -> u8 {
-            ((1u32 << n.min(8)) - 1) as u8
-        }
+    #[inline(always)]
+    unsafe fn zero() -> Zmm {
+        Zmm(_mm512_setzero_pd())
+    }
 
-        #[inline(always)]
-        unsafe fn zero() -> Zmm {
-            Zmm(_mm512_setzero_pd())
-        }
+    #[inline(always)]
+    unsafe fn splat(x: f64) -> Zmm {
+        Zmm(_mm512_set1_pd(x))
+    }
 
-        #[inline(always)]
-        unsafe fn splat(x: f64) -> Zmm {
-            Zmm(_mm512_set1_pd(x))
-        }
+    #[inline(always)]
+    unsafe fn load(m: u8, p: *const f64) -> Zmm {
+        Zmm(_mm512_maskz_loadu_pd(m, p))
+    }
 
-        #[inline(always)]
-        unsafe fn load(m: u8, p: *const f64) -> Zmm {
-            Zmm(_mm512_maskz_loadu_pd(m, p))
-        }
+    #[inline(always)]
+    unsafe fn store(self, m: u8, p: *mut f64) {
+        _mm512_mask_storeu_pd(p, m, self.0)
+    }
 
-        #[inline(always)]
-        unsafe fn store(self, m: u8, p: *mut f64) {
-            _mm512_mask_storeu_pd(p, m, self.0)
-        }
+    #[inline(always)]
+    unsafe fn fma(self, a: Zmm, b: Zmm) -> Zmm {
+        Zmm(_mm512_fmadd_pd(a.0, b.0, self.0))
+    }
 
-        #[inline(always)]
-        unsafe fn fma(self, a: Zmm, b: Zmm) -> Zmm {
-            Zmm(_mm512_fmadd_pd(a.0, b.0, self.0))
-        }
+    #[inline(always)]
+    unsafe fn fnma(self, a: Zmm, b: Zmm) -> Zmm {
+        Zmm(_mm512_fnmadd_pd(a.0, b.0, self.0))
+    }
+}
 
-        #[inline(always)]
-        unsafe fn fnma(self, a: Zmm, b: Zmm) -> Zmm {
-            Zmm(_mm512_fnmadd_pd(a.0, b.0, self.0))
+/// An AVX2 register: its operations need AVX2 and FMA.
+#[derive(Clone, Copy)]
+pub(crate) struct Ymm(__m256d);
+
+/// The lanes of an AVX2 mask, and whether it holds all four: a whole
+/// register moves with a plain load or store, which costs less than a
+/// masked one.
+#[derive(Clone, Copy)]
+pub(crate) struct YmmMask {
+    lanes: __m256i,
+    all: bool,
+}
+
+impl Reg for Ymm {
+    const LANES: usize = 4;
+    const TILE_REGS: usize = 2;
+    type Mask = YmmMask;
+
+    #[inline(always)]
+    unsafe fn first(n: usize) -> YmmMask {
+        let n = n.min(4);
+        YmmMask {
+            lanes: _mm256_cmpgt_epi64(_mm256_set1_epi64x(n as i64), _mm256_setr_epi64x(0, 1, 2, 3)),
+            all: n == 4,
         }
     }
 
-    /// An AVX2 register: its operations need AVX2 and FMA.
-    #[derive(Clone, Copy)]
-    pub(crate) struct Ymm(__m256d);
-
-    /// The lanes of an AVX2 mask, and whether it holds all four: a whole
-    /// register moves with a plain load or store, which costs less than a
-    /// masked one.
-    #[derive(Clone, Copy)]
-    pub(crate) struct YmmMask {
-        lanes: __m256i,
-        all: bool,
+    #[inline(always)]
+    unsafe fn zero() -> Ymm {
+        Ymm(_mm256_setzero_pd())
     }
 
-    impl Reg for Ymm {
-        const LANES: usize = 4;
-        const TILE_REGS: usize = 2;
-        type Mask = YmmMask;
+    #[inline(always)]
+    unsafe fn splat(x: f64) -> Ymm {
+        Ymm(_mm256_set1_pd(x))
+    }
 
-        #[inline(always)]
-        unsafe fn first(n: usize) -> YmmMask {
-            let n = n.min(4);
-            YmmMask {
-                lanes: _mm256_cmpgt_epi64(
-                    _mm256_set1_epi64x(n as i64),
-                    _mm256_setr_epi64x(0, 1, 2, 3),
-                ),
-                all: n == 4,
-            }
+    #[inline(always)]
+    unsafe fn load(m: YmmMask, p: *const f64) -> Ymm {
+        if m.all {
+            Ymm(std::arch::x86_64::_mm256_loadu_pd(p))
+        } else {
+            Ymm(_mm256_maskload_pd(p, m.lanes))
         }
+    }
 
-        #[inline(always)]
-        unsafe fn zero() -> Ymm {
-            Ymm(_mm256_setzero_pd())
+    #[inline(always)]
+    unsafe fn store(self, m: YmmMask, p: *mut f64) {
+        if m.all {
+            std::arch::x86_64::_mm256_storeu_pd(p, self.0)
+        } else {
+            _mm256_maskstore_pd(p, m.lanes, self.0)
         }
+    }
 
-        #[inline(always)]
-        unsafe fn splat(x: f64) -> Ymm {
-            Ymm(_mm256_set1_pd(x))
-        }
+    #[inline(always)]
+    unsafe fn fma(self, a: Ymm, b: Ymm) -> Ymm {
+        Ymm(_mm256_fmadd_pd(a.0, b.0, self.0))
+    }
 
-        #[inline(always)]
-        unsafe fn load(m: YmmMask, p: *const f64) -> Ymm {
-            if m.all {
-                Ymm(std::arch::x86_64::_mm256_loadu_pd(p))
-            } else {
-                Ymm(_mm256_maskload_pd(p, m.lanes))
-            }
-        }
-
-        #[inline(always)]
-        unsafe fn store(self, m: YmmMask, p: *mut f64) {
-            if m.all {
-                std::arch::x86_64::_mm256_storeu_pd(p, self.0)
-            } else {
-                _mm256_maskstore_pd(p, m.lanes, self.0)
-            }
-        }
-
-        #[inline(always)]
-        unsafe fn fma(self, a: Ymm, b: Ymm) -> Ymm {
-            Ymm(_mm256_fmadd_pd(a.0, b.0, self.0))
-        }
-
-        #[inline(always)]
-        unsafe fn fnma(self, a: Ymm, b: Ymm) -> Ymm {
-            Ymm(_mm256_fnmadd_pd(a.0, b.0, self.0))
-        }
+    #[inline(always)]
+    unsafe fn fnma(self, a: Ymm, b: Ymm) -> Ymm {
+        Ymm(_mm256_fnmadd_pd(a.0, b.0, self.0))
     }
 }
 
 /// Whether this processor runs the [`Zmm`] builds (AVX-512F and FMA).
-#[cfg(target_arch = "x86_64")]
 #[inline]
 pub(crate) fn has_avx512() -> bool {
     std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("fma")
 }
 
 /// Whether this processor runs the [`Ymm`] builds (AVX2 and FMA).
-#[cfg(target_arch = "x86_64")]
 #[inline]
 pub(crate) fn has_avx2() -> bool {
     std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
 }
 
 /// A register build, for the tests that compare them with the plain one.
-#[cfg(all(test, target_arch = "x86_64"))]
+#[cfg(test)]
 #[derive(Clone, Copy, Debug)]
 pub(crate) enum Build {
     Avx512,
@@ -194,7 +182,7 @@ pub(crate) enum Build {
 /// The register builds this processor runs (says which are skipped). A
 /// processor with neither fails: the tests comparing builds would check
 /// nothing.
-#[cfg(all(test, target_arch = "x86_64"))]
+#[cfg(test)]
 pub(crate) fn testable_builds() -> Vec<Build> {
     let mut builds = Vec::new();
     if has_avx512() {

@@ -16,9 +16,8 @@ use nalgebra::DMatrix;
 /// Columns per group: the lanes of an AVX-512 register.
 const LANES: usize = 8;
 
-/// One group of columns, aligned to a cache line: the AVX-512 build loads
-/// and stores it whole with the aligned instructions, and no load is split
-/// across two lines.
+/// One group of columns, aligned to a cache line, so that no register
+/// build's load of it is split across two lines.
 #[derive(Clone, Copy, Default)]
 #[repr(C, align(64))]
 struct Lanes([f64; LANES]);
@@ -33,9 +32,8 @@ impl Lanes {
 }
 
 /// The vector operations of the kernels, on one group of lanes: plain
-/// arrays, AVX-512 registers ([`zmm::Zmm`]), or pairs of AVX2 registers
-/// ([`ymm::Ymm2`]). Written out for the
-/// registers because the compiler's vectoriser turned the plain
+/// arrays, or the registers of [`crate::simd`] ([`registers::Group`]).
+/// Written out for the registers because the compiler's vectoriser turned the plain
 /// accumulators of [`gram`] into gathers.
 trait Vector: Copy {
     /// Whether one value holds a whole group in one register, with
@@ -83,113 +81,76 @@ impl Vector for Lanes {
     }
 }
 
-/// AVX-512 registers.
+/// A group of lanes in the registers of [`crate::simd`]: one AVX-512
+/// register ([`registers::Zmm1`]) or two AVX2 ones ([`registers::Ymm2`]).
 #[cfg(target_arch = "x86_64")]
-mod zmm {
-    use super::{Lanes, Vector};
-    use std::arch::x86_64::{
-        __m512d, _mm512_fmadd_pd, _mm512_load_pd, _mm512_set1_pd, _mm512_setzero_pd,
-        _mm512_store_pd,
-    };
+mod registers {
+    use super::{Lanes, Vector, LANES};
+    use crate::simd::{Reg, Ymm, Zmm};
 
-    /// One AVX-512 register of lanes. Used only by
-    /// [`super::chunk_scores_avx512`], which runs after the processor was
-    /// checked for AVX-512F: that check is what makes its operations sound.
+    /// One group of [`LANES`] lanes as `N` registers `R`. Used only by the
+    /// builds that run after the processor was checked for `R`'s
+    /// instruction set ([`super::chunk_scores_avx512`],
+    /// [`super::chunk_scores_avx2`]): that check is what makes its
+    /// operations sound.
     #[derive(Clone, Copy)]
-    pub(super) struct Zmm(__m512d);
+    pub(super) struct Group<R, const N: usize>([R; N]);
 
-    impl Vector for Zmm {
+    /// One AVX-512 register per group.
+    pub(super) type Zmm1 = Group<Zmm, 1>;
+    /// Two AVX2 registers per group.
+    pub(super) type Ymm2 = Group<Ymm, 2>;
+
+    // Loops, not closures: closures do not take the caller's target
+    // features, and the registers' operations must be inlined.
+    impl<R: Reg, const N: usize> Vector for Group<R, N> {
+        const WIDE: bool = N == 1;
+
         #[inline(always)]
-        fn zero() -> Zmm {
-            // SAFETY: AVX-512F is present (see the type's doc).
-            Zmm(unsafe { _mm512_setzero_pd() })
+        fn zero() -> Self {
+            // SAFETY: `R`'s instructions are present (see the type's doc).
+            Group([unsafe { R::zero() }; N])
         }
 
         #[inline(always)]
-        fn load(x: &Lanes) -> Zmm {
-            // SAFETY: AVX-512F is present; `Lanes` is 64 bytes, aligned to 64.
-            Zmm(unsafe { _mm512_load_pd(x.0.as_ptr()) })
-        }
-
-        #[inline(always)]
-        fn splat(x: f64) -> Zmm {
-            // SAFETY: AVX-512F is present.
-            Zmm(unsafe { _mm512_set1_pd(x) })
-        }
-
-        #[inline(always)]
-        fn fma(self, a: Zmm, b: Zmm) -> Zmm {
-            // SAFETY: AVX-512F is present.
-            Zmm(unsafe { _mm512_fmadd_pd(a.0, b.0, self.0) })
-        }
-
-        #[inline(always)]
-        fn lanes(self) -> Lanes {
-            let mut out = Lanes::default();
-            // SAFETY: AVX-512F is present; `out` is 64 bytes, aligned to 64.
-            unsafe { _mm512_store_pd(out.0.as_mut_ptr(), self.0) };
-            out
-        }
-    }
-}
-
-/// AVX2 registers, two per group.
-#[cfg(target_arch = "x86_64")]
-mod ymm {
-    use super::{Lanes, Vector};
-    use std::arch::x86_64::{
-        __m256d, _mm256_fmadd_pd, _mm256_load_pd, _mm256_set1_pd, _mm256_setzero_pd,
-        _mm256_store_pd,
-    };
-
-    /// One group of lanes in two AVX2 registers. Used only by
-    /// [`super::chunk_scores_avx2`], which runs after the processor was
-    /// checked for AVX2 and FMA: that check is what makes its operations
-    /// sound.
-    #[derive(Clone, Copy)]
-    pub(super) struct Ymm2([__m256d; 2]);
-
-    impl Vector for Ymm2 {
-        const WIDE: bool = false;
-
-        #[inline(always)]
-        fn zero() -> Ymm2 {
-            // SAFETY: AVX is present (see the type's doc).
-            Ymm2(unsafe { [_mm256_setzero_pd(); 2] })
-        }
-
-        #[inline(always)]
-        fn load(x: &Lanes) -> Ymm2 {
-            let p = x.0.as_ptr();
-            // SAFETY: AVX is present; `Lanes` is 64 bytes, aligned to 64.
-            Ymm2(unsafe { [_mm256_load_pd(p), _mm256_load_pd(p.add(4))] })
-        }
-
-        #[inline(always)]
-        fn splat(x: f64) -> Ymm2 {
-            // SAFETY: AVX is present.
-            Ymm2(unsafe { [_mm256_set1_pd(x); 2] })
-        }
-
-        #[inline(always)]
-        fn fma(self, a: Ymm2, b: Ymm2) -> Ymm2 {
-            // SAFETY: FMA is present.
-            Ymm2(unsafe {
-                [
-                    _mm256_fmadd_pd(a.0[0], b.0[0], self.0[0]),
-                    _mm256_fmadd_pd(a.0[1], b.0[1], self.0[1]),
-                ]
-            })
-        }
-
-        #[inline(always)]
-        fn lanes(self) -> Lanes {
-            let mut out = Lanes::default();
-            let p = out.0.as_mut_ptr();
-            // SAFETY: AVX is present; `out` is 64 bytes, aligned to 64.
+        fn load(x: &Lanes) -> Self {
+            debug_assert_eq!(N * R::LANES, LANES);
+            // SAFETY: as above; `x` holds `N * R::LANES` lanes.
             unsafe {
-                _mm256_store_pd(p, self.0[0]);
-                _mm256_store_pd(p.add(4), self.0[1]);
+                let all = R::first(R::LANES);
+                let mut out = [R::zero(); N];
+                for (i, o) in out.iter_mut().enumerate() {
+                    *o = R::load(all, x.0.as_ptr().add(i * R::LANES));
+                }
+                Group(out)
+            }
+        }
+
+        #[inline(always)]
+        fn splat(x: f64) -> Self {
+            // SAFETY: as above.
+            Group([unsafe { R::splat(x) }; N])
+        }
+
+        #[inline(always)]
+        fn fma(self, a: Self, b: Self) -> Self {
+            let mut out = self.0;
+            for i in 0..N {
+                // SAFETY: as above.
+                out[i] = unsafe { out[i].fma(a.0[i], b.0[i]) };
+            }
+            Group(out)
+        }
+
+        #[inline(always)]
+        fn lanes(self) -> Lanes {
+            let mut out = Lanes::default();
+            // SAFETY: as above; `out` holds `N * R::LANES` lanes.
+            unsafe {
+                let all = R::first(R::LANES);
+                for (i, r) in self.0.iter().enumerate() {
+                    r.store(all, out.0.as_mut_ptr().add(i * R::LANES));
+                }
             }
             out
         }
@@ -317,7 +278,7 @@ unsafe fn chunk_scores_avx512(
     which: &[usize],
     sign: f64,
 ) -> Vec<Score> {
-    chunk_scores_body::<zmm::Zmm>(cands, f, which, sign)
+    chunk_scores_body::<registers::Zmm1>(cands, f, which, sign)
 }
 
 /// [`chunk_scores`] compiled for AVX2 and FMA, on pairs of its registers.
@@ -329,7 +290,7 @@ unsafe fn chunk_scores_avx2(
     which: &[usize],
     sign: f64,
 ) -> Vec<Score> {
-    chunk_scores_body::<ymm::Ymm2>(cands, f, which, sign)
+    chunk_scores_body::<registers::Ymm2>(cands, f, which, sign)
 }
 
 /// The plain lanes compiled with FMA: what the register builds are
