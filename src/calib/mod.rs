@@ -10,7 +10,8 @@
 //! * [`normal`]: the normal equations with the per-configuration unknowns
 //!   eliminated (Schur complement);
 //! * [`lm`]: the Levenberg-Marquardt solver;
-//! * [`analysis`]: rank, dependent groups, observability, covariance;
+//! * [`analysis`]: rank, dependent groups, observability, covariance, with
+//!   the dense symmetric algebra in [`dense`];
 //! * the pipeline [`calibrate`] of stages [`setup`], [`identifiability`],
 //!   [`solve`], [`uncertainty`], [`gates`], ending in a [`summary`].
 
@@ -18,6 +19,7 @@ pub mod analysis;
 pub mod blocks;
 pub mod calibrate;
 pub mod chol6;
+pub mod dense;
 pub mod forms;
 pub mod gates;
 pub mod gauge;
