@@ -179,13 +179,18 @@ impl ConfigWork {
         let start = self.r.len();
         self.r.resize(start + rows, 0.0);
         self.raw.resize(start + rows, 0.0);
-        self.jz.resize((start + rows) * self.latent, 0.0);
+        if self.latent > 0 {
+            self.jz.resize((start + rows) * self.latent, 0.0);
+        }
         let first = self.pieces.len();
         if jac {
+            // One zeroing for all the pieces (the groups are small and many).
+            let mut at = self.jac.len();
+            let width: usize = blocks.iter().map(|b| b.len()).sum();
+            self.jac.resize(at + rows * width, 0.0);
             for &b in blocks {
-                let at = self.jac.len();
-                self.jac.resize(at + rows * b.len(), 0.0);
                 self.pieces.push(Piece { block: b, at });
+                at += rows * b.len();
             }
         }
         self.groups.push(RowGroup {

@@ -351,11 +351,9 @@ impl<'p, P: LeastSquares + ?Sized> LevenbergMarquardt<'p, P> {
         let n = self.x.len();
         let s = self.scales();
         let (a, g) = (&self.normal.jtj, &self.normal.jtr);
-        let mut m = DMatrix::zeros(n, n);
+        // Column by column, as nalgebra stores it.
+        let mut m = DMatrix::from_fn(n, n, |i, j| a[(i, j)] * s[i] * s[j]);
         for i in 0..n {
-            for j in 0..n {
-                m[(i, j)] = a[(i, j)] * s[i] * s[j];
-            }
             m[(i, i)] += mu;
         }
         let rhs = DVector::from_fn(n, |i, _| -g[i] * s[i]);
