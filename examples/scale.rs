@@ -1,5 +1,7 @@
 //! One calibration on a large simulated campaign, with time and peak memory:
-//! `cargo run --release --example scale -- m1 100000`.
+//! `cargo run --release --example scale -- m1 100000`. A third argument
+//! repeats the calibration that many times and prints the fastest and the
+//! median (for small campaigns: `scale m3 16 500`).
 
 use hexcal::calib::{calibrate, CalibrationOptions, Method};
 use hexcal::robot::example_robot;
@@ -25,10 +27,28 @@ fn main() {
     let (_, s) = sim::campaign(&nominal, n, 1, &NoiseModel::paper()).unwrap();
     let data = sim::dataset(&s, "simulated");
     drop(s);
+    let repeats: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(1).max(1);
     let before = peak_rss_mib();
-    let t0 = std::time::Instant::now();
-    let cal = calibrate(&nominal, &data, &CalibrationOptions::new(method)).unwrap();
-    let dt = t0.elapsed().as_secs_f64();
+    let opts = CalibrationOptions::new(method);
+    let mut times = Vec::with_capacity(repeats);
+    let mut cal = None;
+    for _ in 0..repeats {
+        let t0 = std::time::Instant::now();
+        cal = Some(calibrate(&nominal, &data, &opts).unwrap());
+        times.push(t0.elapsed().as_secs_f64());
+    }
+    let cal = cal.expect("at least one run");
+    times.sort_by(f64::total_cmp);
+    let dt = times[0];
+    if repeats > 1 {
+        println!(
+            "{} {} poses, {repeats} runs: fastest {:.3} ms, median {:.3} ms",
+            method.name(),
+            n,
+            times[0] * 1e3,
+            times[repeats / 2] * 1e3
+        );
+    }
     println!(
         "{} {} poses: {:.3} s, {} iterations, {:?}, rank {}; peak RSS {:.1} MiB after data, {:.1} MiB after calibration",
         method.name(),
