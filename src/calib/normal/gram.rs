@@ -73,10 +73,9 @@ fn upper_gram_body(rows: &[f64], k: usize, w: usize, h: &mut [f64], sign: f64) {
     }
 }
 
-/// Rows gathered for one product, `width` values each. The storage is
-/// reserved for `capacity` rows at the first push, and zeroed only as rows
-/// are used, so that a small problem touches little of it and a large one
-/// never reallocates.
+/// Rows gathered for one product, `width` values each. The storage grows
+/// with use (up to `capacity` rows), so that a small problem does not
+/// allocate and zero a full batch per block signature.
 pub(super) struct Batch {
     /// `used x width`, row-major.
     pub rows: Vec<f64>,
@@ -106,10 +105,6 @@ impl Batch {
     /// Append `n` zeroed rows; returns the first's index.
     pub fn push_zeroed(&mut self, n: usize) -> usize {
         assert!(self.fits(n), "room is made before rows are added");
-        if self.rows.capacity() == 0 {
-            self.rows.reserve_exact(self.capacity * self.width);
-            self.r.reserve_exact(self.capacity);
-        }
         let first = self.used;
         self.used += n;
         self.rows.resize(self.used * self.width, 0.0);
