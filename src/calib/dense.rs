@@ -1,11 +1,11 @@
 //! Dense symmetric algebra on the unknowns' matrices (tens to about a
-//! hundred rows), where nalgebra's generic routines spend most of a small
-//! calibration: the inverse of `J^T J` for the covariance.
+//! hundred rows), where nalgebra's generic routines spend much of a small
+//! calibration's time: the inverse of `J^T J` for the covariance.
 //!
-//! The routines work on row-major copies, so that every inner loop is a dot
-//! product of two contiguous slices ([`dot`]), summed in a fixed order: the
-//! compiler vectorises its independent lanes, and the bits do not depend on
-//! the processor or its vector width.
+//! The inverse works on a row-major copy of the Cholesky factor, so that
+//! every inner loop is a dot product of two contiguous slices ([`dot`]),
+//! summed in a fixed order: the compiler vectorises its independent lanes,
+//! and the bits do not depend on the processor or its vector width.
 
 use nalgebra::DMatrix;
 
