@@ -336,8 +336,35 @@ impl<'p, P: LeastSquares + ?Sized> LevenbergMarquardt<'p, P> {
     /// search where a further trial could only move the cost by its
     /// rounding (each trial costs a full pass of the normal equations).
     fn model_converged(&self) -> bool {
+        if self.reduction_floor(1e-12) > 2.0 * self.opts.ftol * self.normal.cost {
+            // The exact test below would answer `false`: skip its factorisation.
+            return false;
+        }
         self.step_with_damping(1e-12)
             .is_some_and(|dx| self.predicted_reduction(&dx) <= self.opts.ftol * self.normal.cost)
+    }
+
+    /// A lower bound on the reduction predicted for the damped step with
+    /// damping `mu`, without solving for it: in scaled variables (`A`,
+    /// `g`), the step `-(A + mu I)^-1 g` predicts `g^T (A + mu I)^-1 (A +
+    /// 2 mu I) (A + mu I)^-1 g >= |g|^2 / (lambda_max + mu)`, and
+    /// `lambda_max <= trace A`. Zero with bounds, which can shorten the
+    /// step.
+    fn reduction_floor(&self, mu: f64) -> f64 {
+        if self.problem.bounds().is_some() {
+            return 0.0;
+        }
+        let s = self.scales();
+        let (a, g) = (&self.normal.jtj, &self.normal.jtr);
+        let n = self.x.len();
+        let gg: f64 = (0..n).map(|i| (g[i] * s[i]).powi(2)).sum();
+        let trace: f64 = (0..n).map(|i| a[(i, i)] * s[i] * s[i]).sum();
+        let floor = gg / (trace + mu);
+        if floor.is_finite() {
+            floor
+        } else {
+            0.0
+        }
     }
 
     /// Solve `(A + mu D) dx = -g` in scaled variables and project onto the
@@ -489,6 +516,41 @@ mod tests {
             rep.x
         );
         assert!(rep.cost_history.windows(2).all(|w| w[1] <= w[0]));
+    }
+
+    /// The floor that lets the convergence test skip its factorisation is
+    /// below the reduction the solved step predicts, at points near and
+    /// far from the minimum and for small and large damping; at each of
+    /// these points (none a minimum) the skip is taken.
+    #[test]
+    fn the_reduction_floor_is_below_every_predicted_reduction() {
+        let opts = LmOptions::default();
+        let mut skipped = 0;
+        for (x, y) in [
+            (-1.2, 1.0),
+            (0.3, -0.4),
+            (0.9, 0.8),
+            (1.0 + 1e-7, 1.0),
+            (1.4, 0.2),
+        ] {
+            let lm = LevenbergMarquardt::start(&Rosen, DVector::from_vec(vec![x, y]), None, &opts)
+                .unwrap_or_else(|_| panic!("computable at ({x}, {y})"));
+            for mu in [1e-12, 1e-3, 1.0, 1e3] {
+                let floor = lm.reduction_floor(mu);
+                let pred = lm.predicted_reduction(&lm.step_with_damping(mu).unwrap());
+                assert!(
+                    floor > 0.0 && floor <= pred,
+                    "({x}, {y}), mu {mu}: {floor} > {pred}"
+                );
+            }
+            if lm.reduction_floor(1e-12) > 2.0 * opts.ftol * lm.normal.cost {
+                skipped += 1;
+            }
+        }
+        assert_eq!(
+            skipped, 5,
+            "every one of these points is far from converged"
+        );
     }
 
     #[test]
