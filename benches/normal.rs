@@ -62,7 +62,7 @@ fn dense(crit: &mut Criterion, nominal: &hexcal::robot::Robot, data: &hexcal::io
     let c = nalgebra::DMatrix::from_fn(jtj.nrows(), jtj.ncols(), |i, j| jtj[(i, j)] * s[i] * s[j]);
     let mut g = crit.benchmark_group(format!("dense_{}_unknowns", c.nrows()));
     g.bench_function("inverse_hexcal", |b| {
-        b.iter(|| black_box(hexcal::calib::dense::spd_inverse(&c).unwrap()))
+        b.iter(|| black_box(hexcal::calib::dense::spd_inverse(c.clone()).unwrap()))
     });
     g.bench_function("inverse_nalgebra", |b| {
         b.iter(|| black_box(c.clone().cholesky().unwrap().inverse()))

@@ -30,14 +30,15 @@ fn main() {
     let repeats: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(1).max(1);
     let before = peak_rss_mib();
     let opts = CalibrationOptions::new(method);
-    let mut times = Vec::with_capacity(repeats);
-    let mut cal = None;
-    for _ in 0..repeats {
+    let timed = || {
         let t0 = std::time::Instant::now();
-        cal = Some(calibrate(&nominal, &data, &opts).unwrap());
-        times.push(t0.elapsed().as_secs_f64());
-    }
-    let cal = cal.expect("at least one run");
+        let cal = calibrate(&nominal, &data, &opts).unwrap();
+        (cal, t0.elapsed().as_secs_f64())
+    };
+    let (cal, first) = timed();
+    let mut times: Vec<f64> = std::iter::once(first)
+        .chain((1..repeats).map(|_| timed().1))
+        .collect();
     times.sort_by(f64::total_cmp);
     let dt = times[0];
     if repeats > 1 {

@@ -43,8 +43,8 @@ pub(crate) trait Reg: Copy {
 
 use std::arch::x86_64::{
     __m256d, __m256i, __m512d, _mm256_cmpgt_epi64, _mm256_fmadd_pd, _mm256_fnmadd_pd,
-    _mm256_maskload_pd, _mm256_maskstore_pd, _mm256_set1_epi64x, _mm256_set1_pd,
-    _mm256_setr_epi64x, _mm256_setzero_pd, _mm512_fmadd_pd, _mm512_fnmadd_pd,
+    _mm256_loadu_pd, _mm256_maskload_pd, _mm256_maskstore_pd, _mm256_set1_epi64x, _mm256_set1_pd,
+    _mm256_setr_epi64x, _mm256_setzero_pd, _mm256_storeu_pd, _mm512_fmadd_pd, _mm512_fnmadd_pd,
     _mm512_mask_storeu_pd, _mm512_maskz_loadu_pd, _mm512_set1_pd, _mm512_setzero_pd,
 };
 
@@ -133,7 +133,7 @@ impl Reg for Ymm {
     #[inline(always)]
     unsafe fn load(m: YmmMask, p: *const f64) -> Ymm {
         if m.all {
-            Ymm(std::arch::x86_64::_mm256_loadu_pd(p))
+            Ymm(_mm256_loadu_pd(p))
         } else {
             Ymm(_mm256_maskload_pd(p, m.lanes))
         }
@@ -142,7 +142,7 @@ impl Reg for Ymm {
     #[inline(always)]
     unsafe fn store(self, m: YmmMask, p: *mut f64) {
         if m.all {
-            std::arch::x86_64::_mm256_storeu_pd(p, self.0)
+            _mm256_storeu_pd(p, self.0)
         } else {
             _mm256_maskstore_pd(p, m.lanes, self.0)
         }

@@ -322,7 +322,7 @@ pub fn inverse_normal(jtj: &DMatrix<f64>) -> Option<DMatrix<f64>> {
     if s.contains(&0.0) {
         return None;
     }
-    let inv = super::dense::spd_inverse(&scaled(jtj, &s))?;
+    let inv = super::dense::spd_inverse(scaled(jtj, &s))?;
     Some(DMatrix::from_fn(jtj.nrows(), jtj.ncols(), |i, j| {
         inv[(i, j)] * s[i] * s[j]
     }))

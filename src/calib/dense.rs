@@ -15,7 +15,7 @@ const LANES: usize = 8;
 /// `sum a[k] b[k]` over the shorter length, in eight interleaved partial
 /// sums, then the tail, in a fixed order.
 #[inline]
-pub fn dot(a: &[f64], b: &[f64]) -> f64 {
+fn dot(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len().min(b.len());
     let (a, b) = (&a[..n], &b[..n]);
     let mut acc = [0.0f64; LANES];
@@ -36,10 +36,11 @@ pub fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// `A^-1` of a symmetric positive definite `A`, or `None` if its Cholesky
 /// factorisation fails. With `A = L L^T` and `U = L^-T` (upper), the
 /// inverse is `U U^T`: `n^3 / 3` multiply-adds after the factor, where
-/// solving `A X = I` with the factor takes `n^3`.
-pub fn spd_inverse(a: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+/// solving `A X = I` with the factor takes `n^3`. `a` is consumed by the
+/// factorisation.
+pub fn spd_inverse(a: DMatrix<f64>) -> Option<DMatrix<f64>> {
     let n = a.nrows();
-    let factor = a.clone().cholesky()?;
+    let factor = a.cholesky()?;
     let lower = factor.l_dirty();
     // Row i of L, contiguous: l[i * n + k] for k <= i.
     let mut l = vec![0.0; n * n];
@@ -108,7 +109,7 @@ mod tests {
     fn the_inverse_inverts_and_matches_the_generic_solve() {
         for n in [1, 7, 78] {
             let a = spd(n);
-            let inv = spd_inverse(&a).expect("positive definite");
+            let inv = spd_inverse(a.clone()).expect("positive definite");
             let eye = &a * &inv;
             let off = (eye - DMatrix::identity(n, n)).abs().max();
             assert!(off < 1e-12, "n = {n}: |A A^-1 - I| = {off:e}");
@@ -122,6 +123,6 @@ mod tests {
     #[test]
     fn an_indefinite_matrix_has_no_inverse() {
         let a = DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0]);
-        assert!(spd_inverse(&a).is_none());
+        assert!(spd_inverse(a).is_none());
     }
 }
