@@ -38,6 +38,7 @@ pub mod crosseval;
 pub mod design;
 pub mod export;
 pub mod generate;
+pub mod huge_pages;
 pub mod io;
 pub mod kinematics;
 pub mod method;

@@ -5,6 +5,11 @@
 
 mod cli;
 
+/// Large blocks on transparent huge pages (Linux): fewer page faults on
+/// large files, nothing else changes.
+#[global_allocator]
+static ALLOC: hexcal::huge_pages::HugePages = hexcal::huge_pages::HugePages;
+
 fn main() {
     std::process::exit(cli::run());
 }
