@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # Build the hexcal command as a static executable, linked with glibc's
 # static C library (linux-gnu hosts only). It computes the same bytes as
-# the dynamic build of `cargo build --release`, and starts about 1 ms
+# the dynamic build of `cargo build --release`, and starts 0.4 to 0.7 ms
 # sooner on the project's VM: no dynamic loader, no shared libraries to
-# map and bind (BENCHMARKS.md, "Start-up"). That matters for small
-# problems run one process each, from scripts or a measurement cell.
+# map and bind (BENCHMARKS.md, "Start-up and page faults"). That matters
+# for small problems run one process each, from scripts or a measurement
+# cell.
 # Usage: scripts/build-static.sh [OUT]   (default OUT: target/static/hexcal)
 # Extra cargo flags can be passed in CARGO_FLAGS; RUSTFLAGS is kept.
 set -euo pipefail

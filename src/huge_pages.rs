@@ -1,11 +1,12 @@
 //! A global allocator that asks Linux for transparent huge pages on large
 //! blocks: the system allocator's blocks, and then `madvise(MADV_HUGEPAGE)`
-//! on those of [`THRESHOLD`] bytes or more. A large calibration's arrays
-//! (the measurement file's text, its columns, the per-configuration
-//! weights, DETMAX's candidate blocks) are then first touched in 2 MiB
-//! pages instead of 4 KiB ones: `plan --method m3` takes about 2,100 page
-//! faults instead of 26,700 on the project's VM, each one a trap into the
-//! kernel (BENCHMARKS.md). The values computed do not change.
+//! on those of [`THRESHOLD`] bytes or more. A large problem's arrays (the
+//! measurement file's text, the per-configuration weights, DETMAX's
+//! candidate blocks, `fk`'s output) are then first touched in 2 MiB
+//! pages instead of 4 KiB ones: `plan --method m3` takes 2,733 page
+//! faults instead of 26,753 on the project's VM, each one a trap into the
+//! kernel (BENCHMARKS.md, "Start-up and page faults"). The values
+//! computed do not change.
 //!
 //! The `hexcal` binary installs it; a program using the library can do the
 //! same:
