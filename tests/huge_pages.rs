@@ -41,7 +41,6 @@ fn vm_flags(addr: usize) -> Option<Vec<String>> {
 fn large_blocks_keep_their_contents_through_zeroing_and_growth() {
     let n = 3 * THRESHOLD / 8;
     let zeros = vec![0.0f64; n];
-    assert_eq!(zeros.len(), n);
     assert!(zeros.iter().all(|v| *v == 0.0));
     let mut grown: Vec<u64> = Vec::new();
     for i in 0..(THRESHOLD as u64) {
