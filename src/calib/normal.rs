@@ -445,8 +445,8 @@ impl<'a> Problem<'a> {
         self.factor_of(&work, k)
     }
 
-    /// [`Problem::information_factor`] by rows into `out` (its rows times
-    /// [`Problem::dim`] values), reusing `work`.
+    /// [`Problem::information_factor`] by columns (nalgebra's order) into
+    /// `out` (its rows times [`Problem::dim`] values), reusing `work`.
     ///
     /// # Panics
     /// When `out` does not hold the factor (a programming error).
@@ -459,13 +459,8 @@ impl<'a> Problem<'a> {
     ) -> Result<(), EvalError> {
         self.form.eval(model, k, work, Eval::WithJacobian)?;
         let f = self.factor_of(work, k)?;
-        let (rows, n) = f.shape();
-        assert_eq!(out.len(), rows * n, "a whole factor");
-        for (i, row) in out.chunks_exact_mut(n).enumerate() {
-            for (j, x) in row.iter_mut().enumerate() {
-                *x = f[(i, j)];
-            }
-        }
+        assert_eq!(out.len(), f.len(), "a whole factor");
+        out.copy_from_slice(f.as_slice());
         Ok(())
     }
 

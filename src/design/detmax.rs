@@ -8,31 +8,42 @@ use super::gains::{gains, largest_share, scores, Factor};
 use nalgebra::DMatrix;
 
 /// Column-scaled Jacobian blocks of every candidate pose: `m` rows per
-/// candidate over `n` unknowns, each block by rows and contiguous (the
-/// gains read each block in place, row by row).
+/// candidate over `n` unknowns, each block by columns (nalgebra's order)
+/// and contiguous (the gains read each block in place, column by column).
 #[derive(Clone, Debug)]
 pub struct CandidateSet {
+    /// The blocks, then [`SLACK`] zeros.
     data: Vec<f64>,
     m: usize,
     n: usize,
+    len: usize,
 }
 
+/// Values after the last block: the gains read whole registers down a
+/// block's columns, and a column's last register may reach past the
+/// block's end by up to a register's lanes less one.
+pub const SLACK: usize = 8;
+
 impl CandidateSet {
-    /// Blocks of `m x n`, each by rows, one after another.
+    /// Blocks of `m x n`, each by columns, one after another. Give `data`
+    /// room for [`SLACK`] more values (e.g. allocate them, then truncate)
+    /// and the set is made without a copy.
     ///
     /// # Panics
     /// When `data` is not a whole number of blocks (a programming error).
-    pub fn from_blocks(data: Vec<f64>, m: usize, n: usize) -> CandidateSet {
+    pub fn from_blocks(mut data: Vec<f64>, m: usize, n: usize) -> CandidateSet {
         assert!(
             m > 0 && n > 0 && data.len().is_multiple_of(m * n),
             "whole blocks"
         );
-        CandidateSet { data, m, n }
+        let len = data.len() / (m * n);
+        data.extend_from_slice(&[0.0; SLACK]);
+        CandidateSet { data, m, n, len }
     }
 
     /// Number of candidates.
     pub fn len(&self) -> usize {
-        self.data.len() / (self.m * self.n)
+        self.len
     }
 
     /// Whether there are no candidates.
@@ -52,23 +63,34 @@ impl CandidateSet {
 
     /// Candidate `c`'s block.
     pub fn block(&self, c: usize) -> DMatrix<f64> {
-        DMatrix::from_row_slice(self.m, self.n, self.raw(c))
+        DMatrix::from_column_slice(self.m, self.n, self.raw(c))
     }
 
-    /// Candidate `c`'s block as its values by rows.
+    /// Candidate `c`'s block as its values by columns.
     pub(super) fn raw(&self, c: usize) -> &[f64] {
         let size = self.m * self.n;
         &self.data[c * size..(c + 1) * size]
     }
 
+    /// [`Self::raw`] followed by the next [`SLACK`] values (the next
+    /// block's, or the zeros after the last).
+    pub(super) fn raw_padded(&self, c: usize) -> &[f64] {
+        let size = self.m * self.n;
+        &self.data[c * size..(c + 1) * size + SLACK]
+    }
+
     /// Scale every column to unit mean square per candidate (the zero
     /// columns stay zero).
     pub fn scale_columns(&mut self) {
-        let n = self.n;
+        let (m, n) = (self.m, self.n);
         let mut sq = vec![0.0; n];
-        for row in self.data.chunks_exact(n) {
-            for (s, x) in sq.iter_mut().zip(row) {
-                *s += x * x;
+        // Each column's squares in the order of the candidates' rows.
+        let blocks = self.len * m * n;
+        for block in self.data[..blocks].chunks_exact(m * n) {
+            for (s, col) in sq.iter_mut().zip(block.chunks_exact(m)) {
+                for x in col {
+                    *s += x * x;
+                }
             }
         }
         let k = self.len() as f64;
@@ -76,9 +98,11 @@ impl CandidateSet {
             .iter()
             .map(|&s| if s > 0.0 { (k / s).sqrt() } else { 1.0 })
             .collect();
-        for row in self.data.chunks_exact_mut(n) {
-            for (x, f) in row.iter_mut().zip(&scale) {
-                *x *= f;
+        for block in self.data[..blocks].chunks_exact_mut(m * n) {
+            for (col, f) in block.chunks_exact_mut(m).zip(&scale) {
+                for x in col {
+                    *x *= f;
+                }
             }
         }
     }

@@ -1,158 +1,156 @@
 //! The change of `log det(M)` when a candidate's block `B` joins or leaves
 //! a design: `log det(I +- B M^-1 B^T)`, for many candidates at once. With
 //! `M = L L^T` and `U = L^-T` (upper triangular), `B M^-1 B^T = C C^T` for
-//! `C = B U`: one product per candidate that skips `U`'s zero triangle
-//! (about 40 % of the dense product's work), then `C C^T` and a small
-//! Cholesky factorisation per candidate. The products are a kernel of
-//! their own ([`product`], [`gram`]): blocked six rows by two groups of
-//! eight columns, read straight from the candidate set, and compiled for
-//! AVX-512 or for AVX2 with FMA, whichever the processor has (on AVX2 one
-//! group at a time, see [`Vector::WIDE`]). The general matrix-product
-//! kernels spent half their time packing and gathering at these sizes.
+//! `C = B U`: one product per candidate over `U`'s upper triangle only,
+//! then `C C^T` and a small Cholesky factorisation per candidate.
+//!
+//! The products are a kernel of their own ([`product`], [`gram`]), with
+//! the registers' lanes across the block's rows: `C^T`'s column `j` is
+//! `sum_k U_kj B^T_k`, a broadcast of `U_kj` times the block's column `k`
+//! (the candidate set stores each block by columns), and `C C^T`'s row `a`
+//! is `sum_j C_aj C^T_j` alike. No sum runs across lanes, so every entry
+//! takes the same fused multiply-adds in the same order whatever the
+//! register's width: the AVX-512, AVX2 and plain builds give the same bits.
+//! The general matrix-product kernels spent half their time packing and
+//! gathering at these sizes, and the earlier kernel, with its lanes along
+//! the unknowns, spent a third of its time summing across them.
 
 use super::detmax::CandidateSet;
 use nalgebra::DMatrix;
 
-/// Columns per group: the lanes of an AVX-512 register.
-const LANES: usize = 8;
+/// Registers of accumulators per column of [`product`] and per row of
+/// [`gram`], two columns or rows at a time: ten accumulators, two
+/// broadcasts and a load fit AVX2's sixteen registers.
+const MAX_REGS: usize = 5;
 
-/// One group of columns, aligned to a cache line, so that no register
-/// build's load of it is split across two lines.
-#[derive(Clone, Copy, Default)]
-#[repr(C, align(64))]
-struct Lanes([f64; LANES]);
-
-impl Lanes {
-    /// The sum of the lanes, pairwise.
-    #[inline(always)]
-    fn sum(&self) -> f64 {
-        let s = &self.0;
-        ((s[0] + s[4]) + (s[2] + s[6])) + ((s[1] + s[5]) + (s[3] + s[7]))
-    }
-}
-
-/// The vector operations of the kernels, on one group of lanes: plain
-/// arrays, or the registers of [`crate::simd`] ([`registers::Group`]).
-/// Written out for the registers because the compiler's vectoriser turned the plain
-/// accumulators of [`gram`] into gathers.
+/// The vector operations of the kernels: plain lanes, or the registers of
+/// [`crate::simd`] ([`registers::Simd`]).
 trait Vector: Copy {
-    /// Whether one value holds a whole group in one register, with
-    /// registers to spare: the kernels then work on two groups of columns
-    /// at a time. A value of two AVX2 registers takes one group at a time
-    /// (and narrower blocks of `K`), so that the accumulators stay in
-    /// registers. Either way every entry takes the same operations.
-    const WIDE: bool = true;
+    /// Lanes of one value.
+    const LANES: usize;
+    /// A set of lanes.
+    type Mask: Copy;
+    /// The first `n` lanes (all of them when `n >= LANES`).
+    fn first(n: usize) -> Self::Mask;
     /// All lanes zero.
     fn zero() -> Self;
-    /// A group's lanes.
-    fn load(x: &Lanes) -> Self;
     /// `x` in every lane.
     fn splat(x: f64) -> Self;
+    /// The lanes of `m` from `p`, zero elsewhere.
+    ///
+    /// # Safety
+    /// `p` is valid for reads of the lanes of `m`.
+    unsafe fn load(m: Self::Mask, p: *const f64) -> Self;
+    /// Every lane to `p`.
+    ///
+    /// # Safety
+    /// `p` is valid for writes of [`Self::LANES`] values.
+    unsafe fn store(self, p: *mut f64);
     /// `self + a b`, lane by lane, fused.
     fn fma(self, a: Self, b: Self) -> Self;
-    /// The lanes.
-    fn lanes(self) -> Lanes;
 }
 
-impl Vector for Lanes {
+/// Four plain lanes: the build for processors without the registers, and
+/// what the register builds are checked against to the bit.
+#[derive(Clone, Copy)]
+struct Plain([f64; 4]);
+
+impl Vector for Plain {
+    const LANES: usize = 4;
+    type Mask = usize;
+
     #[inline(always)]
-    fn zero() -> Lanes {
-        Lanes::default()
+    fn first(n: usize) -> usize {
+        n.min(4)
     }
 
     #[inline(always)]
-    fn load(x: &Lanes) -> Lanes {
-        *x
+    fn zero() -> Plain {
+        Plain([0.0; 4])
     }
 
     #[inline(always)]
-    fn splat(x: f64) -> Lanes {
-        Lanes([x; LANES])
+    fn splat(x: f64) -> Plain {
+        Plain([x; 4])
     }
 
     #[inline(always)]
-    fn fma(self, a: Lanes, b: Lanes) -> Lanes {
-        Lanes(std::array::from_fn(|l| a.0[l].mul_add(b.0[l], self.0[l])))
+    unsafe fn load(m: usize, p: *const f64) -> Plain {
+        // SAFETY: the caller's, for the first `m` lanes.
+        Plain(std::array::from_fn(|l| {
+            if l < m {
+                unsafe { *p.add(l) }
+            } else {
+                0.0
+            }
+        }))
     }
 
     #[inline(always)]
-    fn lanes(self) -> Lanes {
-        self
+    unsafe fn store(self, p: *mut f64) {
+        // SAFETY: the caller's.
+        unsafe { std::ptr::copy_nonoverlapping(self.0.as_ptr(), p, 4) }
+    }
+
+    #[inline(always)]
+    fn fma(self, a: Plain, b: Plain) -> Plain {
+        Plain(std::array::from_fn(|l| a.0[l].mul_add(b.0[l], self.0[l])))
     }
 }
 
-/// A group of lanes in the registers of [`crate::simd`]: one AVX-512
-/// register ([`registers::Zmm1`]) or two AVX2 ones ([`registers::Ymm2`]).
+/// The registers of [`crate::simd`] as [`Vector`]s.
 #[cfg(target_arch = "x86_64")]
 mod registers {
-    use super::{Lanes, Vector, LANES};
-    use crate::simd::{Reg, Ymm, Zmm};
+    use super::Vector;
+    use crate::simd::Reg;
 
-    /// One group of [`LANES`] lanes as `N` registers `R`. Used only by the
-    /// builds that run after the processor was checked for `R`'s
-    /// instruction set ([`super::chunk_scores_avx512`],
-    /// [`super::chunk_scores_avx2`]): that check is what makes its
-    /// operations sound.
+    /// One register `R`. Used only by the builds that run after the
+    /// processor was checked for `R`'s instruction set
+    /// ([`super::chunk_scores_avx512`], [`super::chunk_scores_avx2`]):
+    /// that check is what makes its operations sound.
     #[derive(Clone, Copy)]
-    pub(super) struct Group<R, const N: usize>([R; N]);
-
-    /// One AVX-512 register per group.
-    pub(super) type Zmm1 = Group<Zmm, 1>;
-    /// Two AVX2 registers per group.
-    pub(super) type Ymm2 = Group<Ymm, 2>;
+    pub(super) struct Simd<R>(R);
 
     // Loops, not closures: closures do not take the caller's target
     // features, and the registers' operations must be inlined.
-    impl<R: Reg, const N: usize> Vector for Group<R, N> {
-        const WIDE: bool = N == 1;
+    impl<R: Reg> Vector for Simd<R> {
+        const LANES: usize = R::LANES;
+        type Mask = R::Mask;
 
         #[inline(always)]
-        fn zero() -> Self {
+        fn first(n: usize) -> R::Mask {
             // SAFETY: `R`'s instructions are present (see the type's doc).
-            Group([unsafe { R::zero() }; N])
+            unsafe { R::first(n) }
         }
 
         #[inline(always)]
-        fn load(x: &Lanes) -> Self {
-            debug_assert_eq!(N * R::LANES, LANES);
-            // SAFETY: as above; `x` holds `N * R::LANES` lanes.
-            unsafe {
-                let all = R::first(R::LANES);
-                let mut out = [R::zero(); N];
-                for (i, o) in out.iter_mut().enumerate() {
-                    *o = R::load(all, x.0.as_ptr().add(i * R::LANES));
-                }
-                Group(out)
-            }
+        fn zero() -> Self {
+            // SAFETY: as above.
+            Simd(unsafe { R::zero() })
         }
 
         #[inline(always)]
         fn splat(x: f64) -> Self {
             // SAFETY: as above.
-            Group([unsafe { R::splat(x) }; N])
+            Simd(unsafe { R::splat(x) })
+        }
+
+        #[inline(always)]
+        unsafe fn load(m: R::Mask, p: *const f64) -> Self {
+            // SAFETY: as above, and the caller's for `p`.
+            Simd(unsafe { R::load(m, p) })
+        }
+
+        #[inline(always)]
+        unsafe fn store(self, p: *mut f64) {
+            // SAFETY: as above, and the caller's for `p`.
+            unsafe { self.0.store(R::first(R::LANES), p) }
         }
 
         #[inline(always)]
         fn fma(self, a: Self, b: Self) -> Self {
-            let mut out = self.0;
-            for i in 0..N {
-                // SAFETY: as above.
-                out[i] = unsafe { out[i].fma(a.0[i], b.0[i]) };
-            }
-            Group(out)
-        }
-
-        #[inline(always)]
-        fn lanes(self) -> Lanes {
-            let mut out = Lanes::default();
-            // SAFETY: as above; `out` holds `N * R::LANES` lanes.
-            unsafe {
-                let all = R::first(R::LANES);
-                for (i, r) in self.0.iter().enumerate() {
-                    r.store(all, out.0.as_mut_ptr().add(i * R::LANES));
-                }
-            }
-            out
+            // SAFETY: as above.
+            Simd(unsafe { self.0.fma(a.0, b.0) })
         }
     }
 }
@@ -160,13 +158,10 @@ mod registers {
 /// `U = L^-T` for the information matrix `M = L L^T`, with `log det(M)`.
 pub struct Factor {
     u: DMatrix<f64>,
-    /// `U` in panels of two groups of [`LANES`] columns (zero-padded to
-    /// an even number of groups), each panel by rows down to the last row
-    /// with a nonzero in it: what [`product`] reads, in the order it reads
-    /// it (30 KB for 78 unknowns, within the first-level cache).
-    panels: Vec<[Lanes; 2]>,
-    /// Groups of columns (even).
-    stride: usize,
+    /// `U`'s columns down to the diagonal, packed: column `j` is `U_kj`
+    /// for `k <= j`, from `j (j + 1) / 2` (what [`product`] reads, in the
+    /// order it reads it: 24 KB for 78 unknowns).
+    cols: Vec<f64>,
     log_det: f64,
 }
 
@@ -178,33 +173,22 @@ impl Factor {
         let log_det = 2.0 * l.diagonal().iter().map(|d| d.ln()).sum::<f64>();
         let l_inv = l.solve_lower_triangular(&DMatrix::identity(n, n))?;
         let u = l_inv.transpose();
-        let stride = n.div_ceil(2 * LANES) * 2;
-        let mut panels = Vec::new();
-        for g in (0..stride).step_by(2) {
-            for k in 0..panel_rows(n, g) {
-                panels.push(std::array::from_fn(|h| {
-                    Lanes(std::array::from_fn(|l| {
-                        let j = (g + h) * LANES + l;
-                        if j < n {
-                            u[(k, j)]
-                        } else {
-                            0.0
-                        }
-                    }))
-                }));
-            }
-        }
-        Some(Factor {
-            u,
-            panels,
-            stride,
-            log_det,
-        })
+        let cols = (0..n)
+            .flat_map(|j| (0..=j).map(move |k| (k, j)))
+            .map(|kj| u[kj])
+            .collect();
+        Some(Factor { u, cols, log_det })
     }
 
     /// `log det(M)`.
     pub fn log_det(&self) -> f64 {
         self.log_det
+    }
+
+    /// Column `j` of `U` down to the diagonal.
+    #[inline(always)]
+    fn col(&self, j: usize) -> &[f64] {
+        &self.cols[j * (j + 1) / 2..(j + 1) * (j + 2) / 2]
     }
 }
 
@@ -251,7 +235,7 @@ pub fn largest_share(cands: &CandidateSet, f: &Factor, c: usize) -> f64 {
 
 /// [`scores`] of one chunk of candidates, by the fastest build the
 /// processor runs. Every build rounds alike (fused multiply-adds in all of
-/// them), so the scores do not depend on the processor.
+/// them, lane by lane), so the scores do not depend on the processor.
 fn chunk_scores(cands: &CandidateSet, f: &Factor, which: &[usize], sign: f64) -> Vec<Score> {
     #[cfg(target_arch = "x86_64")]
     {
@@ -266,7 +250,7 @@ fn chunk_scores(cands: &CandidateSet, f: &Factor, which: &[usize], sign: f64) ->
             return unsafe { chunk_scores_avx2(cands, f, which, sign) };
         }
     }
-    chunk_scores_body::<Lanes>(cands, f, which, sign)
+    chunk_scores_body::<Plain>(cands, f, which, sign)
 }
 
 /// [`chunk_scores`] compiled for AVX-512, on its registers.
@@ -278,10 +262,10 @@ unsafe fn chunk_scores_avx512(
     which: &[usize],
     sign: f64,
 ) -> Vec<Score> {
-    chunk_scores_body::<registers::Zmm1>(cands, f, which, sign)
+    chunk_scores_body::<registers::Simd<crate::simd::Zmm>>(cands, f, which, sign)
 }
 
-/// [`chunk_scores`] compiled for AVX2 and FMA, on pairs of its registers.
+/// [`chunk_scores`] compiled for AVX2 and FMA, on its registers.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn chunk_scores_avx2(
@@ -290,7 +274,7 @@ unsafe fn chunk_scores_avx2(
     which: &[usize],
     sign: f64,
 ) -> Vec<Score> {
-    chunk_scores_body::<registers::Ymm2>(cands, f, which, sign)
+    chunk_scores_body::<registers::Simd<crate::simd::Ymm>>(cands, f, which, sign)
 }
 
 /// The plain lanes compiled with FMA: what the register builds are
@@ -303,7 +287,7 @@ unsafe fn chunk_scores_plain_fma(
     which: &[usize],
     sign: f64,
 ) -> Vec<Score> {
-    chunk_scores_body::<Lanes>(cands, f, which, sign)
+    chunk_scores_body::<Plain>(cands, f, which, sign)
 }
 
 /// [`chunk_scores`] without the dispatch, on vectors `V`.
@@ -315,9 +299,11 @@ fn chunk_scores_body<V: Vector>(
     sign: f64,
 ) -> Vec<Score> {
     let (m, n) = (cands.rows(), cands.unknowns());
-    let zero = vec![0.0; n];
-    let mut c = vec![Lanes::default(); m.next_multiple_of(ROWS).next_multiple_of(4) * f.stride];
-    let mut k = vec![0.0; m * m];
+    // `C^T` by rows and `K` by rows, each row padded to whole vectors
+    // (what the padding lanes hold is never read).
+    let stride = m.div_ceil(V::LANES) * V::LANES;
+    let mut ct = vec![0.0; n * stride];
+    let mut k = vec![0.0; (m + 1) * stride];
     // A loop, not a closure: closures do not take the caller's target
     // features, and the kernels must be inlined into this body.
     let mut out = Vec::with_capacity(which.len());
@@ -325,15 +311,15 @@ fn chunk_scores_body<V: Vector>(
         if let Some(&next) = which.get(i + 1) {
             prefetch(cands.raw(next));
         }
-        product::<V>(cands.raw(cand), n, f, &zero, &mut c);
-        gram::<V>(&c, m, f.stride, sign, &mut k);
+        product::<V>(cands.raw_padded(cand), m, f, stride, &mut ct);
+        gram::<V>(&ct, m, stride, &mut k);
         let mut trace = 0.0;
         for a in 0..m {
-            trace += k[a * m + a];
+            trace += k[a * stride + a];
         }
         out.push(Score {
-            trace: sign * trace,
-            gain: log_det_unit_plus(&mut k, m),
+            trace,
+            gain: log_det_unit_plus(&mut k, m, stride, sign),
         });
     }
     out
@@ -345,7 +331,7 @@ fn chunk_scores_body<V: Vector>(
 #[inline(always)]
 fn prefetch(values: &[f64]) {
     #[cfg(target_arch = "x86_64")]
-    for line in values.chunks(LANES) {
+    for line in values.chunks(8) {
         // SAFETY: SSE is part of x86_64; a prefetch reads nothing.
         unsafe {
             std::arch::x86_64::_mm_prefetch(line.as_ptr().cast(), std::arch::x86_64::_MM_HINT_T0)
@@ -353,153 +339,183 @@ fn prefetch(values: &[f64]) {
     }
 }
 
-/// Rows of `B` per block of [`product`]: the built-in methods' blocks have
-/// 6, 12 or 18 rows.
-const ROWS: usize = 6;
-
-/// `C = B U` for a block `B` by rows (`n` columns), into `c` by rows of
-/// `f.stride` groups: [`ROWS`] rows of `B` and two groups of columns at a
-/// time, in twelve accumulators (one group at a time, in six, for values
-/// that are not [`Vector::WIDE`]: each over the pair's rows, so every
-/// entry takes the same operations). Group pair `g, g + 1` needs only the
-/// rows `k < 8 (g + 2)` of `U`: the rest of its columns is `U`'s zero
-/// triangle. Rows past the block's end read `zero`.
+/// `C^T = U^T B^T` for a block `B` of `m` rows stored by columns (`bt`),
+/// into `ct` by rows of `stride` lanes: up to [`MAX_REGS`] registers of
+/// `B`'s rows at a time, in chunks ([`product_regs`]).
 #[inline(always)]
-fn product<V: Vector>(b: &[f64], n: usize, f: &Factor, zero: &[f64], c: &mut [Lanes]) {
-    let m = b.len() / n;
-    let stride = f.stride;
-    for q in (0..m).step_by(ROWS) {
-        let mut r = [zero; ROWS];
-        for (i, ri) in r.iter_mut().enumerate() {
-            if q + i < m {
-                *ri = &b[(q + i) * n..(q + i + 1) * n];
-            }
+fn product<V: Vector>(bt: &[f64], m: usize, f: &Factor, stride: usize, ct: &mut [f64]) {
+    let regs = stride / V::LANES;
+    let mut r0 = 0;
+    while r0 < regs {
+        let w = (regs - r0).min(MAX_REGS);
+        match w {
+            1 => product_regs::<V, 1>(bt, m, f, stride, r0, ct),
+            2 => product_regs::<V, 2>(bt, m, f, stride, r0, ct),
+            3 => product_regs::<V, 3>(bt, m, f, stride, r0, ct),
+            4 => product_regs::<V, 4>(bt, m, f, stride, r0, ct),
+            _ => product_regs::<V, MAX_REGS>(bt, m, f, stride, r0, ct),
         }
-        let mut panel = f.panels.as_slice();
-        for g in (0..stride).step_by(2) {
-            let (this, rest) = panel.split_at(panel_rows(n, g));
-            panel = rest;
-            if !V::WIDE {
-                for h in 0..2 {
-                    let mut acc = [V::zero(); ROWS];
-                    for (k, u) in this.iter().enumerate() {
-                        let u = V::load(&u[h]);
-                        for (i, ri) in r.iter().enumerate() {
-                            acc[i] = acc[i].fma(V::splat(ri[k]), u);
-                        }
-                    }
-                    for (i, a) in acc.iter().enumerate() {
-                        c[(q + i) * stride + g + h] = a.lanes();
-                    }
-                }
-                continue;
-            }
-            let mut acc = [V::zero(); 2 * ROWS];
-            for (k, [u0, u1]) in this.iter().enumerate() {
-                let (u0, u1) = (V::load(u0), V::load(u1));
-                for (i, ri) in r.iter().enumerate() {
-                    let x = V::splat(ri[k]);
-                    acc[2 * i] = acc[2 * i].fma(x, u0);
-                    acc[2 * i + 1] = acc[2 * i + 1].fma(x, u1);
-                }
-            }
-            for i in 0..ROWS {
-                c[(q + i) * stride + g] = acc[2 * i].lanes();
-                c[(q + i) * stride + g + 1] = acc[2 * i + 1].lanes();
-            }
-        }
+        r0 += w;
     }
 }
 
-/// Rows of `U` with a nonzero in the panel of groups `g, g + 1`: `U` is
-/// upper triangular, so those below `8 (g + 2)`.
-fn panel_rows(n: usize, g: usize) -> usize {
-    n.min(LANES * (g + 2))
-}
-
-/// The upper triangle (and diagonal) of `K = sign C C^T` by rows, for the
-/// first `m` rows of `c` (`stride` groups each; `c` holds whole fours of
-/// rows, zero past `m`): blocks of two rows by four (by two for values of
-/// two registers, see [`Vector::WIDE`]), in accumulators summed
-/// lane-wise, then across their lanes.
+/// [`product`] for the rows of registers `r0..r0 + W`, two columns `j, j +
+/// 1` of `C^T` at a time: `C^T_j = sum_{k <= j} U_kj B^T_k`, term by term
+/// in the order of `k` (column `j + 1` takes its last term alone). `bt`
+/// is the block followed by at least a register's lanes: lanes past the
+/// block's rows read the next column's values (or the padding), and give
+/// lanes of `C^T` that nothing reads.
 #[inline(always)]
-fn gram<V: Vector>(c: &[Lanes], m: usize, stride: usize, sign: f64, k: &mut [f64]) {
-    if V::WIDE {
-        gram_blocks::<V, 4>(c, m, stride, sign, k);
-    } else {
-        gram_blocks::<V, 2>(c, m, stride, sign, k);
-    }
-}
-
-/// [`gram`] in blocks of two rows by `B` (which divides four).
-#[inline(always)]
-fn gram_blocks<V: Vector, const B: usize>(
-    c: &[Lanes],
+fn product_regs<V: Vector, const W: usize>(
+    bt: &[f64],
     m: usize,
+    f: &Factor,
     stride: usize,
-    sign: f64,
+    r0: usize,
+    ct: &mut [f64],
+) {
+    let n = f.u.nrows();
+    let base = r0 * V::LANES;
+    let all = V::first(V::LANES);
+    // Vector ops in loops, not closures (see `chunk_scores_body`).
+    assert!(n * stride <= ct.len() && base + W * V::LANES <= stride);
+    assert!((n - 1) * m + stride <= bt.len(), "a padded block");
+    let (b, c) = (bt.as_ptr(), ct.as_mut_ptr());
+    for j in (0..n).step_by(2) {
+        let pair = j + 1 < n;
+        let (u0, u1) = (f.col(j), if pair { f.col(j + 1) } else { f.col(j) });
+        let mut a0 = [V::zero(); W];
+        let mut a1 = [V::zero(); W];
+        for (k, (&x0, &x1)) in u0.iter().zip(u1).enumerate() {
+            let (x0, x1) = (V::splat(x0), V::splat(x1));
+            for i in 0..W {
+                // SAFETY: column `k <= j < n`'s register ends within the
+                // padded block (asserted).
+                let y = unsafe { V::load(all, b.add(k * m + base + i * V::LANES)) };
+                a0[i] = a0[i].fma(x0, y);
+                a1[i] = a1[i].fma(x1, y);
+            }
+        }
+        if pair {
+            let x1 = V::splat(u1[j + 1]);
+            for i in 0..W {
+                // SAFETY: as above, for column `j + 1 < n`.
+                let y = unsafe { V::load(all, b.add((j + 1) * m + base + i * V::LANES)) };
+                a1[i] = a1[i].fma(x1, y);
+            }
+        }
+        for i in 0..W {
+            let at = base + i * V::LANES;
+            // SAFETY: rows `j` (and `j + 1` when `pair`) of `ct` hold
+            // `stride >= at + LANES` values each (asserted).
+            unsafe {
+                a0[i].store(c.add(j * stride + at));
+                if pair {
+                    a1[i].store(c.add((j + 1) * stride + at));
+                }
+            }
+        }
+    }
+}
+
+/// The upper triangle (and diagonal) of `K = C C^T`, by rows of `stride`
+/// into `k`, from `C^T` by rows (`ct`): rows `a, a + 1` at a time, each
+/// from the register holding column `a` on ([`gram_regs`]).
+#[inline(always)]
+fn gram<V: Vector>(ct: &[f64], m: usize, stride: usize, k: &mut [f64]) {
+    let regs = stride / V::LANES;
+    for a in (0..m).step_by(2) {
+        let mut r0 = a / V::LANES;
+        while r0 < regs {
+            let w = (regs - r0).min(MAX_REGS);
+            match w {
+                1 => gram_regs::<V, 1>(ct, a, stride, r0, k),
+                2 => gram_regs::<V, 2>(ct, a, stride, r0, k),
+                3 => gram_regs::<V, 3>(ct, a, stride, r0, k),
+                4 => gram_regs::<V, 4>(ct, a, stride, r0, k),
+                _ => gram_regs::<V, MAX_REGS>(ct, a, stride, r0, k),
+            }
+            r0 += w;
+        }
+    }
+}
+
+/// [`gram`]'s rows `a, a + 1` over the columns of registers `r0..r0 + W`:
+/// `K_a = sum_j C_aj C^T_j`, term by term in the order of `j`. Row `a +
+/// 1` may be `m`, a padding row of `k` that nothing reads.
+#[inline(always)]
+fn gram_regs<V: Vector, const W: usize>(
+    ct: &[f64],
+    a: usize,
+    stride: usize,
+    r0: usize,
     k: &mut [f64],
 ) {
-    let row = |i: usize| &c[i * stride..(i + 1) * stride];
-    for a0 in (0..m).step_by(2) {
-        let ra = [row(a0), row(a0 + 1)];
-        for b0 in (a0 - a0 % B..m).step_by(B) {
-            let rb: [&[Lanes]; B] = std::array::from_fn(|j| row(b0 + j));
-            let mut acc = [[V::zero(); B]; 2];
-            for g in 0..stride {
-                let a = [V::load(&ra[0][g]), V::load(&ra[1][g])];
-                let b: [V; B] = std::array::from_fn(|j| V::load(&rb[j][g]));
-                for (i, ai) in a.iter().enumerate() {
-                    for (j, bj) in b.iter().enumerate() {
-                        acc[i][j] = acc[i][j].fma(*ai, *bj);
-                    }
-                }
-            }
-            for (i, row_acc) in acc.iter().enumerate() {
-                for (j, s) in row_acc.iter().enumerate() {
-                    let (a, b) = (a0 + i, b0 + j);
-                    if a < m && b < m && b >= a {
-                        k[a * m + b] = sign * s.lanes().sum();
-                    }
-                }
-            }
+    let base = r0 * V::LANES;
+    let mut a0 = [V::zero(); W];
+    let mut a1 = [V::zero(); W];
+    let all = V::first(V::LANES);
+    assert!(base + W * V::LANES <= stride && a + 1 < stride && (a + 2) * stride <= k.len());
+    for row in ct.chunks_exact(stride) {
+        let (x0, x1) = (V::splat(row[a]), V::splat(row[a + 1]));
+        for i in 0..W {
+            // SAFETY: within `row`, of `stride` values (asserted).
+            let y = unsafe { V::load(all, row.as_ptr().add(base + i * V::LANES)) };
+            a0[i] = a0[i].fma(x0, y);
+            a1[i] = a1[i].fma(x1, y);
+        }
+    }
+    for i in 0..W {
+        let at = base + i * V::LANES;
+        // SAFETY: rows `a, a + 1` of `k` hold `stride >= at + LANES` values
+        // each (asserted).
+        unsafe {
+            a0[i].store(k.as_mut_ptr().add(a * stride + at));
+            a1[i].store(k.as_mut_ptr().add((a + 1) * stride + at));
         }
     }
 }
 
-/// `log det(I + K)` for a symmetric `m x m` matrix `K`, factorised in place
-/// (`I + K = U^T U`, `U` written over the upper triangle by rows; only
-/// that triangle is read); `-inf` when `I + K` is not positive definite.
-/// Right-looking: each row of `U`, once known, updates the rows below it
-/// along their length, which vectorises; every entry takes the same
-/// operations in the same order as the dot-product form.
+/// `log det(I + sign K)` for a symmetric `m x m` matrix `K` whose rows lie
+/// `stride` apart in `k`, factorised in place as `U^T D U` (`U` unit upper
+/// triangular; only the upper triangle is read, and it is left holding
+/// `D U`); `-inf` when `I + sign K` is not positive definite.
+/// Right-looking: each pivot's row, once known, updates the rows below it
+/// along their length, which vectorises. No square root and one division
+/// per pivot; the log is taken once, of the pivots' product, unless that
+/// product leaves the normal range (then pivot by pivot).
 #[inline(always)]
-pub fn log_det_unit_plus(k: &mut [f64], m: usize) -> f64 {
+pub fn log_det_unit_plus(k: &mut [f64], m: usize, stride: usize, sign: f64) -> f64 {
     for a in 0..m {
-        k[a * m + a] += 1.0;
+        let row = &mut k[a * stride + a..a * stride + m];
+        if sign < 0.0 {
+            for x in row.iter_mut() {
+                *x = -*x;
+            }
+        }
+        row[0] += 1.0;
     }
-    let mut sum = 0.0;
+    let mut product = 1.0;
     for a in 0..m {
-        let (head, below) = k.split_at_mut((a + 1) * m);
-        let row = &mut head[a * m..];
+        let (head, below) = k.split_at_mut((a + 1) * stride);
+        let row = &head[a * stride..a * stride + m];
         let d = row[a];
         if !(d > 0.0) {
             return f64::NEG_INFINITY;
         }
-        let u = d.sqrt();
-        sum += u.ln();
-        row[a] = u;
-        for x in &mut row[a + 1..] {
-            *x /= u;
-        }
-        for (b, lower) in (a + 1..m).zip(below.chunks_exact_mut(m)) {
-            let x = row[b];
-            for (y, r) in lower[b..].iter_mut().zip(&row[b..]) {
-                *y -= x * r;
+        product *= d;
+        let r = 1.0 / d;
+        for (b, lower) in (a + 1..m).zip(below.chunks_mut(stride)) {
+            let x = row[b] * r;
+            for (y, p) in lower[b..m].iter_mut().zip(&row[b..]) {
+                *y -= x * p;
             }
         }
     }
-    2.0 * sum
+    if product.is_normal() {
+        return product.ln();
+    }
+    (0..m).map(|a| k[a * stride + a].ln()).sum()
 }
 
 #[cfg(test)]
@@ -512,65 +528,64 @@ mod tests {
         let k = &a * a.transpose();
         let reference = super::super::detmax::log_det(&(&k + DMatrix::identity(7, 7))).unwrap();
         let mut work = k.as_slice().to_vec();
-        assert!((log_det_unit_plus(&mut work, 7) - reference).abs() < 1e-12);
+        assert!((log_det_unit_plus(&mut work, 7, 7, 1.0) - reference).abs() < 1e-12);
         // I - K with K = 2 I is not positive definite.
         let mut bad = (DMatrix::<f64>::identity(3, 3) * -2.0).as_slice().to_vec();
-        assert_eq!(log_det_unit_plus(&mut bad, 3), f64::NEG_INFINITY);
+        assert_eq!(log_det_unit_plus(&mut bad, 3, 3, 1.0), f64::NEG_INFINITY);
     }
 
-    /// The dot-product (left-looking) form the right-looking one replaced.
-    fn left_looking(k: &mut [f64], m: usize) -> f64 {
-        let mut sum = 0.0;
-        for a in 0..m {
-            let mut d = 1.0 + k[a * m + a];
-            for p in 0..a {
-                d -= k[p * m + a] * k[p * m + a];
-            }
-            if !(d > 0.0) {
-                return f64::NEG_INFINITY;
-            }
-            let u = d.sqrt();
-            sum += u.ln();
-            k[a * m + a] = u;
-            for b in a + 1..m {
-                let mut s = k[a * m + b];
-                for p in 0..a {
-                    s -= k[p * m + a] * k[p * m + b];
-                }
-                k[a * m + b] = s / u;
-            }
-        }
-        2.0 * sum
-    }
-
-    /// Same operations in the same order: the same bits, on 18 x 18
-    /// matrices of both signs of the update (the third is not positive
-    /// definite: both give `-inf`, and the factors are then not compared).
+    /// Against nalgebra's Cholesky factorisation on 18 x 18 matrices of
+    /// both signs of the update, with rows padded to 20 (the third is not
+    /// positive definite), and a product of pivots that underflows.
     #[test]
-    fn right_looking_equals_left_looking_to_the_bit() {
-        for (seed, scale, finite) in [(1, 1.0, true), (2, -0.5, true), (3, -2.0, false)] {
+    fn unit_plus_log_det_of_both_signs_equals_nalgebra() {
+        for (seed, scale, finite) in [(1, 1.0_f64, true), (2, -0.5, true), (3, -2.0, false)] {
             let a = DMatrix::from_fn(18, 30, |i, j| ((i * 31 + j * 7 + seed) as f64 * 0.61).sin());
             let aat = &a * a.transpose();
             // Negative scales relative to the largest eigenvalue.
-            let sign = if scale > 0.0 {
-                scale
-            } else {
-                scale / aat.symmetric_eigenvalues().max()
-            };
-            let k = (aat * sign).as_slice().to_vec();
-            let (mut x, mut y) = (k.clone(), k);
-            let got = log_det_unit_plus(&mut x, 18);
-            assert_eq!(got.to_bits(), left_looking(&mut y, 18).to_bits());
-            assert_eq!(got.is_finite(), finite, "{got}");
-            if !finite {
-                continue;
+            let factor = scale.abs()
+                * if scale > 0.0 {
+                    1.0
+                } else {
+                    1.0 / aat.symmetric_eigenvalues().max()
+                };
+            let sign = scale.signum();
+            let mut padded = vec![f64::NAN; 19 * 20];
+            for i in 0..18 {
+                for j in 0..18 {
+                    padded[i * 20 + j] = aat[(i, j)] * factor;
+                }
             }
-            for a in 0..18 {
-                for b in a..18 {
-                    assert_eq!(x[a * 18 + b].to_bits(), y[a * 18 + b].to_bits());
+            let got = log_det_unit_plus(&mut padded, 18, 20, sign);
+            let reference =
+                super::super::detmax::log_det(&(DMatrix::identity(18, 18) + aat * (factor * sign)));
+            match reference {
+                Some(r) => {
+                    assert!(finite);
+                    assert!(
+                        (got - r).abs() < 1e-12 * (1.0 + r.abs()),
+                        "{got} against {r}"
+                    );
+                }
+                None => {
+                    assert!(!finite);
+                    assert_eq!(got, f64::NEG_INFINITY);
                 }
             }
         }
+        // I - K with K = (1 - 1e-10) I over 40 rows: the pivots' product
+        // (about 1e-400) underflows, and the log is summed pivot by pivot.
+        let kk = 1.0 - 1e-10;
+        let mut k: Vec<f64> = (0..1600)
+            .map(|i| if i % 41 == 0 { kk } else { 0.0 })
+            .collect();
+        let got = log_det_unit_plus(&mut k, 40, 40, -1.0);
+        let expect = 40.0 * (1.0 - kk).ln();
+        assert!(expect < -900.0);
+        assert!(
+            (got - expect).abs() < 1e-9 * expect.abs(),
+            "{got} against {expect}"
+        );
     }
 
     /// `k` candidate blocks of `m x n` with values in `[-0.5, 0.5)`.
@@ -587,14 +602,16 @@ mod tests {
 
     /// The register builds and the plain lanes give the same scores to
     /// the bit (all fused), each where the processor has it, for blocks of
-    /// 18 rows (three of the product's blocks) and of 13 (a partial one),
-    /// over 78 and 37 unknowns.
+    /// 18 rows (five AVX2 registers, three AVX-512 ones, both with padding
+    /// lanes), 13 and 25 (more than [`MAX_REGS`] AVX2 registers: two
+    /// chunks), over 78, 37 (odd: a last column without its pair) and 20
+    /// unknowns.
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn the_register_builds_equal_the_plain_build_to_the_bit() {
         use crate::simd::Build;
         for build in crate::simd::testable_builds() {
-            for (m, n) in [(18, 78), (13, 37)] {
+            for (m, n) in [(18, 78), (13, 37), (25, 20)] {
                 let cands = random_set(40, m, n);
                 let info = cands.information(&(0..12).collect::<Vec<_>>());
                 let f = Factor::new(&info).unwrap();
@@ -620,10 +637,16 @@ mod tests {
     }
 
     /// Scores against nalgebra's dense products, adding outside candidates
-    /// and removing design members.
+    /// and removing design members, with blocks of 13 rows over 37
+    /// unknowns and of 25 over 20.
     #[test]
     fn scores_equal_dense_products() {
-        let (m, n) = (13, 37);
+        for (m, n) in [(13, 37), (25, 20)] {
+            scores_equal_dense_products_at(m, n);
+        }
+    }
+
+    fn scores_equal_dense_products_at(m: usize, n: usize) {
         let cands = random_set(30, m, n);
         let info = cands.information(&(0..8).collect::<Vec<_>>());
         let f = Factor::new(&info).unwrap();

@@ -3,7 +3,7 @@
 //! parameters, and choose `count` of them by DETMAX; compare the result
 //! with random designs of the same size.
 
-use super::detmax::{detmax, log_det, CandidateSet};
+use super::detmax::{detmax, log_det, CandidateSet, SLACK};
 use crate::calib::analysis;
 use crate::calib::blocks::ConfigWork;
 use crate::calib::forms::EvalError;
@@ -260,8 +260,10 @@ fn candidate_blocks(
             unknowns: n,
         });
     }
-    // Each candidate's block by rows, written in place.
-    let mut data = vec![0.0; poses.len() * m * n];
+    // Each candidate's block by columns, written in place, with room for
+    // the set's slack.
+    let mut data = vec![0.0; poses.len() * m * n + SLACK];
+    data.truncate(poses.len() * m * n);
     crate::parallel::fill_chunks(&mut data, 256 * m * n, |i, chunk| {
         let mut work = ConfigWork::default();
         for (j, block) in chunk.chunks_exact_mut(m * n).enumerate() {
