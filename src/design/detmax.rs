@@ -159,6 +159,7 @@ const ROUND: usize = 256;
 
 /// Upper bounds on every candidate's gain and trace at the current design
 /// (infinite until first scored).
+#[derive(Clone)]
 struct Bounds {
     /// Bounds on `log det(I + B_c M^-1 B_c^T)`.
     gain: Vec<f64>,
@@ -220,8 +221,9 @@ fn best_addition(
 /// joins it). With `C_R = B_R L^-T` and `s` the largest eigenvalue of `C_R
 /// C_R^T`, each gain rises by at most the smaller of the loss of removing
 /// `remove` there and `s / (1 - s)` times the candidate's trace, and each
-/// trace grows by at most the factor `1 / (1 - s)` (docs/model.md). The
-/// removed candidate's own bounds are unknown.
+/// trace grows by at most the factor `1 / (1 - s)`; a gain is also at most
+/// `m ln(1 + t / m)` for its trace's bound `t` and `m` rows (docs/model.md).
+/// The removed candidate's own bounds are unknown.
 fn raise_bounds(bounds: &mut Bounds, cands: &CandidateSet, f: &Factor, remove: usize) {
     let loss = -gains(cands, f, &[remove], -1.0)[0];
     let s = largest_share(cands, f, remove);
@@ -231,6 +233,7 @@ fn raise_bounds(bounds: &mut Bounds, cands: &CandidateSet, f: &Factor, remove: u
         return;
     }
     let rho = s / (1.0 - s);
+    let m = cands.rows() as f64;
     for (g, t) in bounds.gain.iter_mut().zip(bounds.trace.iter_mut()) {
         // A candidate never scored has no finite trace.
         *g += if t.is_finite() {
@@ -239,6 +242,12 @@ fn raise_bounds(bounds: &mut Bounds, cands: &CandidateSet, f: &Factor, remove: u
             loss
         };
         *t *= 1.0 + rho;
+        // The gain is `sum ln(1 + lambda_i)` over the `m` eigenvalues of
+        // `B_c M^-1 B_c^T`, whose sum is the trace: by concavity at most
+        // `m ln(1 + t / m)`.
+        if t.is_finite() {
+            *g = g.min(m * (*t / m).ln_1p());
+        }
     }
     bounds.gain[remove] = f64::INFINITY;
     bounds.trace[remove] = f64::INFINITY;
@@ -442,13 +451,27 @@ mod tests {
             gain: first.iter().map(|s| s.gain).collect(),
             trace: first.iter().map(|s| s.trace).collect(),
         };
-        // The bounds of the loss term alone, as before the trace term.
+        // The bounds of the loss term alone, as before the trace term, and
+        // of both terms without the concavity bound.
         let mut loss_only = bounds.gain.clone();
-        let (mut rose, mut tighter) = (0, 0);
+        let mut additive = bounds.clone();
+        let (mut rose, mut tighter, mut concave) = (0, 0, 0);
         // Four exchanges without rescoring: (in, out).
         for (add, remove) in [(100, 3), (150, 5), (200, 0), (250, 7)] {
             let loss = -gains(&c, &f, &[remove], -1.0)[0];
             loss_only.iter_mut().for_each(|x| *x += loss);
+            let rho = {
+                let share = largest_share(&c, &f, remove);
+                share / (1.0 - share)
+            };
+            for (g, t) in additive.gain.iter_mut().zip(additive.trace.iter_mut()) {
+                *g += if t.is_finite() {
+                    loss.min(rho * *t)
+                } else {
+                    loss
+                };
+                *t *= 1.0 + rho;
+            }
             raise_bounds(&mut bounds, &c, &f, remove);
             let before = gains(&c, &f, &all, 1.0);
             let pos = design.iter().position(|&d| d == remove).unwrap();
@@ -465,12 +488,17 @@ mod tests {
                 );
                 rose += usize::from(g > before[i]);
                 tighter += usize::from(bounds.gain[i] < loss_only[i] - 1e-9);
+                concave += usize::from(bounds.gain[i] < additive.gain[i] - 1e-9);
             }
             assert_eq!(bounds.gain[remove], f64::INFINITY);
         }
         // Some gains rose, so bounds left at the old gains would be wrong;
-        // the trace term tightens some bounds.
-        assert!(rose > 0 && tighter > 0, "{rose} rose, {tighter} tighter");
+        // the trace term tightens some bounds, and the concavity bound some
+        // more.
+        assert!(
+            rose > 0 && tighter > 0 && concave > 0,
+            "{rose} rose, {tighter} tighter, {concave} tighter by concavity"
+        );
     }
 
     #[test]
