@@ -2,7 +2,7 @@
 //! a design: `log det(I +- B M^-1 B^T)`, for many candidates at once. With
 //! `M = L L^T` and `U = L^-T` (upper triangular), `B M^-1 B^T = C C^T` for
 //! `C = B U`: one product per candidate over `U`'s upper triangle only,
-//! then `C C^T` and a small Cholesky factorisation per candidate.
+//! then `C C^T` and a small factorisation per candidate.
 //!
 //! The products are a kernel of their own ([`product`], [`gram`]), with
 //! the registers' lanes across the block's rows: `C^T`'s column `j` is
@@ -12,8 +12,8 @@
 //! takes the same fused multiply-adds in the same order whatever the
 //! register's width: the AVX-512, AVX2 and plain builds give the same bits.
 //! The general matrix-product kernels spent half their time packing and
-//! gathering at these sizes, and the earlier kernel, with its lanes along
-//! the unknowns, spent a third of its time summing across them.
+//! gathering at these sizes, and an earlier kernel, with its lanes along
+//! the unknowns, summed every entry of `C C^T` across them.
 
 use super::detmax::CandidateSet;
 use nalgebra::DMatrix;
@@ -28,19 +28,15 @@ const MAX_REGS: usize = 5;
 trait Vector: Copy {
     /// Lanes of one value.
     const LANES: usize;
-    /// A set of lanes.
-    type Mask: Copy;
-    /// The first `n` lanes (all of them when `n >= LANES`).
-    fn first(n: usize) -> Self::Mask;
     /// All lanes zero.
     fn zero() -> Self;
     /// `x` in every lane.
     fn splat(x: f64) -> Self;
-    /// The lanes of `m` from `p`, zero elsewhere.
+    /// Every lane from `p`.
     ///
     /// # Safety
-    /// `p` is valid for reads of the lanes of `m`.
-    unsafe fn load(m: Self::Mask, p: *const f64) -> Self;
+    /// `p` is valid for reads of [`Self::LANES`] values.
+    unsafe fn load(p: *const f64) -> Self;
     /// Every lane to `p`.
     ///
     /// # Safety
@@ -57,12 +53,6 @@ struct Plain([f64; 4]);
 
 impl Vector for Plain {
     const LANES: usize = 4;
-    type Mask = usize;
-
-    #[inline(always)]
-    fn first(n: usize) -> usize {
-        n.min(4)
-    }
 
     #[inline(always)]
     fn zero() -> Plain {
@@ -75,15 +65,11 @@ impl Vector for Plain {
     }
 
     #[inline(always)]
-    unsafe fn load(m: usize, p: *const f64) -> Plain {
-        // SAFETY: the caller's, for the first `m` lanes.
-        Plain(std::array::from_fn(|l| {
-            if l < m {
-                unsafe { *p.add(l) }
-            } else {
-                0.0
-            }
-        }))
+    unsafe fn load(p: *const f64) -> Plain {
+        let mut x = [0.0; 4];
+        // SAFETY: the caller's.
+        unsafe { std::ptr::copy_nonoverlapping(p, x.as_mut_ptr(), 4) };
+        Plain(x)
     }
 
     #[inline(always)]
@@ -115,17 +101,10 @@ mod registers {
     // features, and the registers' operations must be inlined.
     impl<R: Reg> Vector for Simd<R> {
         const LANES: usize = R::LANES;
-        type Mask = R::Mask;
-
-        #[inline(always)]
-        fn first(n: usize) -> R::Mask {
-            // SAFETY: `R`'s instructions are present (see the type's doc).
-            unsafe { R::first(n) }
-        }
 
         #[inline(always)]
         fn zero() -> Self {
-            // SAFETY: as above.
+            // SAFETY: `R`'s instructions are present (see the type's doc).
             Simd(unsafe { R::zero() })
         }
 
@@ -136,9 +115,9 @@ mod registers {
         }
 
         #[inline(always)]
-        unsafe fn load(m: R::Mask, p: *const f64) -> Self {
+        unsafe fn load(p: *const f64) -> Self {
             // SAFETY: as above, and the caller's for `p`.
-            Simd(unsafe { R::load(m, p) })
+            Simd(unsafe { R::load(R::first(R::LANES), p) })
         }
 
         #[inline(always)]
@@ -376,7 +355,6 @@ fn product_regs<V: Vector, const W: usize>(
 ) {
     let n = f.u.nrows();
     let base = r0 * V::LANES;
-    let all = V::first(V::LANES);
     // Vector ops in loops, not closures (see `chunk_scores_body`).
     assert!(n * stride <= ct.len() && base + W * V::LANES <= stride);
     assert!((n - 1) * m + stride <= bt.len(), "a padded block");
@@ -391,7 +369,7 @@ fn product_regs<V: Vector, const W: usize>(
             for i in 0..W {
                 // SAFETY: column `k <= j < n`'s register ends within the
                 // padded block (asserted).
-                let y = unsafe { V::load(all, b.add(k * m + base + i * V::LANES)) };
+                let y = unsafe { V::load(b.add(k * m + base + i * V::LANES)) };
                 a0[i] = a0[i].fma(x0, y);
                 a1[i] = a1[i].fma(x1, y);
             }
@@ -400,7 +378,7 @@ fn product_regs<V: Vector, const W: usize>(
             let x1 = V::splat(u1[j + 1]);
             for i in 0..W {
                 // SAFETY: as above, for column `j + 1 < n`.
-                let y = unsafe { V::load(all, b.add((j + 1) * m + base + i * V::LANES)) };
+                let y = unsafe { V::load(b.add((j + 1) * m + base + i * V::LANES)) };
                 a1[i] = a1[i].fma(x1, y);
             }
         }
@@ -454,13 +432,12 @@ fn gram_regs<V: Vector, const W: usize>(
     let base = r0 * V::LANES;
     let mut a0 = [V::zero(); W];
     let mut a1 = [V::zero(); W];
-    let all = V::first(V::LANES);
     assert!(base + W * V::LANES <= stride && a + 1 < stride && (a + 2) * stride <= k.len());
     for row in ct.chunks_exact(stride) {
         let (x0, x1) = (V::splat(row[a]), V::splat(row[a + 1]));
         for i in 0..W {
             // SAFETY: within `row`, of `stride` values (asserted).
-            let y = unsafe { V::load(all, row.as_ptr().add(base + i * V::LANES)) };
+            let y = unsafe { V::load(row.as_ptr().add(base + i * V::LANES)) };
             a0[i] = a0[i].fma(x0, y);
             a1[i] = a1[i].fma(x1, y);
         }
