@@ -22,12 +22,24 @@ pub struct CandidateSet {
 /// Values after the last block: the gains read whole registers down a
 /// block's columns, and a column's last register may reach past the
 /// block's end by up to a register's lanes less one.
-pub const SLACK: usize = 8;
+const SLACK: usize = 8;
 
 impl CandidateSet {
-    /// Blocks of `m x n`, each by columns, one after another. Give `data`
-    /// room for [`SLACK`] more values (e.g. allocate them, then truncate)
-    /// and the set is made without a copy.
+    /// `len` zero blocks of `m x n`, to be written through
+    /// [`Self::blocks_mut`] (fresh zero pages, and no copy for the slack).
+    pub fn zeroed(len: usize, m: usize, n: usize) -> CandidateSet {
+        assert!(m > 0 && n > 0, "whole blocks");
+        let data = vec![0.0; len * m * n + SLACK];
+        CandidateSet { data, m, n, len }
+    }
+
+    /// The blocks' values, each block by columns, one after another.
+    pub fn blocks_mut(&mut self) -> &mut [f64] {
+        let size = self.len * self.m * self.n;
+        &mut self.data[..size]
+    }
+
+    /// Blocks of `m x n`, each by columns, one after another.
     ///
     /// # Panics
     /// When `data` is not a whole number of blocks (a programming error).

@@ -3,7 +3,7 @@
 //! parameters, and choose `count` of them by DETMAX; compare the result
 //! with random designs of the same size.
 
-use super::detmax::{detmax, log_det, CandidateSet, SLACK};
+use super::detmax::{detmax, log_det, CandidateSet};
 use crate::calib::analysis;
 use crate::calib::blocks::ConfigWork;
 use crate::calib::forms::EvalError;
@@ -260,18 +260,15 @@ fn candidate_blocks(
             unknowns: n,
         });
     }
-    // Each candidate's block by columns, written in place, with room for
-    // the set's slack.
-    let mut data = vec![0.0; poses.len() * m * n + SLACK];
-    data.truncate(poses.len() * m * n);
-    crate::parallel::fill_chunks(&mut data, 256 * m * n, |i, chunk| {
+    // Each candidate's block by columns, written in place.
+    let mut cands = CandidateSet::zeroed(poses.len(), m, n);
+    crate::parallel::fill_chunks(cands.blocks_mut(), 256 * m * n, |i, chunk| {
         let mut work = ConfigWork::default();
         for (j, block) in chunk.chunks_exact_mut(m * n).enumerate() {
             problem.information_factor_into(&model, i * 256 + j, &mut work, block)?;
         }
         Ok::<_, PlanError>(())
     })?;
-    let mut cands = CandidateSet::from_blocks(data, m, n);
     cands.scale_columns();
     Ok(cands)
 }
