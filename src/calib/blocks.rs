@@ -201,6 +201,24 @@ impl ConfigWork {
         self.groups.len() - 1
     }
 
+    /// [`Self::group`] with the Jacobian given: `values` holds the pieces
+    /// one after another (each `rows x block`, row-major), so no zeroing
+    /// precedes them. Returns the group's index.
+    pub fn group_of(&mut self, rows: usize, blocks: &[ParamBlock], values: &[f64]) -> usize {
+        let width: usize = blocks.iter().map(|b| b.len()).sum();
+        assert_eq!(values.len(), rows * width, "one value per row and column");
+        let at = self.jac.len();
+        self.jac.extend_from_slice(values);
+        let g = self.group(rows, blocks, false);
+        let mut at = at;
+        for &b in blocks {
+            self.pieces.push(Piece { block: b, at });
+            at += rows * b.len();
+        }
+        self.groups[g].pieces.end = self.pieces.len();
+        g
+    }
+
     /// The Jacobian piece `p` of group `g` (index among its pieces), mutable.
     pub fn piece_mut(&mut self, g: usize, p: usize) -> &mut [f64] {
         let grp = &self.groups[g];

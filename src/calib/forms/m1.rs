@@ -227,41 +227,49 @@ impl M1<'_> {
 
 /// One row group per leg, over the leg and the target frames.
 fn unweighted(work: &mut ConfigWork, rows: &[LegRow; 6], jac: bool) {
+    let mut values = [0.0; LEG_PARAMS + 12];
     for (i, row) in rows.iter().enumerate() {
-        let g = work.group(1, &[ParamBlock::Leg(i), ParamBlock::Target], jac);
-        work.set_residual(i, row.residual);
+        let blocks = &[ParamBlock::Leg(i), ParamBlock::Target];
         if jac {
-            work.piece_mut(g, 0).copy_from_slice(&row.leg);
-            work.piece_mut(g, 1).copy_from_slice(&row.target);
+            values[..LEG_PARAMS].copy_from_slice(&row.leg);
+            values[LEG_PARAMS..].copy_from_slice(&row.target);
+            work.group_of(1, blocks, &values);
+        } else {
+            work.group(1, blocks, false);
         }
+        work.set_residual(i, row.residual);
     }
 }
 
 /// The six rows `W G`, lower-triangular in the legs: row `a` is its own
 /// group over the legs `0..=a` and the target frames, so that no zero of
-/// `W` is stored, mapped or multiplied.
+/// `W` is stored, mapped or multiplied. Each row is built whole on the
+/// stack and copied in once.
 fn whitened(work: &mut ConfigWork, rows: &[LegRow; 6], w: &Whitening, jac: bool) {
+    let mut values = [0.0; 6 * LEG_PARAMS + 12];
     for a in 0..6 {
         let blocks = &ALL_BLOCKS_BY_ROW[a];
-        let g = work.group(1, blocks, jac);
         let r = (0..=a).map(|b| w[tri(a, b)] * rows[b].residual).sum();
-        work.set_whitened(a, rows[a].residual, r);
         if !jac {
+            work.group(1, blocks, false);
+            work.set_whitened(a, rows[a].residual, r);
             continue;
         }
+        let (legs, rest) = values.split_at_mut((a + 1) * LEG_PARAMS);
+        let target = &mut rest[..12];
+        target.fill(0.0);
         for (b, row) in rows.iter().enumerate().take(a + 1) {
             let f = w[tri(a, b)];
-            for (dst, v) in work.piece_mut(g, b).iter_mut().zip(&row.leg) {
-                *dst = f * v;
+            let dst = &mut legs[b * LEG_PARAMS..(b + 1) * LEG_PARAMS];
+            for (d, v) in dst.iter_mut().zip(&row.leg) {
+                *d = f * v;
             }
-        }
-        let dst = work.piece_mut(g, a + 1);
-        for (b, row) in rows.iter().enumerate().take(a + 1) {
-            let f = w[tri(a, b)];
-            for (d, v) in dst.iter_mut().zip(&row.target) {
+            for (d, v) in target.iter_mut().zip(&row.target) {
                 *d += f * v;
             }
         }
+        work.group_of(1, blocks, &values[..(a + 1) * LEG_PARAMS + 12]);
+        work.set_whitened(a, rows[a].residual, r);
     }
 }
 
