@@ -43,6 +43,39 @@ pub fn chunks(n: usize, size: usize) -> Vec<std::ops::Range<usize>> {
         .collect()
 }
 
+thread_local! {
+    static WAITING: std::cell::RefCell<Option<std::rc::Rc<rayon::ThreadPool>>> =
+        const { std::cell::RefCell::new(None) };
+}
+
+/// Run `f` with [`threads`]` - 1` threads kept for it: each [`run_chunks`]
+/// of `f` on this thread hands its chunks to them instead of starting
+/// threads. For work of many short rounds (DETMAX scores its candidates
+/// in about 320): a thread's start and join cost 47 to 88 us on the
+/// project's VM. The kept threads spin for a while after each round, which
+/// slows other work on the cores, so they stop when `f` returns. The
+/// results are the same as without them.
+pub fn with_waiting_threads<R>(f: impl FnOnce() -> R) -> R {
+    let t = threads();
+    if t <= 1 {
+        return f();
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(t - 1)
+        .thread_name(|i| format!("hexcal-{i}"))
+        .build()
+        .expect("the system starts the threads");
+    /// Restores the previous pool, also when `f` panics.
+    struct Restore(Option<std::rc::Rc<rayon::ThreadPool>>);
+    impl Drop for Restore {
+        fn drop(&mut self) {
+            WAITING.with(|w| *w.borrow_mut() = self.0.take());
+        }
+    }
+    let _restore = Restore(WAITING.with(|w| w.replace(Some(std::rc::Rc::new(pool)))));
+    f()
+}
+
 /// [`run_chunks`] for work that cannot fail.
 pub fn map_chunks<T: Send>(
     chunks: &[std::ops::Range<usize>],
@@ -79,13 +112,22 @@ pub fn run_chunks<T: Send, E: Send>(
         let r = work(chunks[c].clone());
         *slots[c].lock().expect("no thread panics holding a slot") = Some(r);
     };
-    // The calling thread works too: one thread fewer to start.
-    std::thread::scope(|s| {
-        for _ in 1..t {
-            s.spawn(worker);
-        }
-        worker();
-    });
+    // The calling thread works too: one thread fewer to start, or to wake
+    // within `with_waiting_threads`.
+    match WAITING.with(|w| w.borrow().clone()) {
+        Some(pool) if pool.current_num_threads() >= t - 1 => pool.in_place_scope(|s| {
+            for _ in 1..t {
+                s.spawn(|_| worker());
+            }
+            worker();
+        }),
+        _ => std::thread::scope(|s| {
+            for _ in 1..t {
+                s.spawn(worker);
+            }
+            worker();
+        }),
+    }
     slots
         .into_iter()
         .map(|m| {
@@ -121,6 +163,30 @@ pub fn fill_chunks<T: Send, R: Send, E: Send>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Within `with_waiting_threads`, the chunks run on the caller and the
+    /// kept threads only (no thread started), with the results of one
+    /// thread; afterwards the kept threads are gone from the caller.
+    #[test]
+    fn waiting_threads_run_the_chunks_with_the_same_results() {
+        let chunks = chunks(200, 4);
+        let work = |r: std::ops::Range<usize>| {
+            std::thread::sleep(std::time::Duration::from_micros(200));
+            let name = std::thread::current().name().unwrap_or("").to_string();
+            (r.map(|k| k * k).sum::<usize>(), name)
+        };
+        let one = with_threads(1, || map_chunks(&chunks, work));
+        let me = std::thread::current().name().unwrap_or("").to_string();
+        let kept = with_threads(3, || with_waiting_threads(|| map_chunks(&chunks, work)));
+        assert_eq!(kept.len(), 50);
+        for ((a, _), (b, name)) in one.iter().zip(&kept) {
+            assert_eq!(a, b);
+            assert!(*name == me || name.starts_with("hexcal-"), "{name}");
+        }
+        // 50 chunks of 0.2 ms: the two kept threads take some of them.
+        assert!(kept.iter().any(|(_, n)| n.starts_with("hexcal-")));
+        assert!(WAITING.with(|w| w.borrow().is_none()));
+    }
 
     /// Every value written by its chunk, the chunks' results in order, and
     /// the first failing chunk's error whatever the threads.

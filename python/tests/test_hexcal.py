@@ -9,6 +9,7 @@ import shutil
 import subprocess
 import sys
 import time
+import warnings
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -315,6 +316,38 @@ def test_fk_releases_the_gil():
         list(pool.map(lambda _: r.fk(legs, threads=1), range(2)))
         two = time.perf_counter() - t
     assert two < 1.6 * one, (one, two)
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="needs fork")
+def test_a_forked_child_runs_parallel_work():
+    """A child forked after the parent's threads started (as
+    multiprocessing's fork start method does) runs parallel FK itself and
+    gets the parent's result, instead of waiting on threads it does not
+    have."""
+    r = hexcal.Robot.example()
+    legs = r.ik(hexcal.random_poses(r, 20_000, seed=3))  # three chunks
+    want = r.fk(legs, threads=2)  # starts the parent's threads
+    with warnings.catch_warnings():
+        # Python 3.12 warns that fork in a threaded process may deadlock.
+        warnings.simplefilter("ignore", DeprecationWarning)
+        pid = os.fork()
+    if pid == 0:
+        code = 1
+        try:
+            code = 0 if np.array_equal(r.fk(legs, threads=2), want) else 2
+        finally:
+            os._exit(code)
+    deadline = time.monotonic() + 60
+    while True:
+        done, status = os.waitpid(pid, os.WNOHANG)
+        if done:
+            break
+        if time.monotonic() > deadline:
+            os.kill(pid, 9)
+            os.waitpid(pid, 0)
+            pytest.fail("the forked child waited 60 s on its parent's threads")
+        time.sleep(0.02)
+    assert os.waitstatus_to_exitcode(status) == 0
 
 
 def test_readme_example_runs():

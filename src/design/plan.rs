@@ -314,7 +314,8 @@ pub fn plan(
     ));
     let mut srng = sim::rng(opts.seed.wrapping_add(1));
     let start: Vec<usize> = sample(&mut srng, cands.len(), opts.count).into_vec();
-    let report = detmax(&cands, start, opts.max_exchanges);
+    let report =
+        crate::parallel::with_waiting_threads(|| detmax(&cands, start, opts.max_exchanges));
     progress(&format!(
         "DETMAX: {} exchanges, {} candidate gains computed, log det {:.3}",
         report.exchanges,
