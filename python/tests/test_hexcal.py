@@ -320,13 +320,13 @@ def test_fk_releases_the_gil():
 
 @pytest.mark.skipif(not hasattr(os, "fork"), reason="needs fork")
 def test_a_forked_child_runs_parallel_work():
-    """A child forked after the parent's threads started (as
-    multiprocessing's fork start method does) runs parallel FK itself and
-    gets the parent's result, instead of waiting on threads it does not
-    have."""
+    """A child forked after parallel work (as multiprocessing's fork start
+    method does) runs parallel FK itself and gets the parent's result. A
+    thread pool kept across calls would leave the child waiting on threads
+    it does not have (a child has only the forking thread)."""
     r = hexcal.Robot.example()
     legs = r.ik(hexcal.random_poses(r, 20_000, seed=3))  # three chunks
-    want = r.fk(legs, threads=2)  # starts the parent's threads
+    want = r.fk(legs, threads=2)  # parallel work in the parent
     with warnings.catch_warnings():
         # Python 3.12 warns that fork in a threaded process may deadlock.
         warnings.simplefilter("ignore", DeprecationWarning)

@@ -207,10 +207,9 @@ impl ConfigWork {
     pub fn group_of(&mut self, rows: usize, blocks: &[ParamBlock], values: &[f64]) -> usize {
         let width: usize = blocks.iter().map(|b| b.len()).sum();
         assert_eq!(values.len(), rows * width, "one value per row and column");
-        let at = self.jac.len();
+        let mut at = self.jac.len();
         self.jac.extend_from_slice(values);
         let g = self.group(rows, blocks, false);
-        let mut at = at;
         for &b in blocks {
             self.pieces.push(Piece { block: b, at });
             at += rows * b.len();
@@ -403,5 +402,31 @@ mod tests {
         assert_eq!(w.raw, vec![5.0, 1.0, 2.0]);
         assert_eq!(w.piece_mut(g1, 0)[3 + 2], 6.0);
         assert_eq!(w.jz, vec![0.0, 0.0, 8.0]);
+    }
+
+    /// A group given its values whole has the pieces, storage and rows of
+    /// one opened zeroed and then written, after another group.
+    #[test]
+    fn a_group_given_whole_equals_one_written_in_place() {
+        let blocks = [ParamBlock::Leg(2), ParamBlock::Point(1)];
+        let (leg, point) = (blocks[0].len(), blocks[1].len());
+        let values: Vec<f64> = (0..2 * (leg + point)).map(|k| k as f64 + 0.5).collect();
+        let mut a = ConfigWork::default();
+        let mut b = ConfigWork::default();
+        for w in [&mut a, &mut b] {
+            w.begin(0);
+            w.group(1, &[ParamBlock::Target], true);
+        }
+        let ga = a.group_of(2, &blocks, &values);
+        let gb = b.group(2, &blocks, true);
+        b.piece_mut(gb, 0).copy_from_slice(&values[..2 * leg]);
+        b.piece_mut(gb, 1).copy_from_slice(&values[2 * leg..]);
+        assert_eq!((ga, a.m()), (gb, 3));
+        assert_eq!(a.jac, b.jac);
+        assert_eq!(a.jac.len(), 12 + 2 * (leg + point));
+        assert_eq!(a.groups[ga].pieces, b.groups[gb].pieces);
+        for p in 0..2 {
+            assert_eq!(a.piece_mut(ga, p), b.piece_mut(gb, p));
+        }
     }
 }
