@@ -123,33 +123,40 @@ impl Formulation for M3<'_> {
         });
         let frame = model.device_frame(dev);
         let dj = jac.then(|| model.device_jacobian(dev));
+        // The group's rows, built whole on the stack: the leg's piece
+        // (3 x LEG_PARAMS), then the target frames' (3 x 12).
+        let mut values = [0.0; 3 * (LEG_PARAMS + 12)];
         for i in 0..6 {
-            let g = work.group(3, &[ParamBlock::Leg(i), ParamBlock::Target], jac);
+            let blocks = &[ParamBlock::Leg(i), ParamBlock::Target];
             let b = &model.legs[i].b;
             let d = frame.point(b);
             let lp = model.leg_point(i, legs[i], phi[i]);
             let e = d - lp.p;
+            let g = match &dj {
+                Some(dj) => {
+                    values.fill(0.0);
+                    let (piece, target) = values.split_at_mut(3 * LEG_PARAMS);
+                    for (col, dl) in lp.dparam.iter().enumerate() {
+                        for c in 0..3 {
+                            piece[c * LEG_PARAMS + col] -= dl[c];
+                        }
+                    }
+                    for col in 0..3 {
+                        for c in 0..3 {
+                            piece[c * LEG_PARAMS + leg_offset::B + col] += frame.db[(c, col)];
+                        }
+                    }
+                    for (col, dt) in dj.target(model, &frame, b, &d).iter().enumerate() {
+                        for c in 0..3 {
+                            target[c * 12 + col] = dt[c];
+                        }
+                    }
+                    work.group_of(3, blocks, &values)
+                }
+                None => work.group(3, blocks, false),
+            };
             for c in 0..3 {
                 work.set_residual(3 * i + c, e[c]);
-            }
-            if let Some(dj) = &dj {
-                let piece = work.piece_mut(g, 0);
-                for (col, dl) in lp.dparam.iter().enumerate() {
-                    for c in 0..3 {
-                        piece[c * LEG_PARAMS + col] -= dl[c];
-                    }
-                }
-                for col in 0..3 {
-                    for c in 0..3 {
-                        piece[c * LEG_PARAMS + leg_offset::B + col] += frame.db[(c, col)];
-                    }
-                }
-                let piece = work.piece_mut(g, 1);
-                for (col, dt) in dj.target(model, &frame, b, &d).iter().enumerate() {
-                    for c in 0..3 {
-                        piece[c * 12 + col] = dt[c];
-                    }
-                }
             }
             if let Some(w) = &self.weights {
                 let (inv, u) = self.weight_rows(w, k, i, dev).map_err(|f| f.at(k))?;
