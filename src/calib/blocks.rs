@@ -148,6 +148,11 @@ impl Default for ConfigWork {
     }
 }
 
+/// The columns of `blocks` together.
+fn width(blocks: &[ParamBlock]) -> usize {
+    blocks.iter().map(|b| b.len()).sum()
+}
+
 impl ConfigWork {
     /// Start a configuration with `latent` latent coordinates.
     pub fn begin(&mut self, latent: usize) {
@@ -172,6 +177,32 @@ impl ConfigWork {
     /// increasing [`ParamBlock::id`] order); returns the group's index. With
     /// `jac`, the pieces are allocated (zeroed) too.
     pub fn group(&mut self, rows: usize, blocks: &[ParamBlock], jac: bool) -> usize {
+        if !jac {
+            return self.open(rows, blocks, None);
+        }
+        // One zeroing for all the pieces (the groups are small and many).
+        let at = self.jac.len();
+        self.jac.resize(at + rows * width(blocks), 0.0);
+        self.open(rows, blocks, Some(at))
+    }
+
+    /// [`Self::group`] with the Jacobian given: `values` holds the pieces
+    /// one after another (each `rows x block`, row-major), so no zeroing
+    /// precedes them. Returns the group's index.
+    pub fn group_of(&mut self, rows: usize, blocks: &[ParamBlock], values: &[f64]) -> usize {
+        assert_eq!(
+            values.len(),
+            rows * width(blocks),
+            "one value per row and column"
+        );
+        let at = self.jac.len();
+        self.jac.extend_from_slice(values);
+        self.open(rows, blocks, Some(at))
+    }
+
+    /// The rows of a new group, and its pieces when their storage starts at
+    /// `jac_at` in [`Self::jac`].
+    fn open(&mut self, rows: usize, blocks: &[ParamBlock], jac_at: Option<usize>) -> usize {
         debug_assert!(
             blocks.windows(2).all(|w| w[0].id() < w[1].id()),
             "blocks in increasing id order"
@@ -183,11 +214,7 @@ impl ConfigWork {
             self.jz.resize((start + rows) * self.latent, 0.0);
         }
         let first = self.pieces.len();
-        if jac {
-            // One zeroing for all the pieces (the groups are small and many).
-            let mut at = self.jac.len();
-            let width: usize = blocks.iter().map(|b| b.len()).sum();
-            self.jac.resize(at + rows * width, 0.0);
+        if let Some(mut at) = jac_at {
             for &b in blocks {
                 self.pieces.push(Piece { block: b, at });
                 at += rows * b.len();
@@ -199,23 +226,6 @@ impl ConfigWork {
             pieces: first..self.pieces.len(),
         });
         self.groups.len() - 1
-    }
-
-    /// [`Self::group`] with the Jacobian given: `values` holds the pieces
-    /// one after another (each `rows x block`, row-major), so no zeroing
-    /// precedes them. Returns the group's index.
-    pub fn group_of(&mut self, rows: usize, blocks: &[ParamBlock], values: &[f64]) -> usize {
-        let width: usize = blocks.iter().map(|b| b.len()).sum();
-        assert_eq!(values.len(), rows * width, "one value per row and column");
-        let mut at = self.jac.len();
-        self.jac.extend_from_slice(values);
-        let g = self.group(rows, blocks, false);
-        for &b in blocks {
-            self.pieces.push(Piece { block: b, at });
-            at += rows * b.len();
-        }
-        self.groups[g].pieces.end = self.pieces.len();
-        g
     }
 
     /// The Jacobian piece `p` of group `g` (index among its pieces), mutable.

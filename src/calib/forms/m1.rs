@@ -250,25 +250,24 @@ fn whitened(work: &mut ConfigWork, rows: &[LegRow; 6], w: &Whitening, jac: bool)
     for a in 0..6 {
         let blocks = &ALL_BLOCKS_BY_ROW[a];
         let r = (0..=a).map(|b| w[tri(a, b)] * rows[b].residual).sum();
-        if !jac {
+        if jac {
+            let (legs, rest) = values.split_at_mut((a + 1) * LEG_PARAMS);
+            let target = &mut rest[..12];
+            target.fill(0.0);
+            for (b, row) in rows.iter().enumerate().take(a + 1) {
+                let f = w[tri(a, b)];
+                let dst = &mut legs[b * LEG_PARAMS..(b + 1) * LEG_PARAMS];
+                for (d, v) in dst.iter_mut().zip(&row.leg) {
+                    *d = f * v;
+                }
+                for (d, v) in target.iter_mut().zip(&row.target) {
+                    *d += f * v;
+                }
+            }
+            work.group_of(1, blocks, &values[..(a + 1) * LEG_PARAMS + 12]);
+        } else {
             work.group(1, blocks, false);
-            work.set_whitened(a, rows[a].residual, r);
-            continue;
         }
-        let (legs, rest) = values.split_at_mut((a + 1) * LEG_PARAMS);
-        let target = &mut rest[..12];
-        target.fill(0.0);
-        for (b, row) in rows.iter().enumerate().take(a + 1) {
-            let f = w[tri(a, b)];
-            let dst = &mut legs[b * LEG_PARAMS..(b + 1) * LEG_PARAMS];
-            for (d, v) in dst.iter_mut().zip(&row.leg) {
-                *d = f * v;
-            }
-            for (d, v) in target.iter_mut().zip(&row.target) {
-                *d += f * v;
-            }
-        }
-        work.group_of(1, blocks, &values[..(a + 1) * LEG_PARAMS + 12]);
         work.set_whitened(a, rows[a].residual, r);
     }
 }
