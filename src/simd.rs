@@ -33,6 +33,8 @@ pub(crate) trait Reg: Copy {
     unsafe fn splat(x: f64) -> Self;
     /// The lanes of `m` from `p`, zero elsewhere.
     unsafe fn load(m: Self::Mask, p: *const f64) -> Self;
+    /// Every lane from `p` (an unmasked load, the cheapest).
+    unsafe fn load_all(p: *const f64) -> Self;
     /// The lanes of `m` to `p`; the others are left as they are.
     unsafe fn store(self, m: Self::Mask, p: *mut f64);
     /// `self + a b`, fused.
@@ -45,7 +47,8 @@ use std::arch::x86_64::{
     __m256d, __m256i, __m512d, _mm256_cmpgt_epi64, _mm256_fmadd_pd, _mm256_fnmadd_pd,
     _mm256_loadu_pd, _mm256_maskload_pd, _mm256_maskstore_pd, _mm256_set1_epi64x, _mm256_set1_pd,
     _mm256_setr_epi64x, _mm256_setzero_pd, _mm256_storeu_pd, _mm512_fmadd_pd, _mm512_fnmadd_pd,
-    _mm512_mask_storeu_pd, _mm512_maskz_loadu_pd, _mm512_set1_pd, _mm512_setzero_pd,
+    _mm512_loadu_pd, _mm512_mask_storeu_pd, _mm512_maskz_loadu_pd, _mm512_set1_pd,
+    _mm512_setzero_pd,
 };
 
 /// An AVX-512 register: its operations need AVX-512F.
@@ -75,6 +78,11 @@ impl Reg for Zmm {
     #[inline(always)]
     unsafe fn load(m: u8, p: *const f64) -> Zmm {
         Zmm(_mm512_maskz_loadu_pd(m, p))
+    }
+
+    #[inline(always)]
+    unsafe fn load_all(p: *const f64) -> Zmm {
+        Zmm(_mm512_loadu_pd(p))
     }
 
     #[inline(always)]
@@ -137,6 +145,11 @@ impl Reg for Ymm {
         } else {
             Ymm(_mm256_maskload_pd(p, m.lanes))
         }
+    }
+
+    #[inline(always)]
+    unsafe fn load_all(p: *const f64) -> Ymm {
+        Ymm(_mm256_loadu_pd(p))
     }
 
     #[inline(always)]

@@ -5,6 +5,8 @@
 //! rows of `B` (within the first-level cache), and compiled for AVX-512
 //! and for AVX2 with FMA ([`crate::simd`]). The general matrix-product
 //! kernels spent 40 % of their time packing both operands at these sizes.
+//! A tile away from the matrix's last rows and columns (most of them)
+//! runs a loop of plain loads from fixed offsets, without masks.
 //!
 //! Every element is `H[a, b]` followed by one fused multiply-add per row
 //! of `B`, in row order, in every build: the results do not depend on the
@@ -169,23 +171,23 @@ unsafe fn tile<V: Reg, const R: usize, const NEG: bool>(t: Tile, h: &mut [f64]) 
             acc[r][c] = V::load(store[r][c], h.as_ptr().add(ar + (b0 + c) * w));
         }
     }
-    for l in 0..kc {
-        let row = pass.as_ptr().add(l * w);
-        let mut x = [V::zero(); R];
-        for r in 0..R {
-            x[r] = V::load(load[r], row.add(a0 + r * V::LANES));
-        }
-        for c in 0..COLS {
-            // A column past `w` repeats the last one and is not stored.
-            let y = V::splat(*row.add(b0 + c.min(cols - 1)));
-            for r in 0..R {
-                acc[r][c] = if NEG {
-                    acc[r][c].fnma(x[r], y)
-                } else {
-                    acc[r][c].fma(x[r], y)
-                };
-            }
-        }
+    let rows = Rows {
+        pass,
+        kc,
+        w,
+        b0,
+        last: cols - 1,
+    };
+    // Where every register of the tile's rows is whole: plain loads, and
+    // no mask kept in a register; where the strip has all its columns:
+    // the row's values at fixed offsets from one pointer.
+    let whole = |r: usize, row: *const f64| V::load_all(row.add(a0 + r * V::LANES));
+    let masked = |r: usize, row: *const f64| V::load(load[r], row.add(a0 + r * V::LANES));
+    match (a0 + R * V::LANES <= w, cols == COLS) {
+        (true, true) => rows.add::<V, R, NEG, true>(&mut acc, whole),
+        (true, false) => rows.add::<V, R, NEG, false>(&mut acc, whole),
+        (false, true) => rows.add::<V, R, NEG, true>(&mut acc, masked),
+        (false, false) => rows.add::<V, R, NEG, false>(&mut acc, masked),
     }
     for r in 0..R {
         for c in 0..cols {
@@ -196,6 +198,54 @@ unsafe fn tile<V: Reg, const R: usize, const NEG: bool>(t: Tile, h: &mut [f64]) 
         }
     }
     R
+}
+
+/// The rows of `B` a tile reads: one pass, and its strip of columns from
+/// `b0` to `b0 + last`.
+#[cfg(target_arch = "x86_64")]
+struct Rows<'a> {
+    pass: &'a [f64],
+    kc: usize,
+    w: usize,
+    b0: usize,
+    last: usize,
+}
+
+#[cfg(target_arch = "x86_64")]
+impl Rows<'_> {
+    /// `acc[r][c] +-= x_r y_c` for each row of the pass, in row order, with
+    /// `x_r = load(r, row)` and `y_c` the row's value in column `b0 + c`
+    /// (`WHOLE`: the strip has [`COLS`] columns) or `b0 + min(c, last)`
+    /// (a column past `w` repeats the last one and is not stored).
+    ///
+    /// # Safety
+    /// As [`blocked`]; `load` reads within the row.
+    #[inline(always)]
+    unsafe fn add<V: Reg, const R: usize, const NEG: bool, const WHOLE: bool>(
+        &self,
+        acc: &mut [[V; COLS]; R],
+        load: impl Fn(usize, *const f64) -> V,
+    ) {
+        debug_assert!(!WHOLE || self.last == COLS - 1);
+        for l in 0..self.kc {
+            let row = self.pass.as_ptr().add(l * self.w);
+            let mut x = [V::zero(); R];
+            for (r, x) in x.iter_mut().enumerate() {
+                *x = load(r, row);
+            }
+            let strip = row.add(self.b0);
+            for c in 0..COLS {
+                let y = V::splat(*strip.add(if WHOLE { c } else { c.min(self.last) }));
+                for r in 0..R {
+                    acc[r][c] = if NEG {
+                        acc[r][c].fnma(x[r], y)
+                    } else {
+                        acc[r][c].fma(x[r], y)
+                    };
+                }
+            }
+        }
+    }
 }
 
 #[cfg(test)]
