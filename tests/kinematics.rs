@@ -53,6 +53,30 @@ fn ik_then_fk_returns_the_pose_perturbed_robot_with_defects() {
     ik_fk_round_trip(&perturbed_with_defects(), 2);
 }
 
+/// The leg length alone (the stroke gate's) is the full inverse's `q_i3`
+/// to rounding, on 10,000 poses of a robot with U-joint defects, and fails
+/// where the full inverse fails.
+#[test]
+fn leg_length_alone_equals_the_full_inverse() {
+    let robot = perturbed_with_defects();
+    let kin = Kinematics::new(&robot);
+    let poses = sim::random_poses(&kin, &robot.workspace, 10_000, &mut sim::rng(5)).unwrap();
+    let mut worst = 0.0f64;
+    for pose in &poses {
+        for i in 0..6 {
+            let q = kin.leg_inverse(i, pose).unwrap();
+            let l = kin.leg_length(i, pose).unwrap();
+            worst = worst.max((l - q[2]).abs() / q[2]);
+        }
+    }
+    assert!(worst <= 4.0 * f64::EPSILON, "relative difference {worst:e}");
+    // A pose that is not a number has no inverse either way.
+    let mut bad = poses[0];
+    bad.p = Vector3::new(f64::NAN, 0.0, 0.0);
+    assert!(kin.leg_inverse(0, &bad).is_err());
+    assert!(kin.leg_length(0, &bad).is_err());
+}
+
 #[test]
 fn newton_warm_start_converges_in_few_iterations() {
     let robot = example_robot();

@@ -363,7 +363,7 @@ fn stroke_gate(start: &Robot, data: &Dataset, g: &GateOptions) -> Option<GateWar
         for k in range {
             let pose_out = data.device.as_ref().is_some_and(|d| {
                 let pose = kin.pose_from_device(&d[k]);
-                (0..6).any(|i| kin.leg_inverse(i, &pose).map_or(true, |q| outside(q[2])))
+                (0..6).any(|i| kin.leg_length(i, &pose).map_or(true, outside))
             });
             let reading_out = data.legs.as_ref().is_some_and(|l| {
                 (0..6).any(|i| l[k][i].is_finite() && outside(kin.legs[i].q3_from_reading(l[k][i])))

@@ -138,6 +138,15 @@ impl Kinematics {
             .map_err(|reason| KinematicsError::NoInverse { leg: i + 1, reason })
     }
 
+    /// The length `q_i3` of leg `i` (0-based) at a pose alone, without the
+    /// angles (no arc tangents): what a stroke check needs.
+    pub fn leg_length(&self, i: usize, pose: &Pose) -> Result<f64, KinematicsError> {
+        let leg = &self.legs[i];
+        let v = leg.ra.transpose() * (self.platform_point(i, pose) - leg.a);
+        leg.q3(&v)
+            .map_err(|reason| KinematicsError::NoInverse { leg: i + 1, reason })
+    }
+
     /// Inverse kinematics: all joint values at a pose, without limit checks.
     pub fn inverse(&self, pose: &Pose) -> Result<JointState, KinematicsError> {
         let mut q = [[0.0; 3]; 6];
