@@ -498,6 +498,7 @@ mod tests {
                 jtj,
                 jtr: j.transpose() * r,
                 residuals: 2,
+                records: None,
             })
         }
     }

@@ -106,6 +106,10 @@ pub struct NormalEquations {
     pub diag_before: DVector<f64>,
     /// Diagonal after the latent elimination, before the lock values'.
     pub diag_after_latent: DVector<f64>,
+    /// Every configuration's residuals at the same point, when the problem
+    /// records them ([`Problem::with_residual_records`]); shared, not
+    /// copied, by clones and restrictions.
+    pub records: Option<std::sync::Arc<ResidualRecords>>,
 }
 
 impl NormalEquations {
@@ -117,6 +121,7 @@ impl NormalEquations {
             residuals: 0,
             diag_before: DVector::zeros(n),
             diag_after_latent: DVector::zeros(n),
+            records: None,
         }
     }
 
@@ -131,6 +136,7 @@ impl NormalEquations {
             residuals: self.residuals,
             diag_before: pick(&self.diag_before),
             diag_after_latent: pick(&self.diag_after_latent),
+            records: self.records.clone(),
         }
     }
 
@@ -219,6 +225,8 @@ pub struct Problem<'a> {
     bounds: Option<Bounds>,
     /// Values of the inactive coordinates (zero: their file values).
     held: Option<Vec<f64>>,
+    /// Whether each pass records every configuration's residuals.
+    records: bool,
 }
 
 impl<'a> Problem<'a> {
@@ -253,6 +261,7 @@ impl<'a> Problem<'a> {
             priors: Vec::new(),
             bounds: None,
             held: None,
+            records: false,
         }
     }
 
@@ -283,12 +292,30 @@ impl<'a> Problem<'a> {
         self
     }
 
+    /// With every pass's normal equations carrying every configuration's
+    /// residuals ([`NormalEquations::records`]), rejected ones included:
+    /// the solver's last accepted pass then gives the residuals at the
+    /// solution without another evaluation of every configuration.
+    pub fn with_residual_records(mut self) -> Problem<'a> {
+        self.records = true;
+        self
+    }
+
+    /// Whether passes record every configuration's residuals.
+    pub fn records_residuals(&self) -> bool {
+        self.records
+    }
+
     /// The same problem with other configuration statuses.
     pub fn reweighted(&self, status: Vec<PoseStatus>) -> Problem<'a> {
-        Problem::new(self.form, self.param, self.active.clone())
+        let p = Problem::new(self.form, self.param, self.active.clone())
             .with_status(status)
             .with_priors(self.priors.clone())
-            .with_bounds(self.bounds.clone())
+            .with_bounds(self.bounds.clone());
+        Problem {
+            records: self.records,
+            ..p
+        }
     }
 
     /// The formulation.
@@ -351,7 +378,7 @@ impl<'a> Problem<'a> {
         let units = Units::of(self.form);
         let chunks = units.chunks();
         let partials = run_chunks(&chunks, |range| {
-            let mut acc = Accumulator::new(self, mode);
+            let mut acc = Accumulator::new(self, mode).recording(units.configs_in(&range));
             for u in range {
                 acc.unit(&model, &units, u)?;
             }
@@ -359,9 +386,14 @@ impl<'a> Problem<'a> {
         })?;
         let n = if mode.jacobian() { self.dim() } else { 0 };
         let mut total = NormalEquations::zeros(n);
-        for p in &partials {
-            total.add(p);
+        let mut records = self.records.then(ResidualRecords::default);
+        for (p, r) in partials {
+            total.add(&p);
+            if let (Some(all), Some(r)) = (&mut records, r) {
+                all.append(r);
+            }
         }
+        total.records = records.map(std::sync::Arc::new);
         self.add_priors(x, &mut total, mode);
         Ok(total)
     }
@@ -644,6 +676,14 @@ impl<'e> Units<'e> {
             Units::Experiments(e) => &e.groups[u],
         }
     }
+
+    /// The number of configurations of the units `range`.
+    fn configs_in(&self, range: &std::ops::Range<usize>) -> usize {
+        match self {
+            Units::Configs(_) => range.len(),
+            Units::Experiments(e) => e.groups[range.clone()].iter().map(Vec::len).sum(),
+        }
+    }
 }
 
 /// Threads to use (`HEXCAL_THREADS`, else the available cores, at most 8).
@@ -660,5 +700,8 @@ fn run_chunks<T: Send>(
 mod accumulate;
 mod gram;
 mod latent_products;
+mod records;
 mod syrk;
+
 use accumulate::Accumulator;
+pub use records::ResidualRecords;

@@ -43,13 +43,21 @@ pub struct Normalisation {
     pub weighted: bool,
 }
 
-/// Normalised residual of every configuration, and its residuals in mm.
+/// Normalised residual of every configuration at the solution of `report`,
+/// and its residuals in mm: from the records of its last accepted pass
+/// when it has them, else evaluated.
 fn normalised(
     problem: &Problem,
-    x: &DVector<f64>,
+    report: &LmReport,
     norm: Normalisation,
 ) -> (Vec<f64>, Vec<Vec<f64>>) {
-    let res = problem.config_residuals(x.as_slice());
+    let configs = problem.formulation().configs();
+    let recorded = report
+        .normal
+        .as_ref()
+        .and_then(|n| n.records.as_ref())
+        .and_then(|r| r.config_residuals(configs));
+    let res = recorded.unwrap_or_else(|| problem.config_residuals(report.x.as_slice()));
     let dof = norm.dof_per_config.max(1) as f64;
     let rms: Vec<f64> = res
         .iter()
@@ -91,6 +99,7 @@ pub fn solve(
     min_configs: usize,
     observer: &mut dyn Observer,
 ) -> Solved {
+    let problem = problem.with_residual_records();
     let report = lm::minimize_from(
         &problem,
         DVector::from_vec(x0),
@@ -103,7 +112,7 @@ pub fn solve(
         OutlierPolicy::Reject(k) => reject(problem, report, k, lm_opts, norm, min_configs),
         OutlierPolicy::Robust(loss) => robust(problem, report, loss, lm_opts, norm),
     };
-    let (normalised, residuals) = normalised(&problem, &report.x, norm);
+    let (normalised, residuals) = normalised(&problem, &report, norm);
     Solved {
         report,
         status: problem.statuses(),
@@ -122,7 +131,7 @@ fn reject<'a>(
     min_configs: usize,
 ) -> (Problem<'a>, LmReport) {
     loop {
-        let (z, _) = normalised(&problem, &report.x, norm);
+        let (z, _) = normalised(&problem, &report, norm);
         let mut status = problem.statuses();
         let used = status.iter().filter(|s| s.weight() > 0.0).count();
         let worst = (0..z.len())
@@ -148,7 +157,7 @@ fn robust<'a>(
     norm: Normalisation,
 ) -> (Problem<'a>, LmReport) {
     for _ in 0..50 {
-        let (z, _) = normalised(&problem, &report.x, norm);
+        let (z, _) = normalised(&problem, &report, norm);
         let old = problem.statuses();
         let status: Vec<PoseStatus> = z
             .iter()

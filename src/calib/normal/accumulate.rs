@@ -14,7 +14,8 @@
 
 use super::gram::{mirror_upper, Batch};
 use super::latent_products::latent_products;
-use super::{Latent, NormalEquations, Problem, Units, BATCH_ROWS};
+use super::records::ResidualRecords;
+use super::{reduced_sum_squares, Latent, NormalEquations, Problem, Units, BATCH_ROWS};
 use crate::calib::blocks::{ConfigWork, Eval, MAX_BLOCKS, MAX_LATENT};
 use crate::calib::forms::{EvalError, EvalFailure};
 use crate::calib::model::CalibModel;
@@ -61,6 +62,8 @@ pub(super) struct Accumulator<'p, 'a> {
     need: Vec<usize>,
     locks: Option<LockBlock>,
     lock_diag: DVector<f64>,
+    /// Every configuration's residuals, when the problem records them.
+    records: Option<ResidualRecords>,
 }
 
 impl<'p, 'a> Accumulator<'p, 'a> {
@@ -86,7 +89,18 @@ impl<'p, 'a> Accumulator<'p, 'a> {
                 gc: DVector::zeros(slots),
             }),
             lock_diag: DVector::zeros(n),
+            records: None,
         }
+    }
+
+    /// Record the residuals of the chunk's configurations (about
+    /// `configs` of them) when the problem records them.
+    pub(super) fn recording(mut self, configs: usize) -> Self {
+        if self.problem.records {
+            let rows = self.problem.form.rows().len();
+            self.records = Some(ResidualRecords::with_capacity(configs, rows));
+        }
+        self
     }
 
     /// Add unit `u` (a configuration, or an experiment's configurations
@@ -109,9 +123,14 @@ impl<'p, 'a> Accumulator<'p, 'a> {
         }
     }
 
-    pub(super) fn finish(mut self) -> Result<NormalEquations, EvalError> {
+    /// The chunk's normal equations, and its configurations' residuals
+    /// when the problem records them.
+    pub(super) fn finish(
+        mut self,
+    ) -> Result<(NormalEquations, Option<ResidualRecords>), EvalError> {
+        let records = self.records.take();
         if !self.mode.jacobian() {
-            return Ok(self.out);
+            return Ok((self.out, records));
         }
         for sig in &mut self.signatures {
             sig.batch.flush(&mut sig.h, Some(&mut sig.g), 1.0);
@@ -128,12 +147,13 @@ impl<'p, 'a> Accumulator<'p, 'a> {
         for c in 0..self.n {
             self.out.diag_after_latent[c] = self.out.jtj[(c, c)] + self.lock_diag[c];
         }
-        Ok(self.out)
+        Ok((self.out, records))
     }
 
     fn config(&mut self, model: &CalibModel, k: usize) -> Result<(), EvalError> {
         let w = self.problem.weight(k);
         if w == 0.0 {
+            self.record_unused(model, k);
             return Ok(());
         }
         self.problem
@@ -151,18 +171,43 @@ impl<'p, 'a> Accumulator<'p, 'a> {
         }
         self.reduced_r.clear();
         self.reduced_r.extend_from_slice(&self.work.r);
+        let mut reduction = 0.0;
         if self.work.latent > 0 {
             let lat = Latent::of(&self.work).map_err(|f| f.at(k))?;
-            self.out.cost -= w * lat.reduction();
+            reduction = lat.reduction();
+            self.out.cost -= w * reduction;
             if self.mode.jacobian() || self.locks.is_some() {
                 self.latent_rows(&lat);
             }
+        }
+        if let Some(rec) = &mut self.records {
+            // As `reduced_sum_squares` computes it.
+            let sum = if self.work.latent > 0 {
+                self.work.sum_squares() - reduction
+            } else {
+                self.work.sum_squares()
+            };
+            rec.push(k, Ok((sum, &self.work.raw)));
         }
         self.lock_terms(w);
         if self.mode.jacobian() {
             self.groups(sw);
         }
         Ok(())
+    }
+
+    /// Record the residuals of configuration `k`, which takes no part in
+    /// the fit (rejected), when the problem records them: evaluated as
+    /// [`Problem::config_residuals`] does, its failure kept as its record.
+    fn record_unused(&mut self, model: &CalibModel, k: usize) {
+        let Some(rec) = &mut self.records else { return };
+        let value = self
+            .problem
+            .form
+            .eval(model, k, &mut self.work, Eval::Residuals)
+            .and_then(|()| reduced_sum_squares(&self.work).map_err(|f| f.at(k)))
+            .map(|sum| (sum, self.work.raw.as_slice()));
+        rec.push(k, value);
     }
 
     /// `V = U L^-T` and `M r = r - V y` of the current configuration.
