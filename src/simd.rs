@@ -4,7 +4,8 @@
 //! lanes), so that each kernel is written once and compiled for both
 //! (x86-64 only; elsewhere the kernels' plain builds run). The loads and
 //! stores are unaligned and masked: lanes past the mask are
-//! neither read nor written, and load as zero.
+//! neither read nor written, and load as zero; a whole register also has
+//! a plain load.
 //!
 //! Every operation of a register is the same lane by lane in both builds
 //! (one fused multiply-add per lane), so a kernel gives the same bits in

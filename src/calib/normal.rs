@@ -301,11 +301,6 @@ impl<'a> Problem<'a> {
         self
     }
 
-    /// Whether passes record every configuration's residuals.
-    pub fn records_residuals(&self) -> bool {
-        self.records
-    }
-
     /// The same problem with other configuration statuses.
     pub fn reweighted(&self, status: Vec<PoseStatus>) -> Problem<'a> {
         let p = Problem::new(self.form, self.param, self.active.clone())

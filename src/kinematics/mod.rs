@@ -132,18 +132,22 @@ impl Kinematics {
 
     /// Joint values of leg `i` (0-based) at a pose, without limit checks.
     pub fn leg_inverse(&self, i: usize, pose: &Pose) -> Result<LegJoints, KinematicsError> {
-        let leg = &self.legs[i];
-        let v = leg.ra.transpose() * (self.platform_point(i, pose) - leg.a);
-        leg.inverse(&v)
+        self.legs[i]
+            .inverse(&self.in_leg_frame(i, pose))
             .map_err(|reason| KinematicsError::NoInverse { leg: i + 1, reason })
+    }
+
+    /// `B_i` at a pose in leg `i`'s frame: what the leg inverse solves for.
+    fn in_leg_frame(&self, i: usize, pose: &Pose) -> Vector3<f64> {
+        let leg = &self.legs[i];
+        leg.ra.transpose() * (self.platform_point(i, pose) - leg.a)
     }
 
     /// The length `q_i3` of leg `i` (0-based) at a pose alone, without the
     /// angles (no arc tangents): what a stroke check needs.
     pub fn leg_length(&self, i: usize, pose: &Pose) -> Result<f64, KinematicsError> {
-        let leg = &self.legs[i];
-        let v = leg.ra.transpose() * (self.platform_point(i, pose) - leg.a);
-        leg.q3(&v)
+        self.legs[i]
+            .q3(&self.in_leg_frame(i, pose))
             .map_err(|reason| KinematicsError::NoInverse { leg: i + 1, reason })
     }
 

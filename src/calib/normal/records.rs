@@ -1,8 +1,8 @@
 //! Every configuration's residuals as a pass of the normal equations
 //! computed them ([`super::Problem::with_residual_records`]): the solve
 //! stage reads its normalised residuals from the last accepted pass
-//! instead of evaluating every configuration once more (a fifth pass of
-//! four, 6 % of M-III at 100,000 poses).
+//! instead of evaluating every configuration once more (a fifth pass
+//! over the data, 6 % of M-III's time at 100,000 poses).
 
 use super::ConfigResiduals;
 use crate::calib::forms::EvalError;
