@@ -580,12 +580,15 @@ fn latent_factor(work: &ConfigWork, mut j: DMatrix<f64>) -> Result<DMatrix<f64>,
 /// `r^T r - y^T y` with `y = L^-1 U^T r`, `L L^T = U^T U + Lambda`: the
 /// whitened sum of squares with the latent eliminated.
 fn reduced_sum_squares(work: &ConfigWork) -> Result<f64, EvalFailure> {
+    let lat = (work.latent > 0).then(|| Latent::of(work)).transpose()?;
+    Ok(reduced_with(work, lat.as_ref()))
+}
+
+/// [`reduced_sum_squares`] with the latent's elimination `lat` already
+/// computed (none without a latent).
+fn reduced_with(work: &ConfigWork, lat: Option<&Latent>) -> f64 {
     let ss = work.sum_squares();
-    if work.latent == 0 {
-        return Ok(ss);
-    }
-    let lat = Latent::of(work)?;
-    Ok(ss - lat.reduction())
+    lat.map_or(ss, |l| ss - l.reduction())
 }
 
 /// The latent's normal block `P = U^T U + Lambda`, its Cholesky factor and

@@ -15,7 +15,9 @@
 use super::gram::{mirror_upper, Batch};
 use super::latent_products::latent_products;
 use super::records::ResidualRecords;
-use super::{reduced_sum_squares, Latent, NormalEquations, Problem, Units, BATCH_ROWS};
+use super::{
+    reduced_sum_squares, reduced_with, Latent, NormalEquations, Problem, Units, BATCH_ROWS,
+};
 use crate::calib::blocks::{ConfigWork, Eval, MAX_BLOCKS, MAX_LATENT};
 use crate::calib::forms::{EvalError, EvalFailure};
 use crate::calib::model::CalibModel;
@@ -171,23 +173,21 @@ impl<'p, 'a> Accumulator<'p, 'a> {
         }
         self.reduced_r.clear();
         self.reduced_r.extend_from_slice(&self.work.r);
-        let mut reduction = 0.0;
-        if self.work.latent > 0 {
-            let lat = Latent::of(&self.work).map_err(|f| f.at(k))?;
-            reduction = lat.reduction();
-            self.out.cost -= w * reduction;
+        let lat = match self.work.latent {
+            0 => None,
+            _ => Some(Latent::of(&self.work).map_err(|f| f.at(k))?),
+        };
+        if let Some(lat) = &lat {
+            self.out.cost -= w * lat.reduction();
             if self.mode.jacobian() || self.locks.is_some() {
-                self.latent_rows(&lat);
+                self.latent_rows(lat);
             }
         }
         if let Some(rec) = &mut self.records {
-            // As `reduced_sum_squares` computes it.
-            let sum = if self.work.latent > 0 {
-                self.work.sum_squares() - reduction
-            } else {
-                self.work.sum_squares()
-            };
-            rec.push(k, Ok((sum, &self.work.raw)));
+            rec.push(
+                k,
+                Ok((reduced_with(&self.work, lat.as_ref()), &self.work.raw)),
+            );
         }
         self.lock_terms(w);
         if self.mode.jacobian() {
