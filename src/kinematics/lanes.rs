@@ -27,6 +27,8 @@ pub struct LegLanes {
     d: Lane,
     /// Whether leg `i`'s U-joint axes are parallel (no inverse).
     degenerate: [bool; 6],
+    /// Whether any leg's are.
+    any_degenerate: bool,
 }
 
 /// One evaluation of the six legs at a pose.
@@ -66,6 +68,7 @@ impl LegLanes {
             std::array::from_fn(|c| std::array::from_fn(|l| f(leg(l))[c]))
         };
         let s = |f: &dyn Fn(&LegModel) -> f64| -> Lane { std::array::from_fn(|l| f(leg(l))) };
+        let degenerate = |i: usize| legs[i].sin_g.abs() < 1e-9;
         LegLanes {
             ra_t: m(&|l| l.ra_t),
             ra_t_a: v(&|l| l.ra_t_a.into()),
@@ -74,7 +77,8 @@ impl LegLanes {
             inv_sin_g: s(&|l| l.inv_sin_g),
             cos_g: s(&|l| l.cos_g),
             d: s(&|l| l.d),
-            degenerate: std::array::from_fn(|i| legs[i].sin_g.abs() < 1e-9),
+            degenerate: std::array::from_fn(degenerate),
+            any_degenerate: (0..6).any(degenerate),
         }
     }
 
@@ -120,8 +124,19 @@ impl LegLanes {
                 out.rb[i][l] = rb[i];
             }
         }
-        for l in 0..6 {
-            check([v[0][l], v[1][l], v[2][l]], self.degenerate[l], r2[l]).map_err(|e| (l, e))?;
+        // Every leg at once, without branches; on a failure, the legs in
+        // order, as the scalar inverse checks them.
+        let fine = (0..6).fold(!self.any_degenerate, |ok, l| {
+            ok & (v[0][l].abs() < f64::INFINITY)
+                & (v[1][l].abs() < f64::INFINITY)
+                & (v[2][l].abs() < f64::INFINITY)
+                & (r2[l] > 0.0)
+        });
+        if !fine {
+            for l in 0..6 {
+                check([v[0][l], v[1][l], v[2][l]], self.degenerate[l], r2[l])
+                    .map_err(|e| (l, e))?;
+            }
         }
         if jacobian {
             self.gradients(&v, s_all, c_all, r_all, &mut out);
