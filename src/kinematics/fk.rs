@@ -112,10 +112,15 @@ fn rotate(w: &Vector3<f64>, r: &Matrix3<f64>) -> Matrix3<f64> {
     if t2 > 1e-4 {
         return exp_so3(w) * r;
     }
-    // sin(t)/t and (1 - cos t)/t^2 by their series to t^8: exact to
-    // rounding for t < 0.01.
-    let a = 1.0 - t2 / 6.0 * (1.0 - t2 / 20.0 * (1.0 - t2 / 42.0));
-    let b = 0.5 * (1.0 - t2 / 12.0 * (1.0 - t2 / 30.0 * (1.0 - t2 / 56.0)));
+    // sin(t)/t = 1 - t^2/6 + t^4/120 - t^6/5040 ... and (1 - cos t)/t^2
+    // = 1/2 - t^2/24 + t^4/720 - t^6/40320 ..., to t^4: for t < 0.01 the
+    // first terms left out, below 2e-16 and 3e-17, multiply vectors no
+    // longer than 0.01 and 1e-4, so the update is exact to rounding. No
+    // division and two products deep: the update is on the iteration's
+    // chain of dependent operations.
+    let t4 = t2 * t2;
+    let a = (1.0 - t2 * (1.0 / 6.0)) + t4 * (1.0 / 120.0);
+    let b = (0.5 - t2 * (1.0 / 24.0)) + t4 * (1.0 / 720.0);
     let mut out = *r;
     for j in 0..3 {
         let c = Vector3::new(r[(0, j)], r[(1, j)], r[(2, j)]);
@@ -132,9 +137,12 @@ fn rotate(w: &Vector3<f64>, r: &Matrix3<f64>) -> Matrix3<f64> {
 /// and Newton forward kinematics does little else.
 #[derive(Clone)]
 struct Lu6 {
+    /// `L` below the diagonal; above it, `U`'s rows each divided by its
+    /// diagonal entry (the pivot, which is on the diagonal): in the back
+    /// substitution, each unknown then waits on one product and one
+    /// difference, not on a row's sum.
     a: Rows,
-    /// The reciprocals of `U`'s diagonal, so the back substitution
-    /// multiplies instead of dividing in its dependent chain.
+    /// The reciprocals of `U`'s diagonal.
     inv: [f64; 6],
     perm: [usize; 6],
     positive: bool,
@@ -156,6 +164,11 @@ impl Lu6 {
             && eliminate::<4>(&mut a, &mut inv, &mut perm, &mut positive)
             && eliminate::<5>(&mut a, &mut inv, &mut perm, &mut positive);
         if done {
+            for (i, row) in a.iter_mut().enumerate() {
+                for x in row.iter_mut().skip(i + 1) {
+                    *x *= inv[i];
+                }
+            }
             (self.a, self.inv, self.perm, self.positive) = (a, inv, perm, positive);
         }
         done
@@ -196,12 +209,14 @@ impl Lu6 {
             }
             x[i] = s;
         }
+        // `x_i = y_i / u_ii - sum_j>i (u_ij / u_ii) x_j`, the unknown found
+        // last subtracted last.
         for i in (0..6).rev() {
-            let mut s = x[i];
-            for j in i + 1..6 {
+            let mut s = x[i] * self.inv[i];
+            for j in (i + 1..6).rev() {
                 s -= a[i][j] * x[j];
             }
-            x[i] = s * self.inv[i];
+            x[i] = s;
         }
         Vector6::from(x)
     }
@@ -395,7 +410,9 @@ macro_rules! register_build {
 register_build!(avx512, "avx512f");
 register_build!(avx2, "avx2");
 
-/// [`newton`] without the dispatch.
+/// [`newton`] without the dispatch. The solution is not factorised: its
+/// assembly mode is certified from its Jacobian where it can be
+/// ([`same_mode`]).
 #[inline(always)]
 fn newton_body(
     kin: &Kinematics,
@@ -407,7 +424,108 @@ fn newton_body(
         return Err(FkError::NonFinite);
     }
     let prepared = Prepared::new_body(kin, start)?;
-    newton_from_body(kin, legs, &prepared, opts).map(|(s, _)| s)
+    let start_positive = prepared.positive();
+    let mut end = iterate::<false>(kin, legs, prepared, opts)?;
+    let positive = match end.evaluated {
+        None => end.lu.positive,
+        Some(jac) if same_mode(&end.lu, &jac) => end.lu.positive,
+        Some(jac) => {
+            end.lu.a = jac;
+            end.lu.factor_at(end.iterations)?;
+            end.lu.positive
+        }
+    };
+    Ok(end.solution(positive != start_positive))
+}
+
+/// Where Newton's method stopped: the solution, the last factorised
+/// Jacobian, and the Jacobian at the solution if that is not the one.
+struct Iterated {
+    pose: Pose,
+    q3: [f64; 6],
+    iterations: usize,
+    residual: f64,
+    /// The factorised Jacobian: at the solution when `evaluated` is
+    /// `None`, at an earlier iterate otherwise.
+    lu: Lu6,
+    /// The Jacobian at the solution, by rows, evaluated but not
+    /// factorised.
+    evaluated: Option<Rows>,
+}
+
+impl Iterated {
+    /// The solution, with whether its assembly mode is another than the
+    /// start's.
+    fn solution(&self, mode_changed: bool) -> FkSolution {
+        FkSolution {
+            pose: self.pose,
+            iterations: self.iterations,
+            residual: self.residual,
+            mode_changed,
+        }
+    }
+}
+
+/// Whether the leg Jacobian `jac` has the sign of the determinant of the
+/// factorised `lu`'s matrix `J0`, certified without factorising `jac`:
+/// with `X = J0^-1 jac - I`, the matrices `J0 + t (jac - J0)`, `t` in
+/// `[0, 1]`, are all invertible when `|X|_inf < 1`, so the determinant
+/// cannot change sign between them. The bound asked is `1/2`, so that the
+/// rounding of `X` (six solves) cannot decide it. `false` says only that
+/// the certificate fails, not that the sign differs.
+#[inline(always)]
+fn same_mode(lu: &Lu6, jac: &Rows) -> bool {
+    // Each row as its columns 0 to 3 and 4 to 5, so that a row operation
+    // is whole vector registers, loaded straight from `jac`.
+    let mut lo: [[f64; 4]; 6] = std::array::from_fn(|i| {
+        let r = &jac[lu.perm[i]];
+        [r[0], r[1], r[2], r[3]]
+    });
+    let mut hi: [[f64; 2]; 6] = std::array::from_fn(|i| {
+        let r = &jac[lu.perm[i]];
+        [r[4], r[5]]
+    });
+    // `x_i -= f x_k`, on both parts.
+    let sub = |lo: &mut [[f64; 4]; 6], hi: &mut [[f64; 2]; 6], i: usize, k: usize, f: f64| {
+        let (lk, hk) = (lo[k], hi[k]);
+        for c in 0..4 {
+            lo[i][c] -= f * lk[c];
+        }
+        for c in 0..2 {
+            hi[i][c] -= f * hk[c];
+        }
+    };
+    for i in 1..6 {
+        for k in 0..i {
+            sub(&mut lo, &mut hi, i, k, lu.a[i][k]);
+        }
+    }
+    for i in (0..6).rev() {
+        let inv = lu.inv[i];
+        for c in 0..4 {
+            lo[i][c] *= inv;
+        }
+        for c in 0..2 {
+            hi[i][c] *= inv;
+        }
+        // The rows solved last come last, so that each waits least.
+        for k in (i + 1..6).rev() {
+            sub(&mut lo, &mut hi, i, k, lu.a[i][k]);
+        }
+    }
+    let delta = |i: usize, c: usize| f64::from(u8::from(i == c));
+    let mut norm = 0.0f64;
+    for i in 0..6 {
+        let mut sum = 0.0;
+        for c in 0..4 {
+            sum += (lo[i][c] - delta(i, c)).abs();
+        }
+        for c in 0..2 {
+            sum += (hi[i][c] - delta(i, c + 4)).abs();
+        }
+        norm = norm.max(sum);
+    }
+    norm < 0.5
 }
 
 /// A residual must fall by this factor per step for the Jacobian to be
@@ -420,9 +538,10 @@ const CHORD_BELOW: f64 = 0.5;
 
 /// Pose from the six leg readings by Newton's method from a prepared
 /// start, with an exact rotation update: full Newton steps far from the
-/// solution, then the Jacobian kept while the residual falls fast (chord
-/// steps) and refreshed when it does not; step halving when a fresh
-/// Jacobian's step does not reduce the residual. The solution comes
+/// solution; near it, the factorised Jacobian kept while the residual
+/// falls fast, each step solved with it for the current Jacobian by one
+/// refinement, and refreshed when the residual does not fall fast; step
+/// halving when a fresh Jacobian's step does not reduce the residual. The solution comes
 /// prepared (its Jacobian factorised), which gives its assembly mode:
 /// `mode_changed` compares the determinant's sign there and at the start.
 /// Divergence is an error, never a wrong pose.
@@ -457,16 +576,45 @@ fn newton_from_body(
     if legs.iter().any(|x| !x.is_finite()) {
         return Err(FkError::NonFinite);
     }
+    let mut end = iterate::<true>(kin, legs, start.clone(), opts)?;
+    if let Some(jac) = end.evaluated {
+        end.lu.a = jac;
+        end.lu.factor_at(end.iterations)?;
+    }
+    let solved = Prepared {
+        pose: end.pose,
+        q3: end.q3,
+        lu: end.lu.clone(),
+    };
+    Ok((end.solution(solved.positive() != start.positive()), solved))
+}
+
+/// The iteration of [`newton_from`], from finite readings: full Newton
+/// steps while the largest residual is above [`CHORD_BELOW`]; below it,
+/// the factorised Jacobian is kept, and each step is Newton's step at the
+/// current iterate (whose Jacobian the last evaluation gave) solved with
+/// it by one refinement. The solution's Jacobian is evaluated; it is
+/// factorised when `FACTOR_LAST`, and left as it is otherwise (the
+/// iterates do not depend on it).
+#[inline(always)]
+fn iterate<const FACTOR_LAST: bool>(
+    kin: &Kinematics,
+    legs: &[f64; 6],
+    start: Prepared,
+    opts: &NewtonOptions,
+) -> Result<Iterated, FkError> {
     let targets: [f64; 6] = std::array::from_fn(|i| kin.legs[i].q3_from_reading(legs[i]));
-    let mut pose = start.pose;
-    let mut q3 = start.q3;
+    let Prepared {
+        mut pose,
+        mut q3,
+        mut lu,
+    } = start;
     let mut r = Vector6::from_fn(|i, _| q3[i] - targets[i]);
     let mut err = max_abs(&r);
-    // `lu` is the factorised Jacobian at `pose` while `fresh`.
-    let mut lu = start.lu.clone();
+    // `lu` is the factorised Jacobian at `pose` while `fresh`; otherwise
+    // it is an earlier iterate's, and `at_pose` the one here, evaluated.
     let mut fresh = true;
-    // The last step's contraction, to foresee the last chord step.
-    let mut ratio = CONTRACTION;
+    let mut at_pose = [[0.0; 6]; 6];
     let mut it = 0;
     let mut jac = [[0.0; 6]; 6];
     while err > opts.tolerance {
@@ -477,34 +625,47 @@ fn newton_from_body(
             });
         }
         it += 1;
-        let step = lu.solve(&r);
+        let mut step = lu.solve(&r);
+        if !fresh {
+            // Newton's step at `pose`, `J step = r`, with the kept
+            // Jacobian as preconditioner: one refinement. Its error is
+            // the step's times |I - J_kept^-1 J|, squared.
+            let rho = r - times(&at_pose, &step);
+            step += lu.solve(&rho);
+        }
         if !step.iter().all(|x| x.is_finite()) {
             return Err(FkError::Singular { iteration: it });
         }
         let full = err > CHORD_BELOW;
-        // A chord step foreseen to converge brings its Jacobian, which the
-        // solution needs: no second evaluation there.
-        let last = !full && err * ratio <= opts.tolerance;
         let trial = update(&pose, &step, 1.0);
-        if let Ok((rt, qt)) =
-            leg_residuals(kin, &targets, &trial, (full || last).then_some(&mut jac))
-        {
+        if let Ok((rt, qt)) = leg_residuals(kin, &targets, &trial, Some(&mut jac)) {
             let et = max_abs(&rt);
-            let chord_ok = et <= opts.tolerance || et <= CONTRACTION * err || (fresh && et < err);
-            if (full && et < err) || (last && chord_ok) {
+            if et <= opts.tolerance && !FACTOR_LAST {
+                return Ok(Iterated {
+                    pose: trial,
+                    q3: qt,
+                    iterations: it,
+                    residual: et,
+                    lu,
+                    evaluated: Some(jac),
+                });
+            }
+            if (full && et < err) || et <= opts.tolerance {
                 lu.a = jac;
                 lu.factor_at(it)?;
-                (ratio, pose, q3, r, err, fresh) = (et / err, trial, qt, rt, et, true);
+                (pose, q3, r, err, fresh) = (trial, qt, rt, et, true);
                 continue;
             }
-            if !full && chord_ok {
-                (ratio, pose, q3, r, err, fresh) = (et / err, trial, qt, rt, et, false);
+            if !full && (et <= CONTRACTION * err || (fresh && et < err)) {
+                at_pose = jac;
+                (pose, q3, r, err, fresh) = (trial, qt, rt, et, false);
                 continue;
             }
         }
         if !fresh {
-            // The kept Jacobian no longer contracts: refresh it here.
-            lu.refresh(kin, &targets, &pose, it)?;
+            // The kept Jacobian no longer contracts: factorise the one here.
+            lu.a = at_pose;
+            lu.factor_at(it)?;
             fresh = true;
             continue;
         }
@@ -514,22 +675,25 @@ fn newton_from_body(
                 residual: err,
             })?;
         lu.refresh(kin, &targets, &tp, it)?;
-        (ratio, pose, q3, r, err, fresh) = (te / err, tp, tq, tr, te, true);
+        (pose, q3, r, err, fresh) = (tp, tq, tr, te, true);
     }
-    let solved = if fresh {
-        Prepared { pose, q3, lu }
-    } else {
-        Prepared::new_body(kin, &pose)?
-    };
-    Ok((
-        FkSolution {
-            pose,
-            iterations: it,
-            residual: err,
-            mode_changed: solved.positive() != start.positive(),
-        },
-        solved,
-    ))
+    Ok(Iterated {
+        pose,
+        q3,
+        iterations: it,
+        residual: err,
+        lu,
+        evaluated: None,
+    })
+}
+
+/// `J x`, `J` by rows, each row's sum as a tree.
+#[inline(always)]
+fn times(j: &Rows, x: &Vector6<f64>) -> Vector6<f64> {
+    Vector6::from_fn(|i, _| {
+        let r = &j[i];
+        (r[0] * x[0] + r[1] * x[1]) + (r[2] * x[2] + r[3] * x[3]) + (r[4] * x[4] + r[5] * x[5])
+    })
 }
 
 /// The pose after a Newton step scaled by `t`.
@@ -695,9 +859,8 @@ mod tests {
     }
 
     /// The solution comes prepared exactly as preparing its pose afresh
-    /// would: the Jacobian's LU kept from the iteration (a converged full
-    /// step, or a last chord step foreseen) is the one at the solution,
-    /// to the bit, from home and from nearby starts.
+    /// would: the LU of the Jacobian that the last step evaluated is the
+    /// one at the solution, to the bit, from home and from nearby starts.
     #[test]
     fn the_prepared_solution_equals_preparing_it_afresh() {
         let (kin, poses) = example_and_poses(200, 4);
@@ -729,6 +892,109 @@ mod tests {
             }
         }
         assert_eq!(iterated, 400);
+    }
+
+    /// The bench's nearby start (0.01 to 0.02 mm and 2.4e-4 rad away, leg
+    /// residuals about 0.065 mm) converges in two steps for every one of
+    /// 256 poses (three, with plain chord steps), and from home in four,
+    /// to the inverse kinematics' pose within 1e-10 mm.
+    #[test]
+    fn refined_steps_converge_in_two_from_a_nearby_start() {
+        let (kin, poses) = example_and_poses(256, 1);
+        let opts = NewtonOptions::default();
+        let (mut nearby, mut home) = (vec![], vec![]);
+        for p in &poses {
+            let legs = kin.readings(&kin.inverse(p).unwrap()).legs;
+            let near = Pose {
+                r: exp_so3(&Vector3::new(1e-4, -2e-4, 1e-4)) * p.r,
+                p: p.p + Vector3::new(0.01, -0.02, 0.015),
+            };
+            for (start, counts) in [(&near, &mut nearby), (&kin.home, &mut home)] {
+                let sol = newton(&kin, &legs, start, &opts).unwrap();
+                assert!(sol.residual <= opts.tolerance);
+                assert!(
+                    (sol.pose.p - p.p).abs().max() < 1e-10,
+                    "{:?}",
+                    sol.pose.p - p.p
+                );
+                assert!(!sol.mode_changed);
+                counts.push(sol.iterations);
+            }
+        }
+        assert!(nearby.iter().all(|&n| n == 2), "{nearby:?}");
+        assert!(home.iter().all(|&n| n == 4), "{home:?}");
+    }
+
+    /// The certificate of the assembly mode holds for the Jacobian at a
+    /// solution against the factorised one at a nearby start, and agrees
+    /// with factorising it; it never holds across a change of sign (one
+    /// row negated), nor where it is not sure (twice the start's, whose
+    /// sign is the same).
+    #[test]
+    fn same_mode_certifies_nearby_jacobians_and_never_a_flipped_one() {
+        let (kin, poses) = example_and_poses(200, 6);
+        for (k, p) in poses.iter().enumerate() {
+            let near = Pose {
+                r: exp_so3(&Vector3::new(1e-4, -2e-4, 1e-4)) * p.r,
+                p: p.p + Vector3::new(0.01, -0.02, 0.015),
+            };
+            let start = Prepared::new(&kin, &near).unwrap();
+            let at = Prepared::new(&kin, p).unwrap();
+            let mut jac = [[0.0; 6]; 6];
+            leg_residuals(&kin, &[0.0; 6], p, Some(&mut jac)).unwrap();
+            assert!(same_mode(&start.lu, &jac), "pose {k}");
+            assert_eq!(start.positive(), at.positive(), "pose {k}");
+            let mut flipped = jac;
+            flipped[k % 6] = flipped[k % 6].map(|x| -x);
+            assert!(!same_mode(&start.lu, &flipped), "pose {k}, flipped");
+            let mut start_jac = [[0.0; 6]; 6];
+            leg_residuals(&kin, &[0.0; 6], &near, Some(&mut start_jac)).unwrap();
+            assert!(same_mode(&start.lu, &start_jac), "pose {k}, itself");
+            assert!(!same_mode(
+                &start.lu,
+                &start_jac.map(|r| r.map(|x| 2.0 * x))
+            ));
+        }
+    }
+
+    /// [`newton`] (the mode certified) and [`newton_from`] (the solution
+    /// factorised) give the same poses to the bit and the same assembly
+    /// flag, from far starts where the mode often changes.
+    #[test]
+    fn newton_and_newton_from_agree_on_the_pose_and_the_mode() {
+        let (kin, poses) = example_and_poses(40, 7);
+        let opts = NewtonOptions::default();
+        let (mut solved, mut changed) = (0, 0);
+        for (k, p) in poses.iter().enumerate() {
+            let legs = kin.readings(&kin.inverse(p).unwrap()).legs;
+            for j in 0..20 {
+                let t = (k * 20 + j) as f64;
+                let start = Pose {
+                    r: exp_so3(&Vector3::new(1.3 * t.sin(), 1.1 * (0.7 * t).cos(), 0.9)) * p.r,
+                    p: p.p + Vector3::new(0.0, 0.0, 250.0 * (1.9 * t).sin()),
+                };
+                let Ok(prepared) = Prepared::new(&kin, &start) else {
+                    continue;
+                };
+                let a = newton(&kin, &legs, &start, &opts);
+                let b = newton_from(&kin, &legs, &prepared, &opts).map(|(s, _)| s);
+                match (a, b) {
+                    (Ok(a), Ok(b)) => {
+                        assert_eq!(a.pose, b.pose, "pose {k}, start {j}");
+                        assert_eq!(a.mode_changed, b.mode_changed, "pose {k}, start {j}");
+                        solved += 1;
+                        changed += usize::from(a.mode_changed);
+                    }
+                    (Err(a), Err(b)) => assert_eq!(a, b),
+                    (a, b) => panic!("pose {k}, start {j}: {a:?} against {b:?}"),
+                }
+            }
+        }
+        assert!(
+            solved > 400 && changed > 20,
+            "{solved} solved, {changed} changed"
+        );
+        println!("{solved} solved, {changed} changed");
     }
 
     /// The build the processor runs (for AVX-512 or AVX2) and the plain
