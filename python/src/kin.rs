@@ -169,9 +169,7 @@ fn fk_nan(
                 .map(|row| {
                     let sol = match (starts, &home) {
                         (Some(s), _) => fk::newton(kin, &legs[row], &s[row], opts),
-                        (None, Some(h)) => {
-                            fk::newton_from(kin, &legs[row], h, opts).map(|(s, _)| s)
-                        }
+                        (None, Some(h)) => fk::solve_from(kin, &legs[row], h, opts),
                         (None, None) => fk::newton(kin, &legs[row], &kin.home, opts),
                     };
                     sol.map_or([f64::NAN; 6], |s| s.pose.to_file_row())

@@ -369,8 +369,8 @@ macro_rules! register_build {
         #[cfg(target_arch = "x86_64")]
         mod $name {
             use super::{
-                newton_body, newton_from_body, FkError, FkSolution, Kinematics, NewtonOptions,
-                Pose, Prepared,
+                newton_body, newton_from_body, solve_from_body, FkError, FkSolution, Kinematics,
+                NewtonOptions, Pose, Prepared,
             };
 
             /// [`Prepared::new`] in this build.
@@ -393,6 +393,17 @@ macro_rules! register_build {
                 newton_body(kin, legs, start, opts)
             }
 
+            /// [`super::solve_from`] in this build.
+            #[target_feature(enable = $feature)]
+            pub(super) unsafe fn solve_from(
+                kin: &Kinematics,
+                legs: &[f64; 6],
+                start: &Prepared,
+                opts: &NewtonOptions,
+            ) -> Result<FkSolution, FkError> {
+                solve_from_body(kin, legs, start, opts)
+            }
+
             /// [`super::newton_from`] in this build.
             #[target_feature(enable = $feature)]
             pub(super) unsafe fn newton_from(
@@ -412,7 +423,7 @@ register_build!(avx2, "avx2");
 
 /// [`newton`] without the dispatch. The solution is not factorised: its
 /// assembly mode is certified from its Jacobian where it can be
-/// ([`same_mode`]).
+/// ([`certified`]).
 #[inline(always)]
 fn newton_body(
     kin: &Kinematics,
@@ -425,7 +436,57 @@ fn newton_body(
     }
     let prepared = Prepared::new_body(kin, start)?;
     let start_positive = prepared.positive();
-    let mut end = iterate::<false>(kin, legs, prepared, opts)?;
+    certified(iterate::<false>(kin, legs, prepared, opts)?, start_positive)
+}
+
+/// Pose from the six leg readings by Newton's method from a prepared
+/// start, as [`newton_from`], where the solution need not come prepared
+/// (rows solved independently from one start, as from home): its
+/// assembly mode is certified from its Jacobian rather than factorising
+/// it, where the certificate holds ([`same_mode`]). The same pose as
+/// [`newton_from`]'s, to the bit, and the same flag.
+pub fn solve_from(
+    kin: &Kinematics,
+    legs: &[f64; 6],
+    start: &Prepared,
+    opts: &NewtonOptions,
+) -> Result<FkSolution, FkError> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the processor supports AVX-512F (checked just above).
+            return unsafe { avx512::solve_from(kin, legs, start, opts) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor supports AVX2 (checked just above).
+            return unsafe { avx2::solve_from(kin, legs, start, opts) };
+        }
+    }
+    solve_from_body(kin, legs, start, opts)
+}
+
+/// [`solve_from`] without the dispatch.
+#[inline(always)]
+fn solve_from_body(
+    kin: &Kinematics,
+    legs: &[f64; 6],
+    start: &Prepared,
+    opts: &NewtonOptions,
+) -> Result<FkSolution, FkError> {
+    if legs.iter().any(|x| !x.is_finite()) {
+        return Err(FkError::NonFinite);
+    }
+    certified(
+        iterate::<false>(kin, legs, start.clone(), opts)?,
+        start.positive(),
+    )
+}
+
+/// The solution of an iteration that did not factorise it, its assembly
+/// mode certified from the kept factorisation ([`same_mode`]), or its
+/// Jacobian factorised where the certificate fails.
+#[inline(always)]
+fn certified(mut end: Iterated, start_positive: bool) -> Result<FkSolution, FkError> {
     let positive = match end.evaluated {
         None => end.lu.positive,
         Some(jac) if same_mode(&end.lu, &jac) => end.lu.positive,
@@ -815,9 +876,7 @@ pub fn batch(
             let row = i * FK_CHUNK + j;
             *slot = match starts {
                 Starts::PerRow(p) => newton(kin, &legs[row], &p[row], opts).map_err(at(row))?,
-                _ => newton_from(kin, &legs[row], &home, opts)
-                    .map(|(s, _)| s)
-                    .map_err(at(row))?,
+                _ => solve_from(kin, &legs[row], &home, opts).map_err(at(row))?,
             };
         }
         Ok(())
@@ -957,9 +1016,10 @@ mod tests {
         }
     }
 
-    /// [`newton`] (the mode certified) and [`newton_from`] (the solution
-    /// factorised) give the same poses to the bit and the same assembly
-    /// flag, from far starts where the mode often changes.
+    /// [`newton`] and [`solve_from`] (the mode certified) and
+    /// [`newton_from`] (the solution factorised) give the same poses to
+    /// the bit and the same assembly flag, from far starts where the mode
+    /// often changes.
     #[test]
     fn newton_and_newton_from_agree_on_the_pose_and_the_mode() {
         let (kin, poses) = example_and_poses(40, 7);
@@ -978,6 +1038,13 @@ mod tests {
                 };
                 let a = newton(&kin, &legs, &start, &opts);
                 let b = newton_from(&kin, &legs, &prepared, &opts).map(|(s, _)| s);
+                let c = solve_from(&kin, &legs, &prepared, &opts);
+                match (&a, &c) {
+                    (Ok(a), Ok(c)) => {
+                        assert_eq!((a.pose, a.mode_changed), (c.pose, c.mode_changed))
+                    }
+                    (a, c) => assert_eq!(a.as_ref().err(), c.as_ref().err()),
+                }
                 match (a, b) {
                     (Ok(a), Ok(b)) => {
                         assert_eq!(a.pose, b.pose, "pose {k}, start {j}");
