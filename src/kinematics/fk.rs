@@ -276,6 +276,26 @@ fn eliminate<const K: usize>(
     true
 }
 
+/// Call `$entry` of the register build this processor runs (AVX-512, then
+/// AVX2; see `register_build!`), or `$plain`, the plain build, on a
+/// processor with neither.
+macro_rules! dispatch {
+    ($entry:ident($($arg:expr),*), $plain:expr) => {{
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the processor supports AVX-512F (checked just above).
+                return unsafe { avx512::$entry($($arg),*) };
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the processor supports AVX2 (checked just above).
+                return unsafe { avx2::$entry($($arg),*) };
+            }
+        }
+        $plain
+    }};
+}
+
 /// A pose prepared as a Newton start: its leg lengths and its factorised
 /// leg Jacobian. Preparing costs one Jacobian and one factorisation; a
 /// prepared pose serves any number of rows (every row from home), and each
@@ -290,18 +310,7 @@ pub struct Prepared {
 impl Prepared {
     /// Prepare `pose`.
     pub fn new(kin: &Kinematics, pose: &Pose) -> Result<Prepared, FkError> {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                // SAFETY: the processor supports AVX-512F (checked just above).
-                return unsafe { avx512::prepare(kin, pose) };
-            }
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the processor supports AVX2 (checked just above).
-                return unsafe { avx2::prepare(kin, pose) };
-            }
-        }
-        Prepared::new_body(kin, pose)
+        dispatch!(prepare(kin, pose), Prepared::new_body(kin, pose))
     }
 
     /// [`Self::new`] without the dispatch.
@@ -342,18 +351,10 @@ pub fn newton(
     start: &Pose,
     opts: &NewtonOptions,
 ) -> Result<FkSolution, FkError> {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the processor supports AVX-512F (checked just above).
-            return unsafe { avx512::newton(kin, legs, start, opts) };
-        }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the processor supports AVX2 (checked just above).
-            return unsafe { avx2::newton(kin, legs, start, opts) };
-        }
-    }
-    newton_body(kin, legs, start, opts)
+    dispatch!(
+        newton(kin, legs, start, opts),
+        newton_body(kin, legs, start, opts)
+    )
 }
 
 /// The entries compiled for one instruction set (`$feature`), in a module
@@ -451,18 +452,10 @@ pub fn solve_from(
     start: &Prepared,
     opts: &NewtonOptions,
 ) -> Result<FkSolution, FkError> {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the processor supports AVX-512F (checked just above).
-            return unsafe { avx512::solve_from(kin, legs, start, opts) };
-        }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the processor supports AVX2 (checked just above).
-            return unsafe { avx2::solve_from(kin, legs, start, opts) };
-        }
-    }
-    solve_from_body(kin, legs, start, opts)
+    dispatch!(
+        solve_from(kin, legs, start, opts),
+        solve_from_body(kin, legs, start, opts)
+    )
 }
 
 /// [`solve_from`] without the dispatch.
@@ -602,9 +595,10 @@ const CHORD_BELOW: f64 = 0.5;
 /// solution; near it, the factorised Jacobian kept while the residual
 /// falls fast, each step solved with it for the current Jacobian by one
 /// refinement, and refreshed when the residual does not fall fast; step
-/// halving when a fresh Jacobian's step does not reduce the residual. The solution comes
-/// prepared (its Jacobian factorised), which gives its assembly mode:
-/// `mode_changed` compares the determinant's sign there and at the start.
+/// halving when a fresh Jacobian's step does not reduce the residual.
+/// The solution comes prepared (its Jacobian factorised), which gives its
+/// assembly mode: `mode_changed` compares the determinant's sign there
+/// and at the start.
 /// Divergence is an error, never a wrong pose.
 pub fn newton_from(
     kin: &Kinematics,
@@ -612,18 +606,10 @@ pub fn newton_from(
     start: &Prepared,
     opts: &NewtonOptions,
 ) -> Result<(FkSolution, Prepared), FkError> {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the processor supports AVX-512F (checked just above).
-            return unsafe { avx512::newton_from(kin, legs, start, opts) };
-        }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the processor supports AVX2 (checked just above).
-            return unsafe { avx2::newton_from(kin, legs, start, opts) };
-        }
-    }
-    newton_from_body(kin, legs, start, opts)
+    dispatch!(
+        newton_from(kin, legs, start, opts),
+        newton_from_body(kin, legs, start, opts)
+    )
 }
 
 /// [`newton_from`] without the dispatch.
@@ -642,12 +628,13 @@ fn newton_from_body(
         end.lu.a = jac;
         end.lu.factor_at(end.iterations)?;
     }
+    let solution = end.solution(end.lu.positive != start.positive());
     let solved = Prepared {
         pose: end.pose,
         q3: end.q3,
-        lu: end.lu.clone(),
+        lu: end.lu,
     };
-    Ok((end.solution(solved.positive() != start.positive()), solved))
+    Ok((solution, solved))
 }
 
 /// The iteration of [`newton_from`], from finite readings: full Newton
