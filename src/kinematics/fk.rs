@@ -137,6 +137,8 @@ fn rotate(w: &Vector3<f64>, r: &Matrix3<f64>) -> Matrix3<f64> {
 /// and Newton forward kinematics does little else.
 #[derive(Clone)]
 struct Lu6 {
+    /// The matrix factorised, by rows (set it, then [`Self::factor`]).
+    matrix: Rows,
     /// `L` below the diagonal; above it, `U`'s rows each divided by its
     /// diagonal entry (the pivot, which is on the diagonal): in the back
     /// substitution, each unknown then waits on one product and one
@@ -149,11 +151,12 @@ struct Lu6 {
 }
 
 impl Lu6 {
-    /// Factorise `self.a` in place; `false` when singular or not finite.
+    /// Factorise `self.matrix` into `self.a`; `false` when singular or not
+    /// finite.
     #[inline(always)]
     fn factor(&mut self) -> bool {
         // On locals: no aliasing through `self` in the inner loops.
-        let mut a = self.a;
+        let mut a = Split::from(&self.matrix);
         let mut inv = [0.0; 6];
         let mut perm = [0, 1, 2, 3, 4, 5];
         let mut positive = true;
@@ -164,12 +167,10 @@ impl Lu6 {
             && eliminate::<4>(&mut a, &mut inv, &mut perm, &mut positive)
             && eliminate::<5>(&mut a, &mut inv, &mut perm, &mut positive);
         if done {
-            for (i, row) in a.iter_mut().enumerate() {
-                for x in row.iter_mut().skip(i + 1) {
-                    *x *= inv[i];
-                }
+            for (i, &d) in inv.iter().enumerate() {
+                a.map_row(i, |j, x| if j > i { x * d } else { x });
             }
-            (self.a, self.inv, self.perm, self.positive) = (a, inv, perm, positive);
+            (self.a, self.inv, self.perm, self.positive) = (a.rows(), inv, perm, positive);
         }
         done
     }
@@ -193,7 +194,7 @@ impl Lu6 {
         pose: &Pose,
         it: usize,
     ) -> Result<(), FkError> {
-        leg_residuals(kin, targets, pose, Some(&mut self.a)).map_err(FkError::Start)?;
+        leg_residuals(kin, targets, pose, Some(&mut self.matrix)).map_err(FkError::Start)?;
         self.factor_at(it)
     }
 
@@ -222,21 +223,71 @@ impl Lu6 {
     }
 }
 
+/// A 6 x 6 matrix by rows, each row as its columns 0 to 3 and 4 to 5, so
+/// that a row operation is whole vector registers (one of four lanes, one
+/// of two).
+#[derive(Clone, Copy)]
+struct Split {
+    lo: [[f64; 4]; 6],
+    hi: [[f64; 2]; 6],
+}
+
+impl Split {
+    /// The matrix `rows`, split.
+    #[inline(always)]
+    fn from(rows: &Rows) -> Split {
+        Split {
+            lo: rows.map(|r| [r[0], r[1], r[2], r[3]]),
+            hi: rows.map(|r| [r[4], r[5]]),
+        }
+    }
+
+    /// The matrix by whole rows.
+    #[inline(always)]
+    fn rows(&self) -> Rows {
+        std::array::from_fn(|i| {
+            let (l, h) = (self.lo[i], self.hi[i]);
+            [l[0], l[1], l[2], l[3], h[0], h[1]]
+        })
+    }
+
+    /// Entry `(i, j)`.
+    #[inline(always)]
+    fn at(&self, i: usize, j: usize) -> f64 {
+        if j < 4 {
+            self.lo[i][j]
+        } else {
+            self.hi[i][j - 4]
+        }
+    }
+
+    /// Row `i`'s entries replaced by `f(column, entry)`.
+    #[inline(always)]
+    fn map_row(&mut self, i: usize, f: impl Fn(usize, f64) -> f64) {
+        for c in 0..4 {
+            self.lo[i][c] = f(c, self.lo[i][c]);
+        }
+        for c in 0..2 {
+            self.hi[i][c] = f(c + 4, self.hi[i][c]);
+        }
+    }
+}
+
 /// Step `K` of the LU factorisation: the pivot of column `K` (the first
 /// largest, chosen without branches), the row swap, and the elimination
 /// below it. `K` a constant makes every loop's length one, so the compiler
 /// unrolls them. `false` when the pivot is zero or not finite.
 #[inline(always)]
 fn eliminate<const K: usize>(
-    a: &mut Rows,
+    a: &mut Split,
     inv_diag: &mut [f64; 6],
     perm: &mut [usize; 6],
     positive: &mut bool,
 ) -> bool {
     let mut p = K;
-    let mut best = a[K][K].abs();
-    for (i, row) in a.iter().enumerate().skip(K + 1) {
-        let v = row[K].abs();
+    let mut best = a.at(K, K).abs();
+    for i in K + 1..6 {
+        let v = a.at(i, K).abs();
         let larger = v > best;
         best = if larger { v } else { best };
         p = if larger { i } else { p };
@@ -245,33 +296,45 @@ fn eliminate<const K: usize>(
         return false;
     }
     // The swap of rows `K` and `p` by selects on every row below `K`: no
-    // branch to mispredict and no index known only at run time, so the
-    // matrix can stay in registers.
-    let row_k = a[K];
+    // index known only at run time, so the rows need not go to memory.
+    let (lo_k, hi_k) = (a.lo[K], a.hi[K]);
     let perm_k = perm[K];
-    let mut pivot = row_k;
+    let (mut pivot_lo, mut pivot_hi) = (lo_k, hi_k);
     for i in K + 1..6 {
         let take = i == p;
-        for j in 0..6 {
-            let (x, y) = (a[i][j], pivot[j]);
-            pivot[j] = if take { x } else { y };
-            a[i][j] = if take { row_k[j] } else { x };
-        }
+        let (x, y) = (a.lo[i], a.hi[i]);
+        pivot_lo = if take { x } else { pivot_lo };
+        pivot_hi = if take { y } else { pivot_hi };
+        a.lo[i] = if take { lo_k } else { x };
+        a.hi[i] = if take { hi_k } else { y };
         let q = perm[i];
         perm[K] = if take { q } else { perm[K] };
         perm[i] = if take { perm_k } else { q };
     }
-    a[K] = pivot;
+    (a.lo[K], a.hi[K]) = (pivot_lo, pivot_hi);
+    let pivot = Split {
+        lo: [pivot_lo; 6],
+        hi: [pivot_hi; 6],
+    };
+    let pivot_kk = pivot.at(0, K);
     *positive ^= p != K;
-    *positive ^= pivot[K] < 0.0;
-    let inv = 1.0 / pivot[K];
+    *positive ^= pivot_kk < 0.0;
+    let inv = 1.0 / pivot_kk;
     inv_diag[K] = inv;
-    for row in a.iter_mut().skip(K + 1) {
-        let f = row[K] * inv;
-        row[K] = f;
-        for j in K + 1..6 {
-            row[j] -= f * pivot[j];
-        }
+    for i in K + 1..6 {
+        let f = a.at(i, K) * inv;
+        // Whole rows: the columns left of `K` (`L`, kept) and `K` itself
+        // (its multiplier) chosen by constant masks.
+        a.map_row(i, |j, x| {
+            let updated = x - f * pivot.at(0, j);
+            if j > K {
+                updated
+            } else if j == K {
+                f
+            } else {
+                x
+            }
+        });
     }
     true
 }
@@ -317,13 +380,14 @@ impl Prepared {
     #[inline(always)]
     fn new_body(kin: &Kinematics, pose: &Pose) -> Result<Prepared, FkError> {
         let mut lu = Lu6 {
+            matrix: [[0.0; 6]; 6],
             a: [[0.0; 6]; 6],
             inv: [0.0; 6],
             perm: [0; 6],
             positive: true,
         };
         let (_, q3) =
-            leg_residuals(kin, &[0.0; 6], pose, Some(&mut lu.a)).map_err(FkError::Start)?;
+            leg_residuals(kin, &[0.0; 6], pose, Some(&mut lu.matrix)).map_err(FkError::Start)?;
         lu.factor_at(0)?;
         Ok(Prepared {
             pose: *pose,
@@ -424,7 +488,7 @@ register_build!(avx2, "avx2");
 
 /// [`newton`] without the dispatch. The solution is not factorised: its
 /// assembly mode is certified from its Jacobian where it can be
-/// ([`certified`]).
+/// ([`mode_at`]).
 #[inline(always)]
 fn newton_body(
     kin: &Kinematics,
@@ -437,14 +501,15 @@ fn newton_body(
     }
     let prepared = Prepared::new_body(kin, start)?;
     let start_positive = prepared.positive();
-    certified(iterate::<false>(kin, legs, prepared, opts)?, start_positive)
+    let end = iterate::<false>(kin, legs, prepared, opts)?;
+    Ok(end.solution(end.positive != start_positive))
 }
 
 /// Pose from the six leg readings by Newton's method from a prepared
 /// start, as [`newton_from`], where the solution need not come prepared
 /// (rows solved independently from one start, as from home): its
 /// assembly mode is certified from its Jacobian rather than factorising
-/// it, where the certificate holds ([`same_mode`]). The same pose as
+/// it, where the certificate holds ([`mode_at`]). The same pose as
 /// [`newton_from`]'s, to the bit, and the same flag.
 pub fn solve_from(
     kin: &Kinematics,
@@ -469,42 +534,23 @@ fn solve_from_body(
     if legs.iter().any(|x| !x.is_finite()) {
         return Err(FkError::NonFinite);
     }
-    certified(
-        iterate::<false>(kin, legs, start.clone(), opts)?,
-        start.positive(),
-    )
+    let end = iterate::<false>(kin, legs, start.clone(), opts)?;
+    Ok(end.solution(end.positive != start.positive()))
 }
 
-/// The solution of an iteration that did not factorise it, its assembly
-/// mode certified from the kept factorisation ([`same_mode`]), or its
-/// Jacobian factorised where the certificate fails.
-#[inline(always)]
-fn certified(mut end: Iterated, start_positive: bool) -> Result<FkSolution, FkError> {
-    let positive = match end.evaluated {
-        None => end.lu.positive,
-        Some(jac) if same_mode(&end.lu, &jac) => end.lu.positive,
-        Some(jac) => {
-            end.lu.a = jac;
-            end.lu.factor_at(end.iterations)?;
-            end.lu.positive
-        }
-    };
-    Ok(end.solution(positive != start_positive))
-}
-
-/// Where Newton's method stopped: the solution, the last factorised
-/// Jacobian, and the Jacobian at the solution if that is not the one.
+/// Where Newton's method stopped: the solution, its assembly mode and the
+/// last factorised Jacobian.
 struct Iterated {
     pose: Pose,
     q3: [f64; 6],
     iterations: usize,
     residual: f64,
-    /// The factorised Jacobian: at the solution when `evaluated` is
-    /// `None`, at an earlier iterate otherwise.
+    /// The sign of the solution's Jacobian's determinant.
+    positive: bool,
+    /// The last factorised Jacobian: the solution's when the iteration
+    /// factorises it (`FACTOR_LAST`), maybe an earlier iterate's
+    /// otherwise.
     lu: Lu6,
-    /// The Jacobian at the solution, by rows, evaluated but not
-    /// factorised.
-    evaluated: Option<Rows>,
 }
 
 impl Iterated {
@@ -520,15 +566,102 @@ impl Iterated {
     }
 }
 
-/// Whether the leg Jacobian `jac` has the sign of the determinant of the
-/// factorised `lu`'s matrix `J0`, certified without factorising `jac`:
-/// with `X = J0^-1 jac - I`, the matrices `J0 + t (jac - J0)`, `t` in
-/// `[0, 1]`, are all invertible when `|X|_inf < 1`, so the determinant
-/// cannot change sign between them. The bound asked is `1/2`, so that the
-/// rounding of `X` (six solves) cannot decide it. `false` says only that
-/// the certificate fails, not that the sign differs.
+/// The sign of the leg Jacobian `jac`'s determinant: `lu`'s where it is
+/// certified to be the same without factorising `jac`, else from
+/// factorising it (iteration `it`). With `J0 = lu.matrix`, `X = J0^-1 jac
+/// - I` and `D` a positive diagonal, the matrices `J0 + t (jac - J0)`,
+/// `t` in `[0, 1]`, are all invertible when `|D^-1 X D|_inf < 1` (it bounds
+/// `X`'s spectral radius), so the determinant cannot change sign between
+/// them. Two bounds on that norm are tried, the cheap one first
+/// ([`InverseBound::apart`] with `bound`, `lu`'s, then [`solved_apart`]);
+/// each must be below `1/2`, so that rounding cannot decide it.
 #[inline(always)]
-fn same_mode(lu: &Lu6, jac: &Rows) -> bool {
+fn mode_at(lu: &Lu6, bound: &InverseBound, jac: &Rows, it: usize) -> Result<bool, FkError> {
+    if bound.apart(&lu.matrix, jac) < 0.5 {
+        Ok(lu.positive)
+    } else {
+        mode_solved(lu.clone(), *jac, it)
+    }
+}
+
+/// [`mode_at`] past its cheap bound, out of line: compiled in, this path
+/// kept the matrices in memory on the common one (about 270 more
+/// instructions a solve, and about 13 % more time from a nearby start).
+#[cold]
+#[inline(never)]
+fn mode_solved(mut lu: Lu6, jac: Rows, it: usize) -> Result<bool, FkError> {
+    if solved_apart(&lu, &jac) < 0.5 {
+        return Ok(lu.positive);
+    }
+    lu.matrix = jac;
+    lu.factor_at(it)?;
+    Ok(lu.positive)
+}
+
+/// The cheap bound on `|D^-1 X D|_inf` ([`mode_at`]):
+/// `|D^-1 J0^-1|_inf |(jac - J0) D|_inf`, its first factor computed once
+/// per factorisation (one substitution), the second per Jacobian. `D`
+/// weighs the rotation columns by one over `J0`'s largest entry there (a
+/// lever arm, in mm), so that they count like the translation columns:
+/// on the bench's nearby starts the bound was at most 0.039 so, and 6.6
+/// unscaled, where the 1/2 asked fails. The
+/// inverse's norm is bounded through the comparison matrices: `|T^-1| <=
+/// M(T)^-1` for a triangular `T` (`M(T)` its diagonal's magnitudes and its
+/// other entries' negated magnitudes), so `|J0^-1| e <= M(U)^-1 M(L)^-1 e`.
+#[derive(Clone, Copy)]
+struct InverseBound {
+    /// `|D^-1 J0^-1|_inf`, bounded.
+    inverse: f64,
+    /// One over the lever arm: `D`'s rotation entries.
+    per_arm: f64,
+}
+
+impl InverseBound {
+    /// The bound for the factorisation `lu`. Not finite (so no
+    /// certificate) when the lever arm is zero.
+    #[inline(always)]
+    fn new(lu: &Lu6) -> InverseBound {
+        let arm = lu.matrix.iter().fold(0.0f64, |m, r| {
+            m.max(r[3].abs()).max(r[4].abs()).max(r[5].abs())
+        });
+        let a = &lu.a;
+        let mut y = [0.0; 6];
+        for i in 0..6 {
+            let mut s = 1.0;
+            for j in 0..i {
+                s += a[i][j].abs() * y[j];
+            }
+            y[i] = s;
+        }
+        for i in (0..6).rev() {
+            let mut s = y[i] * lu.inv[i].abs();
+            for j in (i + 1..6).rev() {
+                s += a[i][j].abs() * y[j];
+            }
+            y[i] = s;
+        }
+        InverseBound {
+            inverse: y[0].max(y[1]).max(y[2]).max(arm * y[3].max(y[4]).max(y[5])),
+            per_arm: 1.0 / arm,
+        }
+    }
+
+    /// The bound on `|D^-1 X D|_inf` for `jac`, `j0` the factorised matrix.
+    #[inline(always)]
+    fn apart(&self, j0: &Rows, jac: &Rows) -> f64 {
+        let mut change = 0.0f64;
+        for i in 0..6 {
+            let d = |c: usize| (jac[i][c] - j0[i][c]).abs();
+            change = change.max((d(0) + d(1) + d(2)) + (d(3) + d(4) + d(5)) * self.per_arm);
+        }
+        self.inverse * change
+    }
+}
+
+/// `|X|_inf` ([`mode_at`], `D = I`), from six solves with the
+/// factorisation.
+#[inline(always)]
+fn solved_apart(lu: &Lu6, jac: &Rows) -> f64 {
     // Each row as its columns 0 to 3 and 4 to 5, so that a row operation
     // is whole vector registers, loaded straight from `jac`.
     let mut lo: [[f64; 4]; 6] = std::array::from_fn(|i| {
@@ -579,7 +712,7 @@ fn same_mode(lu: &Lu6, jac: &Rows) -> bool {
         }
         norm = norm.max(sum);
     }
-    norm < 0.5
+    norm
 }
 
 /// A residual must fall by this factor per step for the Jacobian to be
@@ -623,12 +756,8 @@ fn newton_from_body(
     if legs.iter().any(|x| !x.is_finite()) {
         return Err(FkError::NonFinite);
     }
-    let mut end = iterate::<true>(kin, legs, start.clone(), opts)?;
-    if let Some(jac) = end.evaluated {
-        end.lu.a = jac;
-        end.lu.factor_at(end.iterations)?;
-    }
-    let solution = end.solution(end.lu.positive != start.positive());
+    let end = iterate::<true>(kin, legs, start.clone(), opts)?;
+    let solution = end.solution(end.positive != start.positive());
     let solved = Prepared {
         pose: end.pose,
         q3: end.q3,
@@ -642,8 +771,9 @@ fn newton_from_body(
 /// the factorised Jacobian is kept, and each step is Newton's step at the
 /// current iterate (whose Jacobian the last evaluation gave) solved with
 /// it by one refinement. The solution's Jacobian is evaluated; it is
-/// factorised when `FACTOR_LAST`, and left as it is otherwise (the
-/// iterates do not depend on it).
+/// factorised when `FACTOR_LAST`; otherwise its assembly mode is
+/// certified against the kept factorisation where it can be
+/// ([`mode_at`]), there, where the Jacobian is.
 #[inline(always)]
 fn iterate<const FACTOR_LAST: bool>(
     kin: &Kinematics,
@@ -663,6 +793,12 @@ fn iterate<const FACTOR_LAST: bool>(
     // it is an earlier iterate's, and `at_pose` the one here, evaluated.
     let mut fresh = true;
     let mut at_pose = [[0.0; 6]; 6];
+    // The kept factorisation's bound for the mode's certificate, computed
+    // when it is first kept, off the next step's chain.
+    let mut kept = InverseBound {
+        inverse: f64::NAN,
+        per_arm: f64::NAN,
+    };
     let mut it = 0;
     let mut jac = [[0.0; 6]; 6];
     while err > opts.tolerance {
@@ -689,22 +825,32 @@ fn iterate<const FACTOR_LAST: bool>(
         if let Ok((rt, qt)) = leg_residuals(kin, &targets, &trial, Some(&mut jac)) {
             let et = max_abs(&rt);
             if et <= opts.tolerance && !FACTOR_LAST {
+                // Here, where `jac` is: moving it out to certify it cost
+                // more than the certificate.
                 return Ok(Iterated {
                     pose: trial,
                     q3: qt,
                     iterations: it,
                     residual: et,
+                    positive: mode_at(
+                        &lu,
+                        &if fresh { InverseBound::new(&lu) } else { kept },
+                        &jac,
+                        it,
+                    )?,
                     lu,
-                    evaluated: Some(jac),
                 });
             }
             if (full && et < err) || et <= opts.tolerance {
-                lu.a = jac;
+                lu.matrix = jac;
                 lu.factor_at(it)?;
                 (pose, q3, r, err, fresh) = (trial, qt, rt, et, true);
                 continue;
             }
             if !full && (et <= CONTRACTION * err || (fresh && et < err)) {
+                if fresh && !FACTOR_LAST {
+                    kept = InverseBound::new(&lu);
+                }
                 at_pose = jac;
                 (pose, q3, r, err, fresh) = (trial, qt, rt, et, false);
                 continue;
@@ -712,7 +858,7 @@ fn iterate<const FACTOR_LAST: bool>(
         }
         if !fresh {
             // The kept Jacobian no longer contracts: factorise the one here.
-            lu.a = at_pose;
+            lu.matrix = at_pose;
             lu.factor_at(it)?;
             fresh = true;
             continue;
@@ -730,8 +876,8 @@ fn iterate<const FACTOR_LAST: bool>(
         q3,
         iterations: it,
         residual: err,
+        positive: lu.positive,
         lu,
-        evaluated: None,
     })
 }
 
@@ -971,36 +1117,130 @@ mod tests {
         assert!(home.iter().all(|&n| n == 4), "{home:?}");
     }
 
-    /// The certificate of the assembly mode holds for the Jacobian at a
-    /// solution against the factorised one at a nearby start, and agrees
-    /// with factorising it; it never holds across a change of sign (one
-    /// row negated), nor where it is not sure (twice the start's, whose
-    /// sign is the same).
+    /// `|D^-1 (J0^-1 jac - I) D|_inf`, by nalgebra's inverse, with
+    /// [`InverseBound`]'s scaling.
+    fn scaled_apart(lu: &Lu6, jac: &Rows) -> f64 {
+        let m = |r: &Rows| nalgebra::Matrix6::from_fn(|i, k| r[i][k]);
+        let x = m(&lu.matrix).try_inverse().unwrap() * m(jac) - nalgebra::Matrix6::identity();
+        let arm = lu
+            .matrix
+            .iter()
+            .flat_map(|r| &r[3..])
+            .fold(0.0f64, |a, x| a.max(x.abs()));
+        let d = |i: usize| if i < 3 { 1.0 } else { 1.0 / arm };
+        (0..6)
+            .map(|i| (0..6).map(|k| (x[(i, k)] * d(k) / d(i)).abs()).sum::<f64>())
+            .fold(0.0, f64::max)
+    }
+
+    /// [`InverseBound`]'s first factor is at least `|D^-1 J0^-1|_inf`
+    /// (nalgebra's inverse), and within 100 times it, for a matrix with
+    /// row swaps whose rotation columns are scaled by 0.01 to 100 (so that
+    /// either kind of row can give the norm); its `D` is one over the
+    /// largest rotation entry.
     #[test]
-    fn same_mode_certifies_nearby_jacobians_and_never_a_flipped_one() {
+    fn the_inverse_bound_bounds_the_scaled_inverse() {
+        for scale in [0.01, 1.0, 100.0] {
+            let a: Rows = std::array::from_fn(|i| {
+                std::array::from_fn(|j| {
+                    let x = (i * 6 + j) as f64;
+                    let v = (0.7 * x).sin() + if (i + 1) % 6 == j { 3.0 } else { 0.0 };
+                    if j < 3 {
+                        v
+                    } else {
+                        v * scale
+                    }
+                })
+            });
+            let mut lu = Lu6 {
+                matrix: a,
+                a: [[0.0; 6]; 6],
+                inv: [0.0; 6],
+                perm: [0; 6],
+                positive: true,
+            };
+            assert!(lu.factor());
+            let inv = nalgebra::Matrix6::from_fn(|i, k| a[i][k])
+                .try_inverse()
+                .unwrap();
+            let arm = a
+                .iter()
+                .flat_map(|r| &r[3..])
+                .fold(0.0f64, |m, x| m.max(x.abs()));
+            let exact = (0..6)
+                .map(|i| {
+                    let row: f64 = (0..6).map(|k| inv[(i, k)].abs()).sum();
+                    if i < 3 {
+                        row
+                    } else {
+                        row * arm
+                    }
+                })
+                .fold(0.0, f64::max);
+            let bound = InverseBound::new(&lu);
+            assert_eq!(bound.per_arm, 1.0 / arm);
+            assert!(
+                bound.inverse >= exact,
+                "scale {scale}: {} < {exact}",
+                bound.inverse
+            );
+            assert!(
+                bound.inverse < 100.0 * exact,
+                "scale {scale}: {}",
+                bound.inverse
+            );
+        }
+    }
+
+    /// The certificates of the assembly mode, for the Jacobian at a
+    /// solution against the factorised one at a nearby start:
+    /// - the cheap bound is at least the norm it bounds (computed here
+    ///   with nalgebra's inverse), and both it and the solved norm are
+    ///   below the 1/2 asked, where factorising gives the same sign;
+    /// - across a change of sign (one row negated), both are at least 1,
+    ///   as they must be, and [`mode_at`] factorises and finds the other
+    ///   sign;
+    /// - for the start's own Jacobian the bound is 0; for twice it (the
+    ///   same sign, `X = I`), neither certifies.
+    #[test]
+    fn mode_certificates_bound_the_norm_and_never_cross_a_sign_change() {
         let (kin, poses) = example_and_poses(200, 6);
+        let mut ratio = 0.0f64;
         for (k, p) in poses.iter().enumerate() {
             let near = Pose {
                 r: exp_so3(&Vector3::new(1e-4, -2e-4, 1e-4)) * p.r,
                 p: p.p + Vector3::new(0.01, -0.02, 0.015),
             };
             let start = Prepared::new(&kin, &near).unwrap();
+            let bound = InverseBound::new(&start.lu);
+            let cheap = |jac: &Rows| bound.apart(&start.lu.matrix, jac);
             let at = Prepared::new(&kin, p).unwrap();
-            let mut jac = [[0.0; 6]; 6];
-            leg_residuals(&kin, &[0.0; 6], p, Some(&mut jac)).unwrap();
-            assert!(same_mode(&start.lu, &jac), "pose {k}");
+            let jac = at.lu.matrix;
+            let exact = scaled_apart(&start.lu, &jac);
+            assert!(cheap(&jac) >= exact, "pose {k}: {} < {exact}", cheap(&jac));
+            assert!(cheap(&jac) < 0.5, "pose {k}: {}", cheap(&jac));
+            assert!(solved_apart(&start.lu, &jac) < 0.5, "pose {k}");
             assert_eq!(start.positive(), at.positive(), "pose {k}");
+            assert_eq!(mode_at(&start.lu, &bound, &jac, 1), Ok(at.positive()));
+            ratio = ratio.max(cheap(&jac) / exact);
             let mut flipped = jac;
             flipped[k % 6] = flipped[k % 6].map(|x| -x);
-            assert!(!same_mode(&start.lu, &flipped), "pose {k}, flipped");
-            let mut start_jac = [[0.0; 6]; 6];
-            leg_residuals(&kin, &[0.0; 6], &near, Some(&mut start_jac)).unwrap();
-            assert!(same_mode(&start.lu, &start_jac), "pose {k}, itself");
-            assert!(!same_mode(
-                &start.lu,
-                &start_jac.map(|r| r.map(|x| 2.0 * x))
-            ));
+            assert!(cheap(&flipped) >= 1.0, "pose {k}, flipped");
+            assert!(
+                solved_apart(&start.lu, &flipped) >= 1.0,
+                "pose {k}, flipped"
+            );
+            assert_eq!(
+                mode_at(&start.lu, &bound, &flipped, 1),
+                Ok(!start.positive())
+            );
+            assert_eq!(cheap(&start.lu.matrix), 0.0, "pose {k}, itself");
+            assert!(solved_apart(&start.lu, &start.lu.matrix) < 1e-12);
+            let twice = start.lu.matrix.map(|r| r.map(|x| 2.0 * x));
+            assert!(cheap(&twice) >= 0.5 && solved_apart(&start.lu, &twice) >= 0.5);
         }
+        // How loose the cheap bound is, here (135 when written).
+        assert!(ratio < 200.0, "{ratio}");
     }
 
     /// [`newton`] and [`solve_from`] (the mode certified) and
@@ -1084,7 +1324,8 @@ mod tests {
         });
         let m = nalgebra::Matrix6::from_fn(|i, j| a[i][j]);
         let mut lu = Lu6 {
-            a,
+            matrix: a,
+            a: [[0.0; 6]; 6],
             inv: [0.0; 6],
             perm: [0; 6],
             positive: true,
@@ -1096,7 +1337,7 @@ mod tests {
         assert!((got - x).abs().max() < 1e-14, "{got}");
         assert_eq!(lu.positive, m.determinant() > 0.0);
         let mut singular = lu.clone();
-        singular.a = [[1.0; 6]; 6];
+        singular.matrix = [[1.0; 6]; 6];
         assert!(!singular.factor());
     }
 }
