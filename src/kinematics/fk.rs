@@ -131,8 +131,10 @@ fn rotate(w: &Vector3<f64>, r: &Matrix3<f64>) -> Matrix3<f64> {
     out
 }
 
-/// LU factorisation with partial pivoting of a 6 x 6 matrix, in place on
-/// the stack. Written out because the generic factorisation costs about
+/// LU factorisation with partial pivoting of a 6 x 6 matrix, on the
+/// stack, with the matrix it factorised kept beside it (the assembly
+/// mode's certificate compares Jacobians with it, [`mode_at`]). Written
+/// out because the generic factorisation costs about
 /// 180 ns at this size (this one about 50 ns inside the AVX-512 build),
 /// and Newton forward kinematics does little else.
 #[derive(Clone)]
