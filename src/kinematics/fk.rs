@@ -153,6 +153,18 @@ struct Lu6 {
 }
 
 impl Lu6 {
+    /// `matrix`, not yet factorised.
+    #[inline(always)]
+    fn unfactorised(matrix: Rows) -> Lu6 {
+        Lu6 {
+            matrix,
+            a: [[0.0; 6]; 6],
+            inv: [0.0; 6],
+            perm: [0; 6],
+            positive: true,
+        }
+    }
+
     /// Factorise `self.matrix` into `self.a`; `false` when singular or not
     /// finite.
     #[inline(always)]
@@ -260,6 +272,18 @@ impl Split {
             self.lo[i][j]
         } else {
             self.hi[i][j - 4]
+        }
+    }
+
+    /// Row `i` minus `f` times row `k`.
+    #[inline(always)]
+    fn sub_row(&mut self, i: usize, k: usize, f: f64) {
+        let (lo, hi) = (self.lo[k], self.hi[k]);
+        for c in 0..4 {
+            self.lo[i][c] -= f * lo[c];
+        }
+        for c in 0..2 {
+            self.hi[i][c] -= f * hi[c];
         }
     }
 
@@ -381,13 +405,7 @@ impl Prepared {
     /// [`Self::new`] without the dispatch.
     #[inline(always)]
     fn new_body(kin: &Kinematics, pose: &Pose) -> Result<Prepared, FkError> {
-        let mut lu = Lu6 {
-            matrix: [[0.0; 6]; 6],
-            a: [[0.0; 6]; 6],
-            inv: [0.0; 6],
-            perm: [0; 6],
-            positive: true,
-        };
+        let mut lu = Lu6::unfactorised([[0.0; 6]; 6]);
         let (_, q3) =
             leg_residuals(kin, &[0.0; 6], pose, Some(&mut lu.matrix)).map_err(FkError::Start)?;
         lu.factor_at(0)?;
@@ -488,6 +506,17 @@ macro_rules! register_build {
 register_build!(avx512, "avx512f");
 register_build!(avx2, "avx2");
 
+/// The readings' check, before any evaluation: non-finite readings are
+/// that error, whatever the start.
+#[inline(always)]
+fn finite(legs: &[f64; 6]) -> Result<(), FkError> {
+    if legs.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(FkError::NonFinite)
+    }
+}
+
 /// [`newton`] without the dispatch. The solution is not factorised: its
 /// assembly mode is certified from its Jacobian where it can be
 /// ([`mode_at`]).
@@ -498,9 +527,7 @@ fn newton_body(
     start: &Pose,
     opts: &NewtonOptions,
 ) -> Result<FkSolution, FkError> {
-    if legs.iter().any(|x| !x.is_finite()) {
-        return Err(FkError::NonFinite);
-    }
+    finite(legs)?;
     let prepared = Prepared::new_body(kin, start)?;
     let start_positive = prepared.positive();
     let end = iterate::<false>(kin, legs, prepared, opts)?;
@@ -533,9 +560,7 @@ fn solve_from_body(
     start: &Prepared,
     opts: &NewtonOptions,
 ) -> Result<FkSolution, FkError> {
-    if legs.iter().any(|x| !x.is_finite()) {
-        return Err(FkError::NonFinite);
-    }
+    finite(legs)?;
     let end = iterate::<false>(kin, legs, start.clone(), opts)?;
     Ok(end.solution(end.positive != start.positive()))
 }
@@ -664,53 +689,26 @@ impl InverseBound {
 /// factorisation.
 #[inline(always)]
 fn solved_apart(lu: &Lu6, jac: &Rows) -> f64 {
-    // Each row as its columns 0 to 3 and 4 to 5, so that a row operation
-    // is whole vector registers, loaded straight from `jac`.
-    let mut lo: [[f64; 4]; 6] = std::array::from_fn(|i| {
-        let r = &jac[lu.perm[i]];
-        [r[0], r[1], r[2], r[3]]
-    });
-    let mut hi: [[f64; 2]; 6] = std::array::from_fn(|i| {
-        let r = &jac[lu.perm[i]];
-        [r[4], r[5]]
-    });
-    // `x_i -= f x_k`, on both parts.
-    let sub = |lo: &mut [[f64; 4]; 6], hi: &mut [[f64; 2]; 6], i: usize, k: usize, f: f64| {
-        let (lk, hk) = (lo[k], hi[k]);
-        for c in 0..4 {
-            lo[i][c] -= f * lk[c];
-        }
-        for c in 0..2 {
-            hi[i][c] -= f * hk[c];
-        }
-    };
+    let mut x = Split::from(&std::array::from_fn(|i| jac[lu.perm[i]]));
     for i in 1..6 {
         for k in 0..i {
-            sub(&mut lo, &mut hi, i, k, lu.a[i][k]);
+            x.sub_row(i, k, lu.a[i][k]);
         }
     }
     for i in (0..6).rev() {
         let inv = lu.inv[i];
-        for c in 0..4 {
-            lo[i][c] *= inv;
-        }
-        for c in 0..2 {
-            hi[i][c] *= inv;
-        }
+        x.map_row(i, |_, v| v * inv);
         // The rows solved last come last, so that each waits least.
         for k in (i + 1..6).rev() {
-            sub(&mut lo, &mut hi, i, k, lu.a[i][k]);
+            x.sub_row(i, k, lu.a[i][k]);
         }
     }
     let delta = |i: usize, c: usize| f64::from(u8::from(i == c));
     let mut norm = 0.0f64;
     for i in 0..6 {
         let mut sum = 0.0;
-        for c in 0..4 {
-            sum += (lo[i][c] - delta(i, c)).abs();
-        }
-        for c in 0..2 {
-            sum += (hi[i][c] - delta(i, c + 4)).abs();
+        for c in 0..6 {
+            sum += (x.at(i, c) - delta(i, c)).abs();
         }
         norm = norm.max(sum);
     }
@@ -755,9 +753,7 @@ fn newton_from_body(
     start: &Prepared,
     opts: &NewtonOptions,
 ) -> Result<(FkSolution, Prepared), FkError> {
-    if legs.iter().any(|x| !x.is_finite()) {
-        return Err(FkError::NonFinite);
-    }
+    finite(legs)?;
     let end = iterate::<true>(kin, legs, start.clone(), opts)?;
     let solution = end.solution(end.positive != start.positive());
     let solved = Prepared {
@@ -1154,13 +1150,7 @@ mod tests {
                     }
                 })
             });
-            let mut lu = Lu6 {
-                matrix: a,
-                a: [[0.0; 6]; 6],
-                inv: [0.0; 6],
-                perm: [0; 6],
-                positive: true,
-            };
+            let mut lu = Lu6::unfactorised(a);
             assert!(lu.factor());
             let inv = nalgebra::Matrix6::from_fn(|i, k| a[i][k])
                 .try_inverse()
@@ -1325,13 +1315,7 @@ mod tests {
             })
         });
         let m = nalgebra::Matrix6::from_fn(|i, j| a[i][j]);
-        let mut lu = Lu6 {
-            matrix: a,
-            a: [[0.0; 6]; 6],
-            inv: [0.0; 6],
-            perm: [0; 6],
-            positive: true,
-        };
+        let mut lu = Lu6::unfactorised(a);
         assert!(lu.factor());
         assert_ne!(lu.perm, [0, 1, 2, 3, 4, 5], "the test needs row swaps");
         let x = Vector6::new(1.0, -2.0, 0.5, 3.0, -1.5, 2.5);
