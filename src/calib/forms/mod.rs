@@ -1,6 +1,6 @@
 //! Formulations: per configuration, the residual blocks of one method
 //! ([`crate::calib::blocks::ConfigWork`]) with analytic Jacobian pieces
-//! (checked against finite differences in `tests/jacobians.rs`).
+//! (checked against finite differences in `tests/it/jacobians.rs`).
 //!
 //! The closed forms eliminate the free joint variables of the paper's
 //! tables: `m1` (inverse-kinematics residuals), `m2` (Procrustes

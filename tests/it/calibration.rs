@@ -1,7 +1,7 @@
 //! The paper's Table II (ranks), exact recovery from noise-free data, the
 //! M-II distance-form stall, and the refusals of bad data.
 
-mod common;
+use crate::common;
 
 use hexcal::calib::gauge::to_gauge;
 use hexcal::calib::{calibrate, observe, CalibError, CalibrationOptions, Method};

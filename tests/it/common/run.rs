@@ -12,11 +12,15 @@ pub fn hexcal(args: &[&str], dir: &Path) -> Output {
         .expect("run hexcal")
 }
 
-/// A fresh, empty folder for one test, named after the test crate.
+/// A fresh, empty folder for one test, named after the test (the test
+/// harness names each test's thread by its path) and `name`.
 pub fn tmpdir(name: &str) -> PathBuf {
+    let test = std::thread::current()
+        .name()
+        .unwrap_or("main")
+        .replace("::", "-");
     let d = std::env::temp_dir().join(format!(
-        "hexcal-{}-{}-{name}",
-        env!("CARGO_CRATE_NAME"),
+        "hexcal-it-{}-{test}-{name}",
         std::process::id()
     ));
     let _ = std::fs::remove_dir_all(&d);

@@ -2,7 +2,7 @@
 //! paper's closed forms on their tables, position-only devices, encoders on
 //! one axis, locked joints, and tables that identify nothing.
 
-mod common;
+use crate::common;
 
 use hexcal::calib::blocks::{ConfigWork, Eval};
 use hexcal::calib::forms::general::General;

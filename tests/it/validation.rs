@@ -1,6 +1,6 @@
 //! Validation by forward kinematics and cross-evaluation.
 
-mod common;
+use crate::common;
 
 use hexcal::calib::{calibrate, CalibrationOptions, Method};
 use hexcal::crosseval::cross_evaluate;

@@ -2,7 +2,7 @@
 //! `hexcal example-robot` to 1e-9; explicit angles equal pairs; leg frames
 //! that do not point along the legs at home are named in a warning.
 
-mod common;
+use crate::common;
 use common::run::{hexcal, tmpdir};
 
 use hexcal::io::robot_file::read_robot;

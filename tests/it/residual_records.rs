@@ -3,7 +3,7 @@
 //! evaluating every configuration again, for every formulation, a
 //! rejected configuration included.
 
-mod common;
+use crate::common;
 
 use hexcal::calib::blocks::Eval;
 use hexcal::calib::setup::Setup;

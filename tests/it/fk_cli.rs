@@ -2,7 +2,7 @@
 //! row, or tracking the previous row's solution; rows ending in another
 //! assembly mode than their start are flagged in a column and a warning.
 
-mod common;
+use crate::common;
 use common::run::{hexcal, tmpdir};
 
 use hexcal::io::table::{parse_poses, poses_to_csv, ReadOptions};

@@ -2,7 +2,7 @@
 //! simulate / observe / calibrate / plan, observability without data, and
 //! one-line errors for malformed method files and mismatched data.
 
-mod common;
+use crate::common;
 use common::run::{hexcal, tmpdir};
 
 use std::path::{Path, PathBuf};

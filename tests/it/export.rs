@@ -3,7 +3,7 @@
 //! defects the difference is measured, written in the header, and above
 //! the tolerance the export is refused unless forced.
 
-mod common;
+use crate::common;
 use common::run::{hexcal, tmpdir};
 
 use hexcal::io::robot_file::read_robot;

@@ -1,7 +1,7 @@
 //! The command line on good and bad input: one-line errors naming the file,
 //! line and column or key, a non-zero exit status, and nothing written.
 
-mod common;
+use crate::common;
 use common::run::{hexcal, stderr, tmpdir};
 
 use std::path::{Path, PathBuf};

@@ -5,7 +5,7 @@
 //! residual variance counts the 6 pose degrees of freedom eliminated per
 //! configuration (without that the median was 0.72).
 
-mod common;
+use crate::common;
 
 use hexcal::calib::{calibrate, CalibrationOptions, Method};
 use hexcal::robot::example_robot;

@@ -1,7 +1,7 @@
 //! Hostile input: the parsers and the calibration entry point never panic,
 //! and the degenerate cases are reported as errors or as rank deficiency.
 
-mod common;
+use crate::common;
 
 use hexcal::calib::{calibrate, CalibError, CalibrationOptions, Method};
 use hexcal::io::robot_file::{parse_robot, robot_to_toml};

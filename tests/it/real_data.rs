@@ -1,7 +1,7 @@
 //! Real-campaign features: outlier rejection and robust losses, sensor
 //! gains, priors.
 
-mod common;
+use crate::common;
 
 use hexcal::calib::robust::Loss;
 use hexcal::calib::{calibrate, Calibration, CalibrationOptions, Method};

@@ -6,7 +6,7 @@
 //! reduced gradient against differences of the cost with the pose
 //! eliminated.
 
-mod common;
+use crate::common;
 
 use hexcal::calib::blocks::{ConfigWork, Eval};
 use hexcal::calib::forms::general::General;

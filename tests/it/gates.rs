@@ -5,7 +5,7 @@
 //! degrees of freedom exits 2 with nothing written; a closed stdout and
 //! CRLF files are handled.
 
-mod common;
+use crate::common;
 use common::run::{hexcal, stderr};
 
 use std::path::{Path, PathBuf};

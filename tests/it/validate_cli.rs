@@ -3,7 +3,7 @@
 //! target frames re-identified by default after a method that did not
 //! identify them.
 
-mod common;
+use crate::common;
 use common::run::{hexcal, tmpdir};
 
 use std::path::{Path, PathBuf};

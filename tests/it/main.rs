@@ -1,0 +1,26 @@
+//! The integration tests, in one binary: each module is one area of the
+//! library or command line (one binary links once, where one per file
+//! linked the library twenty times).
+
+mod common;
+mod calibration;
+mod cli;
+mod conventions;
+mod design;
+mod export;
+mod fk_cli;
+mod formats;
+mod gates;
+mod general;
+mod hostile;
+mod jacobians;
+mod jugglebot;
+mod kinematics;
+mod large_input;
+mod methods;
+mod new_robot;
+mod real_data;
+mod residual_records;
+mod uncertainty;
+mod validate_cli;
+mod validation;
