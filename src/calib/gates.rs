@@ -5,109 +5,18 @@
 //! catch it and name the likely causes. The result is still written; the
 //! command's exit status says it is not to be trusted.
 
-use super::calibrate::{Calibration, CalibrationOptions, ParameterResult};
+use super::options::{CalibrationOptions, GateOptions};
+use super::result::{Calibration, ParameterResult};
+use super::verdict::{Cause, Gate, GateWarning};
 use crate::io::table::Dataset;
 use crate::kinematics::Kinematics;
 use crate::method::{DeviceKind, JointStatus, MethodSpec};
 use crate::params::amplitudes::amplitudes;
-use crate::params::{param_kind, Geometry, ParamKind, ParamSet, ParamSpace, Tolerance};
+use crate::params::{param_kind, Geometry, ParamKind, ParamSpace, Tolerance};
 use crate::robot::Robot;
 use crate::rotation::{euler, euler_angles, kabsch};
 use crate::sensors::NoiseModel;
 use nalgebra::{Matrix3, Vector3};
-use serde::Serialize;
-
-/// Thresholds of the gates.
-#[derive(Clone, Debug)]
-pub struct GateOptions {
-    /// Largest accepted `s^2` of a weighted fit (`--max-s2`).
-    pub max_s2: f64,
-    /// Largest accepted change of a parameter, in design tolerances.
-    pub max_change: f64,
-    /// Design tolerances (the robot file's `[tolerance]`); parameters
-    /// without one use their prior, else the default of
-    /// [`default_tolerance`].
-    pub tolerances: Vec<(ParamSet, Tolerance)>,
-    /// Fraction of configurations with a leg outside its stroke at the
-    /// start above which the start is said to be wrong.
-    pub stroke_fraction: f64,
-}
-
-impl Default for GateOptions {
-    fn default() -> Self {
-        GateOptions {
-            max_s2: 25.0,
-            max_change: 10.0,
-            tolerances: Vec::new(),
-            stroke_fraction: 0.5,
-        }
-    }
-}
-
-/// Which gate a warning comes from.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Gate {
-    /// The solver stopped without converging.
-    NotConverged,
-    /// `s^2` far above 1: residuals far above the noise model.
-    ResidualsAboveNoise,
-    /// Parameters moved far beyond their design tolerance.
-    BeyondTolerance,
-    /// At the start, legs outside their stroke in most configurations.
-    LegsOutsideStroke,
-    /// Unknowns the data cannot identify were held at their file values.
-    RankDeficient,
-}
-
-/// A likely cause of a failed gate.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Cause {
-    /// Lengths in another unit than read.
-    Units,
-    /// Angles in radians read as degrees (or the reverse).
-    Radians,
-    /// Columns whose names do not match their content.
-    ColumnOrder,
-    /// A quaternion in x, y, z, w order under the names qw, qx, qy, qz.
-    QuaternionOrder,
-    /// Sensors less accurate than the noise model says.
-    SensorAccuracy,
-    /// A robot file far from the real robot.
-    StartRobot,
-    /// Too few or too similar configurations.
-    Data,
-}
-
-impl Cause {
-    /// What to check, in a line.
-    pub fn text(self) -> &'static str {
-        match self {
-            Cause::Units => "lengths in metres read as millimetres, or the reverse (give --units m, or a '# units: m' line)",
-            Cause::Radians => "angles in radians read as degrees, or the reverse (give --angles rad)",
-            Cause::ColumnOrder => "columns whose names do not match their content (legs L1..L6 swapped, x/y/z exchanged)",
-            Cause::QuaternionOrder => "a quaternion written x, y, z, w under the names qw, qx, qy, qz",
-            Cause::SensorAccuracy => "sensors less accurate than the noise model",
-            Cause::StartRobot => "a robot file far from the real robot (geometry, leg offsets or gains)",
-            Cause::Data => "too few configurations, or configurations too alike",
-        }
-    }
-}
-
-/// One failed gate: what was seen, and the likely causes, most likely
-/// first.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct GateWarning {
-    /// The gate.
-    pub gate: Gate,
-    /// What was seen, with the figures.
-    pub message: String,
-    /// Likely causes, most likely first.
-    pub likely_causes: Vec<Cause>,
-    /// What to set or check, in words.
-    pub advice: Vec<String>,
-}
 
 /// The default design tolerance of a parameter (internal units; `None`:
 /// no default, the gate skips it): the paper's error amplitudes, 1 % of a
@@ -122,18 +31,21 @@ pub fn default_tolerance(i: usize, base: &[f64], amp: &[f64]) -> Option<f64> {
 }
 
 /// Run every gate on a finished calibration.
+/// `structural` lists the unknowns the method's table never identifies
+/// (the [`super::structural`] stage), which are no reason for distrust.
 pub fn check(
     start: &Robot,
     data: &Dataset,
     cal: &Calibration,
     opts: &CalibrationOptions,
+    structural: &[String],
 ) -> Vec<GateWarning> {
     let mut w = Vec::new();
     w.extend(stroke_gate(start, data, &opts.gates));
     w.extend(convergence_gate(cal));
     w.extend(s2_gate(cal, opts));
     w.extend(tolerance_gate(start, cal, opts));
-    w.extend(rank_gate(start, cal, opts));
+    w.extend(rank_gate(cal, structural));
     w
 }
 
@@ -396,36 +308,13 @@ fn stroke_gate(start: &Robot, data: &Dataset, g: &GateOptions) -> Option<GateWar
     })
 }
 
-/// Configurations drawn to tell the method's own dependencies from the
-/// data's.
-pub const STRUCTURAL_DRAWS: usize = 60;
-
-/// The unknowns the method's table cannot identify whatever the
-/// configurations: those not identifiable on [`STRUCTURAL_DRAWS`] drawn
-/// reachable configurations with exact readings at the start robot
-/// (`None` when they cannot be drawn or analysed).
-fn structural(start: &Robot, opts: &CalibrationOptions) -> Option<Vec<String>> {
-    let data = crate::sim::drawn_dataset(start, &opts.method.constrained(), STRUCTURAL_DRAWS, 8, 1)
-        .ok()?;
-    let mut o = opts.clone();
-    o.min_poses = Some(1);
-    let (obs, labels) = super::calibrate::observe(start, &data, &o).ok()?;
-    Some(
-        obs.dependent
-            .iter()
-            .map(|d| labels[d.coordinate].clone())
-            .collect(),
-    )
-}
-
 /// Unknowns held because this data cannot identify them, beyond those the
 /// method's table never identifies (which the report lists with their
 /// reasons, and which are no reason for distrust).
-fn rank_gate(start: &Robot, cal: &Calibration, opts: &CalibrationOptions) -> Option<GateWarning> {
+fn rank_gate(cal: &Calibration, own: &[String]) -> Option<GateWarning> {
     if cal.start_dependent.is_empty() {
         return None;
     }
-    let own = structural(start, opts).unwrap_or_default();
     let names: Vec<&str> = cal
         .start_dependent
         .iter()

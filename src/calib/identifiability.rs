@@ -6,7 +6,7 @@
 
 use super::analysis::{self, Dependency};
 use super::blocks::Eval;
-use super::calibrate::CalibError;
+use super::error::CalibError;
 use super::normal::NormalEquations;
 use super::setup::Setup;
 
@@ -38,6 +38,22 @@ impl Identifiability {
     pub fn start_point(&self, setup: &super::setup::Setup) -> Vec<f64> {
         self.active.iter().map(|&c| setup.start[c]).collect()
     }
+}
+
+/// Observability of every unknown at the start (the rank without holding
+/// any), with the groups of those not identifiable.
+pub fn observability(setup: &Setup, ident: &Identifiability) -> analysis::Observability {
+    let m = ident.normal.residuals;
+    let jtj = analysis::without_columns(&ident.normal.jtj, &ident.lost);
+    let mut obs = analysis::observability(&jtj, m, &setup.priority);
+    let n = &ident.normal;
+    analysis::explain(
+        &mut obs.dependent,
+        &n.diag_before,
+        &n.diag_after_latent,
+        &n.jtj,
+    );
+    obs
 }
 
 /// Rank-revealing analysis of every unknown at the start parameters.

@@ -12,14 +12,19 @@
 //! * [`lm`]: the Levenberg-Marquardt solver;
 //! * [`analysis`]: rank, dependent groups, observability, covariance, with
 //!   the dense symmetric algebra in [`dense`];
+//! * the request [`options`], the errors [`error`], the result [`result`]
+//!   and the vocabulary of trust [`verdict`], below every stage;
 //! * the pipeline [`calibrate`] of stages [`setup`], [`identifiability`],
-//!   [`solve`], [`uncertainty`], [`gates`], ending in a [`summary`].
+//!   [`solve`], [`uncertainty`], [`restarts`], [`assemble`], [`gates`],
+//!   rendered by [`summary`].
 
 pub mod analysis;
+pub mod assemble;
 pub mod blocks;
 pub mod calibrate;
 pub mod chol6;
 pub mod dense;
+pub mod error;
 pub mod forms;
 pub mod gates;
 pub mod gauge;
@@ -27,16 +32,20 @@ pub mod identifiability;
 pub mod lm;
 pub mod model;
 pub mod normal;
+pub mod options;
+pub mod restarts;
+pub mod result;
 pub mod robust;
 pub mod setup;
 pub mod solve;
+pub mod structural;
 pub mod summary;
 pub mod uncertainty;
+pub mod verdict;
 
 pub use crate::method::{DeviceKind, JointStatus, Method, MethodSpec};
-pub use calibrate::{
-    calibrate, calibrate_observed, observe, CalibError, Calibration, CalibrationOptions, ParamFlag,
-    ParamStatus, Route,
-};
+pub use calibrate::{calibrate, calibrate_observed, observe};
+pub use error::CalibError;
 pub use normal::PoseStatus;
-pub use solve::OutlierPolicy;
+pub use options::{CalibrationOptions, OutlierPolicy, Route};
+pub use result::{Calibration, ParamFlag, ParamStatus};

@@ -1,7 +1,7 @@
 //! Outliers: robust losses applied per configuration by iteratively
 //! reweighted least squares (the normalised residual itself, RMS of a
 //! configuration's whitened residuals over its degrees of freedom, is
-//! computed in [`super::calibrate`]).
+//! computed in [`super::solve`]).
 
 /// A robust loss on each configuration's normalised residual.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]

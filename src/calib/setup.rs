@@ -2,11 +2,12 @@
 //! unknowns (method defaults, `--free`, `--fix`, gauge), the formulation
 //! (closed-form route or the general one), the priors and the bounds.
 
-use super::calibrate::{CalibError, CalibrationOptions, Route};
+use super::error::{BoundError, CalibError};
 use super::forms::general::General;
 use super::forms::{m1::M1, m2::M2, m2_distance::M2Distance, m3::M3, Formulation, Weighting};
 use super::gauge::{ParamRole, Parametrisation};
 use super::normal::{Bounds, Prior, Problem};
+use super::options::{CalibrationOptions, Route};
 use crate::io::table::Dataset;
 use crate::method::{Method, MethodSpec};
 use crate::params::{param_kind, param_name, param_unit, ParamKind, ParamSpace, Tolerance};
@@ -157,40 +158,6 @@ impl<'a> Setup<'a> {
     pub fn eliminated_per_config(&self) -> usize {
         self.form.eliminated_per_config()
     }
-}
-
-/// A prior or bound that cannot be used.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[non_exhaustive]
-pub enum BoundError {
-    /// The robot file's value lies outside its bounds.
-    #[error("{name} = {value} in the robot file lies outside its bounds [{}, {}]", bounds[0], bounds[1])]
-    OutsideAtStart {
-        /// Parameter.
-        name: String,
-        /// Its file value.
-        value: f64,
-        /// The bounds.
-        bounds: [f64; 2],
-    },
-    /// A bound on a coordinate that moves along a gauge line or plane.
-    #[error("bounds on {name} are not supported: it moves along a gauge line or plane ({direction}); use a prior")]
-    OnGaugeDirection {
-        /// Parameter.
-        name: String,
-        /// The gauge direction.
-        direction: String,
-    },
-    /// A prior whose standard deviation is not positive.
-    #[error("'{pattern}' gives {name} a tolerance of {value}; a prior needs a positive standard deviation (a relative tolerance on a zero value is zero)")]
-    NonPositivePrior {
-        /// The pattern.
-        pattern: String,
-        /// Parameter.
-        name: String,
-        /// The tolerance in file units.
-        value: f64,
-    },
 }
 
 fn check_data(

@@ -3,23 +3,14 @@
 //! configuration one at a time while its normalised residual exceeds `k`
 //! sigma, or a robust loss by iteratively reweighted least squares.
 
+use super::error::CalibError;
+use super::identifiability::Identifiability;
 use super::lm::{self, LmOptions, LmReport, Observer};
 use super::normal::{NormalEquations, PoseStatus, Problem};
+use super::options::OutlierPolicy;
 use super::robust::{median, Loss};
+use super::setup::Setup;
 use nalgebra::DVector;
-
-/// How outlying configurations are treated.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum OutlierPolicy {
-    /// Ordinary least squares.
-    None,
-    /// Reject, one at a time, the configuration with the largest
-    /// normalised residual while it exceeds this many sigma.
-    Reject(f64),
-    /// Down-weight every configuration by a robust loss (IRLS).
-    Robust(Loss),
-}
 
 /// What the solve stage gives.
 pub struct Solved {
@@ -175,4 +166,44 @@ fn robust<'a>(
         }
     }
     (problem, report)
+}
+
+/// Parameters the readings are even in (`beta_i` with a free first
+/// U-joint axis) have a poor local model far from the solution: fit the
+/// others first, with those held at their start (off zero), then free them
+/// from there. The start point and normal equations of the full solve.
+pub fn even_warm_start(
+    setup: &Setup,
+    ident: &Identifiability,
+    lm_opts: &LmOptions,
+) -> Result<Option<(Vec<f64>, super::normal::NormalEquations)>, CalibError> {
+    let is_even = |c: usize| match setup.param.coords[c].components.as_slice() {
+        [(i, _)] => setup.even.contains(i),
+        _ => false,
+    };
+    if !ident.active.iter().any(|&c| is_even(c)) {
+        return Ok(None);
+    }
+    let others: Vec<usize> = ident
+        .active
+        .iter()
+        .copied()
+        .filter(|&c| !is_even(c))
+        .collect();
+    // The held coordinates sit at their start.
+    let pre = setup
+        .problem(others.clone())?
+        .with_held(setup.start.clone());
+    let x0: Vec<f64> = others.iter().map(|&c| setup.start[c]).collect();
+    let report = lm::minimize(&pre, DVector::from_vec(x0), lm_opts);
+    let mut z = setup.start.clone();
+    for (a, &c) in others.iter().enumerate() {
+        z[c] = report.x[a];
+    }
+    let full = setup.problem(ident.active.clone())?;
+    let x: Vec<f64> = ident.active.iter().map(|&c| z[c]).collect();
+    let normal = full
+        .normal(&x, super::blocks::Eval::WithJacobian)
+        .map_err(CalibError::StartNotComputable)?;
+    Ok(Some((x, normal)))
 }

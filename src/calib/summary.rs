@@ -3,10 +3,11 @@
 //! the HTML page render it, and compute nothing of their own.
 
 use super::analysis::Observability;
-use super::calibrate::{Calibration, ParamFlag, ParamStatus, Restart, Route};
 use super::forms::RowInfo;
 use super::gauge::ParamRole;
 use super::lm::Termination;
+use super::options::Route;
+use super::result::{Calibration, ParamFlag, ParamStatus, Restart};
 use super::uncertainty::PriorReport;
 use crate::method::{JointStatus, Specification};
 use crate::params::ParamKind;
@@ -360,7 +361,7 @@ pub struct CalibrationSummary<'a> {
     /// What each prior did.
     pub priors: &'a [PriorReport],
     /// Reasons not to trust the result: empty when every gate passed.
-    pub warnings: &'a [super::gates::GateWarning],
+    pub warnings: &'a [super::verdict::GateWarning],
 }
 
 impl Calibration {
@@ -441,7 +442,7 @@ impl Calibration {
     }
 }
 
-fn parameter_report(p: &super::calibrate::ParameterResult) -> ParameterReport {
+fn parameter_report(p: &super::result::ParameterResult) -> ParameterReport {
     ParameterReport {
         name: p.name.clone(),
         kind: p.kind,

@@ -4,7 +4,7 @@
 
 use super::analysis::{self, Observability};
 use super::blocks::Eval;
-use super::calibrate::CalibError;
+use super::error::CalibError;
 use super::identifiability::Identifiability;
 use super::setup::Setup;
 use super::solve::Solved;

@@ -271,8 +271,8 @@ impl Outcome {
     }
 
     /// The outcome of a calibration's gate warnings.
-    pub fn of(warnings: &[hexcal::calib::gates::GateWarning]) -> Outcome {
-        use hexcal::calib::gates::Gate;
+    pub fn of(warnings: &[hexcal::calib::verdict::GateWarning]) -> Outcome {
+        use hexcal::calib::verdict::Gate;
         if warnings.iter().any(|w| w.gate != Gate::RankDeficient) {
             Outcome::Untrusted
         } else if warnings.is_empty() {
@@ -284,7 +284,7 @@ impl Outcome {
 }
 
 /// Print gate warnings on stderr: the finding, its likely causes, advice.
-pub fn warn_gates(warnings: &[hexcal::calib::gates::GateWarning]) {
+pub fn warn_gates(warnings: &[hexcal::calib::verdict::GateWarning]) {
     for w in warnings {
         warn(&w.message);
         let causes: Vec<&str> = w.likely_causes.iter().map(|c| c.text()).collect();

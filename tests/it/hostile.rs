@@ -252,7 +252,7 @@ fn data_at_one_configuration_is_reported_as_rank_deficiency() {
     assert!(
         cal.warnings
             .iter()
-            .any(|w| w.gate == hexcal::calib::gates::Gate::RankDeficient),
+            .any(|w| w.gate == hexcal::calib::verdict::Gate::RankDeficient),
         "{:?}",
         cal.warnings
     );

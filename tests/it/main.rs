@@ -2,9 +2,9 @@
 //! library or command line (one binary links once, where one per file
 //! linked the library twenty times).
 
-mod common;
 mod calibration;
 mod cli;
+mod common;
 mod conventions;
 mod design;
 mod export;

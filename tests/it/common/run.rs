@@ -19,10 +19,7 @@ pub fn tmpdir(name: &str) -> PathBuf {
         .name()
         .unwrap_or("main")
         .replace("::", "-");
-    let d = std::env::temp_dir().join(format!(
-        "hexcal-it-{}-{test}-{name}",
-        std::process::id()
-    ));
+    let d = std::env::temp_dir().join(format!("hexcal-it-{}-{test}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d

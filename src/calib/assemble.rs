@@ -1,0 +1,152 @@
+//! The result from the stages' outputs: the calibrated robot, every named
+//! parameter with its status and standard deviation, every configuration.
+
+use super::gauge::ParamRole;
+use super::identifiability::Identifiability;
+use super::options::CalibrationOptions;
+use super::result::{Calibration, ParamFlag, ParamStatus, ParameterResult, PoseReport, Restart};
+use super::setup::{moves, Setup};
+use super::solve::Solved;
+use super::uncertainty::{self, Uncertainty};
+use crate::io::table::Dataset;
+use crate::params::{param_info, param_name, param_unit, Geometry, ParamKind};
+use crate::robot::Robot;
+
+/// The outputs of the stages, for the result.
+pub struct Stages {
+    pub ident: Identifiability,
+    pub solved: Solved,
+    pub unc: Uncertainty,
+    pub restarts: Vec<Restart>,
+}
+
+/// Every named parameter's result.
+fn parameter_results(
+    setup: &Setup,
+    ident: &Identifiability,
+    unc: &Uncertainty,
+    pv: &[f64],
+    weighted: bool,
+) -> Vec<ParameterResult> {
+    let mut dependent = vec![false; setup.space.len()];
+    for (c, coord) in setup.param.coords.iter().enumerate() {
+        if !ident.active.contains(&c) {
+            for &(i, _) in &coord.components {
+                dependent[i] = true;
+            }
+        }
+    }
+    let nominal = &setup.param.base;
+    (0..setup.space.len())
+        .map(|i| {
+            let unit = param_unit(i);
+            let f = unit.to_file();
+            let role = setup.param.roles[i];
+            let status = match role {
+                ParamRole::GaugeFixed => ParamStatus::GaugeFixed,
+                ParamRole::Fixed => ParamStatus::Held,
+                _ if dependent[i] && role == ParamRole::Identified => ParamStatus::Dependent,
+                _ => ParamStatus::Identified,
+            };
+            let var = unc.variance[i];
+            let std = var.map_or(0.0, |v| (v * unc.s2).sqrt() * f);
+            let (value, nom) = (pv[i] * f, nominal[i] * f);
+            let flag = if status != ParamStatus::Identified || !moves(role) {
+                None
+            } else if setup.even.contains(&i) {
+                Some(ParamFlag::SignUndetermined)
+            } else {
+                (std > (value - nom).abs()).then_some(ParamFlag::StdExceedsChange)
+            };
+            ParameterResult {
+                name: param_name(i).to_string(),
+                kind: param_info(i).kind,
+                unit: unit.symbol(),
+                nominal: nom,
+                value,
+                std,
+                std_model: var.filter(|_| weighted).map(|v| v.sqrt() * f),
+                role,
+                status,
+                flag,
+            }
+        })
+        .collect()
+}
+
+pub fn assemble(
+    robot: &Robot,
+    data: &Dataset,
+    opts: &CalibrationOptions,
+    setup: &Setup,
+    stages: Stages,
+) -> Calibration {
+    let Stages {
+        ident,
+        solved,
+        unc,
+        restarts,
+    } = stages;
+    let z = setup
+        .problem(ident.active.clone())
+        .expect("the bounds resolved for this set before")
+        .full(solved.report.x.as_slice());
+    let pv = setup.param.params(&z);
+    let parameters = parameter_results(setup, &ident, &unc, &pv, opts.weights.is_some());
+    let covariance = uncertainty::named_covariance(setup, &ident.active, &unc);
+    let count: usize = solved.residuals.iter().map(|r| r.len()).sum();
+    let rms_mm = (solved
+        .residuals
+        .iter()
+        .flatten()
+        .map(|r| r * r)
+        .sum::<f64>()
+        / count.max(1) as f64)
+        .sqrt();
+    let poses = (0..solved.status.len())
+        .map(|k| PoseReport {
+            index: k + 1,
+            line: data.lines.get(k).copied().unwrap_or(0),
+            status: solved.status[k],
+            normalised_residual: solved.normalised[k],
+        })
+        .collect();
+    let mut calibrated = robot.clone();
+    calibrated.geometry = Geometry::from_vector(&pv);
+    calibrated.name = format!("{} (calibrated: {})", robot.name, opts.method.name);
+    calibrated.calibration = Some(crate::robot::CalibrationRecord {
+        method: opts.method.cli_name().to_string(),
+        data: data.path.clone(),
+        targets_identified: parameters.iter().any(|p| {
+            p.identified()
+                && matches!(
+                    p.kind,
+                    ParamKind::A0 | ParamKind::Ra0 | ParamKind::B0 | ParamKind::Rb0
+                )
+        }),
+    });
+    Calibration {
+        method: opts.method.clone(),
+        route: setup.route,
+        robot: calibrated,
+        start_rank: ident.rank(),
+        identified: ident.rank(),
+        start_dependent: ident.held,
+        observability: unc.observability,
+        coordinates: setup.labels(),
+        parameters,
+        correlations: unc.correlations,
+        rows: setup.form.rows(),
+        residuals: solved.residuals,
+        rms_mm,
+        s2: unc.s2,
+        residual_count: unc.residuals,
+        restarts,
+        weights: opts.weights,
+        poses,
+        priors: unc.priors,
+        lm: solved.report,
+        warnings: Vec::new(),
+        covariance,
+    }
+}
