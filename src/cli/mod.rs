@@ -3,7 +3,6 @@
 mod calib_cmds;
 mod demo_cmd;
 mod export_cmd;
-mod fast_parse;
 mod kin_cmds;
 mod method_cmd;
 mod new_robot_cmd;
@@ -221,7 +220,7 @@ impl<E: std::error::Error> From<E> for CliError {
 
 /// Parse the arguments, run the command, return the exit status.
 pub fn run() -> i32 {
-    let cli = fast_parse::parse();
+    let cli = Cli::parse();
     progress::set_quiet(cli.quiet);
     let done = |r: Result<(), CliError>| r.map(|()| Outcome::Trusted);
     let result = match cli.command {

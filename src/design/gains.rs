@@ -15,7 +15,7 @@
 //! gathering at these sizes, and an earlier kernel, with its lanes along
 //! the unknowns, summed every entry of `C C^T` across them.
 
-use super::detmax::CandidateSet;
+use super::candidates::CandidateSet;
 use nalgebra::DMatrix;
 
 /// Registers of accumulators per column of [`product`] and per row of

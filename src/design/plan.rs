@@ -3,7 +3,8 @@
 //! parameters, and choose `count` of them by DETMAX; compare the result
 //! with random designs of the same size.
 
-use super::detmax::{detmax, log_det, CandidateSet};
+use super::candidates::CandidateSet;
+use super::detmax::{detmax, log_det};
 use crate::calib::analysis;
 use crate::calib::blocks::ConfigWork;
 use crate::calib::forms::EvalError;

@@ -6,7 +6,7 @@
 
 use super::columns::{meaning, slot_names, Meaning, S_POINTS, S_POS, S_QUAT, S_ROTVEC};
 use super::convention::{AngleUnit, LengthUnit};
-use super::header::{Layout, Source, Stated};
+use super::layout::{Layout, Source, Stated};
 use super::lines::{fields, Lines};
 use super::{at, ReadOptions};
 use crate::io::FileError;

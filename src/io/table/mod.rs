@@ -8,6 +8,7 @@
 mod columns;
 mod convention;
 mod header;
+mod layout;
 mod lines;
 mod mocap;
 mod reader;
@@ -28,7 +29,7 @@ use super::FileError;
 use crate::kinematics::Readings;
 use crate::robot::{Pose, SensorMaps};
 use columns::{S_EXPERIMENT, S_LEGS, S_PHI, S_POS, S_POSE_ID};
-use header::Layout;
+use layout::Layout;
 use reader::{stream, Row};
 use std::path::Path;
 
@@ -330,7 +331,7 @@ fn read_blocks(
     let est = estimate_rows(&mut reader, Some(size));
     let mut lines = lines::Lines::new(reader, label);
     let layout = header::read_layout(&mut lines, label, opts)?;
-    if layout.source != header::Source::Plain {
+    if layout.source != layout::Source::Plain {
         return parse_dataset_sized(open(path)?, label, opts, Some(size));
     }
     let conventions = layout.conventions(label, opts)?;
@@ -379,7 +380,7 @@ fn read_blocks(
 fn column_parts(
     bytes: &[u8],
     first_line: usize,
-    layout: &header::Layout,
+    layout: &layout::Layout,
     conventions: &Conventions,
     label: &str,
 ) -> Result<Vec<Columns>, FileError> {
@@ -408,7 +409,7 @@ pub fn parse_dataset_bytes(
 ) -> Result<Dataset, FileError> {
     let mut lines = lines::Lines::new(bytes, label);
     let layout = header::read_layout(&mut lines, label, opts)?;
-    if layout.source != header::Source::Plain {
+    if layout.source != layout::Source::Plain {
         return parse_dataset(bytes, label, opts);
     }
     let conventions = layout.conventions(label, opts)?;

@@ -6,7 +6,8 @@ use super::columns::{
     N_SLOTS, S_EULER, S_EXPERIMENT, S_LEGS, S_PHI, S_POINTS, S_POS, S_POSE_ID, S_QUAT, S_ROTVEC,
 };
 use super::convention::{rotation_from, Conventions, RotationColumns};
-use super::header::{read_layout, Layout, Source};
+use super::header::read_layout;
+use super::layout::{Layout, Source};
 use super::lines::{is_blank_or_comment, split, Lines};
 use super::{at, ReadOptions};
 use crate::io::FileError;
