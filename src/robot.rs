@@ -151,6 +151,22 @@ pub struct CalibrationRecord {
     pub data: String,
     /// Whether the target frames `a0, ra0, b0, rb0` were identified.
     pub targets_identified: bool,
+    /// `trusted` or `untrusted` (`None`: a file without a verdict).
+    pub verdict: Option<String>,
+    /// The calibration's exit status.
+    pub exit_status: Option<i32>,
+    /// The failed gates' names.
+    pub gates: Vec<String>,
+    /// Deterministic id of the calibration's inputs, options and hexcal's
+    /// version; the report carries the same.
+    pub run_id: Option<String>,
+}
+
+impl CalibrationRecord {
+    /// Whether the record says the calibration is not to be trusted.
+    pub fn untrusted(&self) -> bool {
+        self.verdict.as_deref().is_some_and(|v| v != "trusted")
+    }
 }
 
 /// What a calibration of a robot needs beyond its geometry: design

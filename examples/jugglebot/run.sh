@@ -33,8 +33,8 @@ mkdir -p "$out"
   --gain 75.69212 71.19667 72.34184 70.80093 70.62112 71.26226 --zero home \
   --out "$out/jugglebot.toml"
 # The leg offsets are where the motors were homed, known to a few
-# centimetres rather than the default 1 mm: say so for the sanity gate.
-printf '\n[tolerance]\n"l*" = 25.0\n' >> "$out/jugglebot.toml"
+# centimetres rather than the default 1 mm: their moves are notes of the
+# calibration, not failed gates.
 
 # The upstream files name their columns leg_length_1..6, position_x..z,
 # orientation_x..w: give them hexcal's names (quaternion w last).

@@ -436,11 +436,21 @@ class Calibration:
 
     @property
     def status(self) -> str:
-        """"trusted", "untrusted" or "rank_deficient"."""
-        gates = [w["gate"] for w in self._report["warnings"]]
-        if any(g != "rank_deficient" for g in gates):
-            return "untrusted"
-        return "rank_deficient" if gates else "trusted"
+        """"trusted", "untrusted" or "rank_deficient": the report's
+        ``verdict`` (exit statuses 0, 3 and 4). The calibrated robot file
+        records "untrusted" for both of the last two."""
+        return str(self._report["verdict"])
+
+    @property
+    def notes(self) -> List[Dict[str, Any]]:
+        """Remarks that are no reason for distrust: dicts with ``kind``,
+        ``parameter`` (where one applies) and ``message``."""
+        return list(self._report["notes"])
+
+    @property
+    def run_id(self) -> str:
+        """Deterministic id of the inputs, options and hexcal's version."""
+        return str(self._report["run_id"])
 
     @property
     def s2(self) -> float:

@@ -124,6 +124,10 @@ pub fn assemble(
                     ParamKind::A0 | ParamKind::Ra0 | ParamKind::B0 | ParamKind::Rb0
                 )
         }),
+        verdict: None,
+        exit_status: None,
+        gates: Vec::new(),
+        run_id: Some(run_id(robot, data, opts)),
     });
     Calibration {
         method: opts.method.clone(),
@@ -147,6 +151,75 @@ pub fn assemble(
         priors: unc.priors,
         lm: solved.report,
         warnings: Vec::new(),
+        notes: Vec::new(),
         covariance,
     }
+}
+
+/// Write the gates' verdict into the calibrated robot's record.
+pub fn record_verdict(cal: &mut Calibration) {
+    let verdict = cal.verdict();
+    let gates: Vec<String> = cal
+        .warnings
+        .iter()
+        .map(|w| w.gate.name().to_string())
+        .collect();
+    if let Some(rec) = cal.robot.calibration.as_mut() {
+        rec.verdict = Some(verdict.word().to_string());
+        rec.exit_status = Some(verdict.exit_status());
+        rec.gates = gates;
+    }
+}
+
+/// FNV-1a, 64 bits: a stable digest (the standard library's hasher may
+/// change between Rust releases; a run id must not).
+struct Fnv(u64);
+
+impl Fnv {
+    fn new() -> Fnv {
+        Fnv(0xcbf2_9ce4_8422_2325)
+    }
+
+    fn bytes(&mut self, b: &[u8]) {
+        for x in b {
+            self.0 ^= u64::from(*x);
+            self.0 = self.0.wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+
+    fn floats<'a>(&mut self, v: impl IntoIterator<Item = &'a f64>) {
+        for x in v {
+            self.bytes(&x.to_bits().to_le_bytes());
+        }
+    }
+}
+
+/// A deterministic id of a calibration's inputs: the start robot, the
+/// data's readings, the options and hexcal's version (never a time or a
+/// random number, so that outputs stay reproducible to the byte).
+pub fn run_id(robot: &Robot, data: &Dataset, opts: &CalibrationOptions) -> String {
+    let mut h = Fnv::new();
+    h.bytes(env!("CARGO_PKG_VERSION").as_bytes());
+    h.bytes(crate::io::robot_file::robot_to_toml(robot).as_bytes());
+    h.bytes(format!("{opts:?}").as_bytes());
+    if let Some(l) = &data.legs {
+        h.floats(l.iter().flatten());
+    }
+    if let Some(e) = &data.encoders {
+        h.floats(e.iter().flatten().flatten());
+    }
+    if let Some(d) = &data.device {
+        for p in d {
+            h.floats(&p.to_file_row());
+        }
+    }
+    if let Some(p) = &data.points {
+        h.floats(p.iter().flat_map(|q| q.iter()));
+    }
+    for ids in [&data.experiment, &data.pose_id].into_iter().flatten() {
+        for i in ids {
+            h.bytes(&i.to_le_bytes());
+        }
+    }
+    format!("{:016x}", h.0)
 }

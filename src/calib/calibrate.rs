@@ -28,7 +28,7 @@ pub fn observe(
     opts: &CalibrationOptions,
 ) -> Result<(Observability, Vec<String>), CalibError> {
     let setup = Setup::new(robot, data, opts)?;
-    let ident = identifiability::assess(&setup)?;
+    let ident = identifiability::assess(&setup, &[])?;
     let obs = identifiability::observability(&setup, &ident);
     Ok((obs, setup.labels()))
 }
@@ -51,13 +51,9 @@ pub fn calibrate_observed(
     observer: &mut dyn Observer,
 ) -> Result<Calibration, CalibError> {
     let setup = Setup::new(robot, data, opts)?;
-    let ident = identifiability::assess(&setup)?;
+    let own = super::structural::assess(robot, opts).unwrap_or_default();
+    let ident = identifiability::assess(&setup, &own)?;
     degrees_of_freedom(&setup, &ident, data)?;
-    let own = if ident.held.is_empty() {
-        Vec::new()
-    } else {
-        super::structural::assess(robot, opts).unwrap_or_default()
-    };
     let problem = setup.problem(ident.active.clone())?;
     let norm = Normalisation {
         dof_per_config: setup
@@ -93,7 +89,12 @@ pub fn calibrate_observed(
         restarts,
     };
     let mut cal = assemble(robot, data, opts, &setup, stages);
-    cal.warnings = super::gates::check(robot, data, &cal, opts, &own);
+    let own_names: Vec<String> = own.iter().map(|h| h.name.clone()).collect();
+    let found = super::gates::check(robot, data, &cal, opts, &own_names);
+    cal.warnings = found.warnings;
+    cal.notes = found.notes;
+    cal.notes.extend(super::structural::notes(&cal, &own));
+    super::assemble::record_verdict(&mut cal);
     Ok(cal)
 }
 

@@ -3,20 +3,20 @@
 //! as millimetres, radians read as degrees, swapped columns, a quaternion
 //! in another order) gives a fit that looks like an answer; these checks
 //! catch it and name the likely causes. The result is still written; the
-//! command's exit status says it is not to be trusted.
+//! command's exit status says it is not to be trusted. A large correction
+//! on a fit that agrees with the noise model is no mistake: it is a
+//! [`Note`], not a warning.
 
 use super::options::{CalibrationOptions, GateOptions};
 use super::result::{Calibration, ParameterResult};
-use super::verdict::{Cause, Gate, GateWarning};
+use super::verdict::{Cause, Gate, GateWarning, Note, NoteKind};
 use crate::io::table::Dataset;
 use crate::kinematics::Kinematics;
 use crate::method::{DeviceKind, JointStatus, MethodSpec};
 use crate::params::amplitudes::amplitudes;
-use crate::params::{param_kind, Geometry, ParamKind, ParamSpace, Tolerance};
+use crate::params::{param_kind, ParamKind, ParamSpace, Tolerance};
 use crate::robot::Robot;
-use crate::rotation::{euler, euler_angles, kabsch};
 use crate::sensors::NoiseModel;
-use nalgebra::{Matrix3, Vector3};
 
 /// The default design tolerance of a parameter (internal units; `None`:
 /// no default, the gate skips it): the paper's error amplitudes, 1 % of a
@@ -30,6 +30,15 @@ pub fn default_tolerance(i: usize, base: &[f64], amp: &[f64]) -> Option<f64> {
     }
 }
 
+/// What the gates found: the reasons for distrust, and the notes.
+#[derive(Clone, Debug, Default)]
+pub struct Findings {
+    /// Failed gates.
+    pub warnings: Vec<GateWarning>,
+    /// Remarks that are no reason for distrust.
+    pub notes: Vec<Note>,
+}
+
 /// Run every gate on a finished calibration.
 /// `structural` lists the unknowns the method's table never identifies
 /// (the [`super::structural`] stage), which are no reason for distrust.
@@ -39,14 +48,34 @@ pub fn check(
     cal: &Calibration,
     opts: &CalibrationOptions,
     structural: &[String],
-) -> Vec<GateWarning> {
+) -> Findings {
+    use super::signatures as sig;
     let mut w = Vec::new();
     w.extend(stroke_gate(start, data, &opts.gates));
     w.extend(convergence_gate(cal));
     w.extend(s2_gate(cal, opts));
-    w.extend(tolerance_gate(start, cal, opts));
+    w.extend(sig::geometry_gates(start, data, cal));
+    w.extend(sig::upside_down_gate(start, data, cal));
+    w.extend(sig::scale_gate(start, data, cal));
+    w.extend(sig::degenerate_gate(cal));
+    w.extend(sig::repeated_gate(data, cal));
     w.extend(rank_gate(cal, structural));
-    w
+    let mut notes = large_corrections(start, cal, opts);
+    notes.extend(noise_free(cal));
+    Findings { warnings: w, notes }
+}
+
+/// A fit with zero residuals: its standard deviations are 0.
+fn noise_free(cal: &Calibration) -> Option<Note> {
+    if !matches!(cal.lm.termination, super::lm::Termination::ZeroResidual) {
+        return None;
+    }
+    Some(Note {
+        kind: NoteKind::NoiseFree,
+        parameter: None,
+        message: "the data are noise-free (every residual is zero): the standard deviations are 0"
+            .into(),
+    })
 }
 
 fn convergence_gate(cal: &Calibration) -> Option<GateWarning> {
@@ -168,96 +197,67 @@ fn tolerances(start: &Robot, opts: &CalibrationOptions) -> Vec<Option<f64>> {
     tol
 }
 
-/// A change counts only beyond this many standard deviations.
-pub const SIGNIFICANT: f64 = 3.0;
-
-/// The calibrated geometry moved rigidly onto the start's: the base-side
-/// parameters (`a_i`, `ra_i`) by the best rigid fit of the `a_i`, the
-/// platform-side ones (`b_i`, target points) by that of the `b_i`. What is
-/// left is the change of shape the design tolerances are about; the frame
-/// convention (gauge) moves every joint rigidly, by as much as several
-/// millimetres far from the joints that fix it.
-pub fn aligned(start: &Geometry, cal: &Geometry) -> Geometry {
-    let fit = |f: fn(&crate::params::Leg) -> Vector3<f64>| {
-        let from: Vec<Vector3<f64>> = cal.legs.iter().map(f).collect();
-        let to: Vec<Vector3<f64>> = start.legs.iter().map(f).collect();
-        kabsch(&from, &to).unwrap_or((Matrix3::identity(), Vector3::zeros()))
-    };
-    let (ra, ta) = fit(|l| l.a);
-    let (rb, tb) = fit(|l| l.b);
-    let mut g = cal.clone();
-    for leg in g.legs.iter_mut() {
-        leg.a = ra * leg.a + ta;
-        leg.ra = euler_angles(&(ra * euler(&leg.ra)));
-        leg.b = rb * leg.b + tb;
-    }
-    for t in g.target.points.iter_mut() {
-        *t = rb * *t + tb;
-    }
-    g
-}
-
-fn tolerance_gate(
-    start: &Robot,
-    cal: &Calibration,
-    opts: &CalibrationOptions,
-) -> Option<GateWarning> {
-    let tol = tolerances(start, opts);
-    let k = opts.gates.max_change;
-    let base = start.geometry.to_vector();
-    let shape = aligned(&start.geometry, &cal.robot.geometry).to_vector();
-    let mut far: Vec<(f64, &ParameterResult, f64)> = Vec::new();
-    for (i, p) in cal.parameters.iter().enumerate() {
-        let Some(t) = tol.get(i).copied().flatten() else {
-            continue;
-        };
-        let f = crate::params::param_unit(i).to_file();
-        let t_file = t * f;
-        let change = (shape[i] - base[i]).abs() * f;
-        // Beyond the tolerance, and beyond what the data's noise allows
-        // (the noise model's standard deviation, not scaled by s^2, which a
-        // misread file inflates).
-        let sigma = p.std_model.unwrap_or(p.std);
-        if p.identified() && change > k * t_file && change > SIGNIFICANT * sigma {
-            far.push((change / t_file, p, t_file));
+/// The two-sided normal quantile `z` with `P(|N(0,1)| > z) = p`, by
+/// bisection on `erfc`.
+pub fn two_sided_quantile(p: f64) -> f64 {
+    let (mut lo, mut hi) = (0.0_f64, 40.0_f64);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if libm::erfc(mid / std::f64::consts::SQRT_2) > p {
+            lo = mid;
+        } else {
+            hi = mid;
         }
     }
-    if far.is_empty() {
-        return None;
+    0.5 * (lo + hi)
+}
+
+/// The chance that a clean run notes any one parameter by chance.
+pub const FAMILY_FALSE_ALARM: f64 = 1e-3;
+
+/// Parameters that moved beyond `--max-change` design tolerances and
+/// beyond what the noise allows: each a note. The change and its standard
+/// deviation are both in the gauge frame (like with like), and the
+/// threshold is Bonferroni's over the parameters tested, so that a clean
+/// run notes any at all with a chance of at most [`FAMILY_FALSE_ALARM`].
+fn large_corrections(start: &Robot, cal: &Calibration, opts: &CalibrationOptions) -> Vec<Note> {
+    let tol = tolerances(start, opts);
+    let k = opts.gates.max_change;
+    let tested: Vec<(usize, &ParameterResult, f64)> = cal
+        .parameters
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| p.identified())
+        .filter_map(|(i, p)| Some((i, p, tol.get(i).copied().flatten()?)))
+        .collect();
+    let z = two_sided_quantile(FAMILY_FALSE_ALARM / tested.len().max(1) as f64);
+    let mut far: Vec<(f64, Note)> = Vec::new();
+    for (i, p, t) in tested {
+        let t_file = t * crate::params::param_unit(i).to_file();
+        let change = p.value - p.nominal;
+        let sigma = p.std_model.unwrap_or(p.std);
+        if change.abs() > k * t_file && change.abs() > z * sigma {
+            let std = if p.std >= 0.01 {
+                format!("{:.3}", p.std)
+            } else {
+                format!("{:.2e}", p.std)
+            };
+            let message = format!(
+                "{} moved {:.4} {} from the robot file (std {std} {}, tolerance {} {})",
+                p.name, change, p.unit, p.unit, t_file, p.unit
+            );
+            far.push((
+                change.abs() / t_file,
+                Note {
+                    kind: NoteKind::LargeCorrection,
+                    parameter: Some(p.name.clone()),
+                    message,
+                },
+            ));
+        }
     }
     far.sort_by(|a, b| b.0.total_cmp(&a.0));
-    let list: Vec<String> = far
-        .iter()
-        .take(5)
-        .map(|(ratio, p, t)| {
-            format!(
-                "{} by {:.4} {} (tolerance {} {})",
-                p.name,
-                ratio * t,
-                p.unit,
-                t,
-                p.unit
-            )
-        })
-        .collect();
-    Some(GateWarning {
-        gate: Gate::BeyondTolerance,
-        message: format!(
-            "{} parameter{} moved more than {k} times {} design tolerance (and more than {SIGNIFICANT} standard deviations; joints compared after the best rigid fit of the base and platform): {}{}",
-            far.len(),
-            if far.len() == 1 { "" } else { "s" },
-            if far.len() == 1 { "its" } else { "their" },
-            list.join(", "),
-            if far.len() > 5 { ", ..." } else { "" }
-        ),
-        likely_causes: vec![
-            Cause::Units,
-            Cause::ColumnOrder,
-            Cause::StartRobot,
-            Cause::Data,
-        ],
-        advice: vec!["if the change is real, give the parameter's tolerance in the robot file's [tolerance] table".into()],
-    })
+    far.into_iter().map(|(_, n)| n).collect()
 }
 
 /// At the start robot, the configurations with a leg outside its stroke

@@ -9,6 +9,7 @@ use super::blocks::Eval;
 use super::error::CalibError;
 use super::normal::NormalEquations;
 use super::setup::Setup;
+use super::structural::Held;
 
 /// What the data identify at the start.
 #[derive(Clone, Debug)]
@@ -56,15 +57,22 @@ pub fn observability(setup: &Setup, ident: &Identifiability) -> analysis::Observ
     obs
 }
 
-/// Rank-revealing analysis of every unknown at the start parameters.
-pub fn assess(setup: &Setup) -> Result<Identifiability, CalibError> {
+/// Rank-revealing analysis of every unknown at the start parameters, the
+/// unknowns the method itself cannot identify (`own`, from the
+/// [`structural`](super::structural) stage) held first.
+pub fn assess(setup: &Setup, own: &[Held]) -> Result<Identifiability, CalibError> {
     let all = setup.all();
     let problem = setup.problem(all)?;
     let normal = problem
         .normal(&setup.start, Eval::WithJacobian)
         .map_err(CalibError::StartNotComputable)?;
     let lost = analysis::lost_columns(&normal.jtj, &normal.diag_before);
-    let jtj = analysis::without_columns(&normal.jtj, &lost);
+    let labels = setup.labels();
+    let index = |name: &str| labels.iter().position(|l| l == name);
+    let structural: Vec<usize> = own.iter().filter_map(|h| index(&h.name)).collect();
+    let mut excluded = lost.clone();
+    excluded.extend(&structural);
+    let jtj = analysis::without_columns(&normal.jtj, &excluded);
     let (mut active, mut held) = analysis::rank_revealing(&jtj, &setup.priority);
     analysis::explain(
         &mut held,
@@ -72,6 +80,16 @@ pub fn assess(setup: &Setup) -> Result<Identifiability, CalibError> {
         &normal.diag_after_latent,
         &normal.jtj,
     );
+    for d in held.iter_mut() {
+        if let Some(h) = own.iter().find(|h| index(&h.name) == Some(d.coordinate)) {
+            d.tied_to = h
+                .tied_to
+                .iter()
+                .filter_map(|(n, f)| Some((index(n)?, *f)))
+                .collect();
+            d.why = h.why;
+        }
+    }
     active.sort_unstable();
     Ok(Identifiability {
         normal,

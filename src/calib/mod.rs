@@ -15,8 +15,8 @@
 //! * the request [`options`], the errors [`error`], the result [`result`]
 //!   and the vocabulary of trust [`verdict`], below every stage;
 //! * the pipeline [`calibrate`] of stages [`setup`], [`identifiability`],
-//!   [`solve`], [`uncertainty`], [`restarts`], [`assemble`], [`gates`],
-//!   rendered by [`summary`].
+//!   [`structural`], [`solve`], [`uncertainty`], [`restarts`], [`assemble`],
+//!   [`gates`] and [`signatures`], rendered by [`summary`].
 
 pub mod analysis;
 pub mod assemble;
@@ -37,6 +37,7 @@ pub mod restarts;
 pub mod result;
 pub mod robust;
 pub mod setup;
+pub mod signatures;
 pub mod solve;
 pub mod structural;
 pub mod summary;
@@ -49,3 +50,4 @@ pub use error::CalibError;
 pub use normal::PoseStatus;
 pub use options::{CalibrationOptions, OutlierPolicy, Route};
 pub use result::{Calibration, ParamFlag, ParamStatus};
+pub use verdict::{Note, NoteKind, Verdict};

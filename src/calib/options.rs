@@ -104,7 +104,8 @@ pub enum OutlierPolicy {
 pub struct GateOptions {
     /// Largest accepted `s^2` of a weighted fit (`--max-s2`).
     pub max_s2: f64,
-    /// Largest accepted change of a parameter, in design tolerances.
+    /// Change of a parameter, in design tolerances, beyond which it is
+    /// noted as a large correction.
     pub max_change: f64,
     /// Design tolerances (the robot file's `[tolerance]`); parameters
     /// without one use their prior, else the default of

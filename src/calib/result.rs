@@ -9,7 +9,7 @@ use super::lm::{LmReport, Termination};
 use super::normal::PoseStatus;
 use super::options::Route;
 use super::uncertainty::{self, PriorReport};
-use super::verdict::GateWarning;
+use super::verdict::{GateWarning, Note, Verdict};
 use crate::method::MethodSpec;
 use crate::params::ParamKind;
 use crate::robot::Robot;
@@ -162,6 +162,16 @@ pub struct Calibration {
     pub priors: Vec<PriorReport>,
     /// Reasons not to trust the result (empty: every gate passed).
     pub warnings: Vec<GateWarning>,
+    /// Remarks that are no reason for distrust (large corrections on a
+    /// good fit, noise-free data, unknowns the method holds).
+    pub notes: Vec<Note>,
     /// Covariance of the parameters that move (file units), when regular.
     pub covariance: Option<uncertainty::ParamCovariance>,
+}
+
+impl Calibration {
+    /// Whether the result can be trusted, from the failed gates.
+    pub fn verdict(&self) -> Verdict {
+        Verdict::of(&self.warnings)
+    }
 }

@@ -362,6 +362,15 @@ pub struct CalibrationSummary<'a> {
     pub priors: &'a [PriorReport],
     /// Reasons not to trust the result: empty when every gate passed.
     pub warnings: &'a [super::verdict::GateWarning],
+    /// Remarks that are no reason for distrust.
+    pub notes: &'a [super::verdict::Note],
+    /// Whether the result can be trusted.
+    pub verdict: super::verdict::Verdict,
+    /// The exit status of `hexcal calibrate`.
+    pub exit_status: i32,
+    /// Deterministic id of the inputs, options and hexcal's version (the
+    /// calibrated robot file's `[calibration] run_id`).
+    pub run_id: String,
 }
 
 impl Calibration {
@@ -438,6 +447,15 @@ impl Calibration {
                 .collect(),
             priors: &self.priors,
             warnings: &self.warnings,
+            notes: &self.notes,
+            verdict: self.verdict(),
+            exit_status: self.verdict().exit_status(),
+            run_id: self
+                .robot
+                .calibration
+                .as_ref()
+                .and_then(|c| c.run_id.clone())
+                .unwrap_or_default(),
         }
     }
 }

@@ -1,6 +1,8 @@
 //! The vocabulary of trust: the sanity gates a result can fail
-//! ([`Gate`]), their likely causes ([`Cause`]) and the warning each failed
-//! gate gives ([`GateWarning`]). The gates stage (`gates.rs`) decides them.
+//! ([`Gate`]), their likely causes ([`Cause`]), the warning each failed
+//! gate gives ([`GateWarning`]), the notes that are no reason for distrust
+//! ([`Note`]) and the verdict they add up to ([`Verdict`]). The gates stage
+//! (`gates.rs`, `signatures.rs`) decides them.
 
 use serde::Serialize;
 
@@ -12,12 +14,41 @@ pub enum Gate {
     NotConverged,
     /// `s^2` far above 1: residuals far above the noise model.
     ResidualsAboveNoise,
-    /// Parameters moved far beyond their design tolerance.
-    BeyondTolerance,
     /// At the start, legs outside their stroke in most configurations.
     LegsOutsideStroke,
     /// Unknowns the data cannot identify were held at their file values.
     RankDeficient,
+    /// The calibrated joints match the robot file's better mirrored than
+    /// rotated: a left-handed device, or legs wired in mirror order.
+    Reflection,
+    /// The calibrated legs match the robot file's legs in another order, or
+    /// the device frame turned by one of the design's symmetry angles.
+    LegPermutation,
+    /// A gain or size changed by a unit factor (1000, 100, 10, 25.4, 57.3).
+    UnitScale,
+    /// The fit slid to a degenerate answer: gains or sizes collapsing
+    /// towards 0, or standard deviations that cannot be computed.
+    DegenerateFit,
+    /// Identical rows: their weight makes the standard deviations too
+    /// small.
+    RepeatedRows,
+}
+
+impl Gate {
+    /// The gate's name in reports and robot files (`snake_case`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Gate::NotConverged => "not_converged",
+            Gate::ResidualsAboveNoise => "residuals_above_noise",
+            Gate::LegsOutsideStroke => "legs_outside_stroke",
+            Gate::RankDeficient => "rank_deficient",
+            Gate::Reflection => "reflection",
+            Gate::LegPermutation => "leg_permutation",
+            Gate::UnitScale => "unit_scale",
+            Gate::DegenerateFit => "degenerate_fit",
+            Gate::RepeatedRows => "repeated_rows",
+        }
+    }
 }
 
 /// A likely cause of a failed gate.
@@ -38,6 +69,14 @@ pub enum Cause {
     StartRobot,
     /// Too few or too similar configurations.
     Data,
+    /// A device whose frame is left-handed (one axis negated).
+    MirroredDevice,
+    /// Leg channels L1..L6 wired to the legs in another order.
+    LegOrder,
+    /// Rows copied into the file more than once.
+    RepeatedRows,
+    /// A method that cannot identify what was freed (no length scale).
+    Unidentifiable,
 }
 
 impl Cause {
@@ -51,6 +90,10 @@ impl Cause {
             Cause::SensorAccuracy => "sensors less accurate than the noise model",
             Cause::StartRobot => "a robot file far from the real robot (geometry, leg offsets or gains)",
             Cause::Data => "too few configurations, or configurations too alike",
+            Cause::MirroredDevice => "a device frame that is left-handed (one axis, with its rotations, negated)",
+            Cause::LegOrder => "leg channels L1..L6 (and their encoders) wired to the legs in another order",
+            Cause::RepeatedRows => "rows pasted into the file more than once",
+            Cause::Unidentifiable => "unknowns freed that the method cannot identify (for example gains with no external length: M-II has no scale)",
         }
     }
 }
@@ -67,4 +110,76 @@ pub struct GateWarning {
     pub likely_causes: Vec<Cause>,
     /// What to set or check, in words.
     pub advice: Vec<String>,
+}
+
+/// What kind of remark a [`Note`] is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NoteKind {
+    /// A parameter moved far from the robot file's value, on a fit that
+    /// agrees with the noise model: what calibration is for.
+    LargeCorrection,
+    /// Noise-free data: every residual is zero and so is every standard
+    /// deviation.
+    NoiseFree,
+    /// An unknown the method itself cannot identify was held at its file
+    /// value.
+    HeldByMethod,
+    /// The robot file carries no verdict (written by hand).
+    NoVerdict,
+}
+
+/// A remark that is no reason for distrust.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Note {
+    /// What kind of remark.
+    pub kind: NoteKind,
+    /// The parameter it is about, where one applies.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub parameter: Option<String>,
+    /// The remark, with its figures.
+    pub message: String,
+}
+
+/// What the gates add up to: whether the result can be trusted.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Verdict {
+    /// Every gate passed: exit status 0.
+    Trusted,
+    /// A gate found a reason for distrust: exit status 3.
+    Untrusted,
+    /// Unknowns the data cannot identify were held: exit status 4.
+    RankDeficient,
+}
+
+impl Verdict {
+    /// The verdict of a list of failed gates.
+    pub fn of(warnings: &[GateWarning]) -> Verdict {
+        if warnings.iter().any(|w| w.gate != Gate::RankDeficient) {
+            Verdict::Untrusted
+        } else if warnings.is_empty() {
+            Verdict::Trusted
+        } else {
+            Verdict::RankDeficient
+        }
+    }
+
+    /// The command's exit status.
+    pub fn exit_status(self) -> i32 {
+        match self {
+            Verdict::Trusted => 0,
+            Verdict::Untrusted => 3,
+            Verdict::RankDeficient => 4,
+        }
+    }
+
+    /// The word a robot file's `[calibration] verdict` records: only a
+    /// trusted result is `trusted`.
+    pub fn word(self) -> &'static str {
+        match self {
+            Verdict::Trusted => "trusted",
+            Verdict::Untrusted | Verdict::RankDeficient => "untrusted",
+        }
+    }
 }

@@ -108,8 +108,8 @@ pub struct ProblemArgs {
     /// before the result is flagged (exit status 3).
     #[arg(long, default_value_t = 25.0)]
     pub max_s2: f64,
-    /// Largest change of a parameter, in design tolerances, accepted before
-    /// the result is flagged (exit status 3).
+    /// Largest change of a parameter, in design tolerances, before it is
+    /// noted as a large correction (a note, not a failed gate).
     #[arg(long, default_value_t = 10.0)]
     pub max_change: f64,
 }
@@ -247,9 +247,16 @@ pub fn calibrate_cmd(a: CalibrateArgs) -> Result<Outcome, CliError> {
         cal.observability.rank,
         robot_to_toml(&cal.robot)
     );
-    emit(&out, &inputs, &text)?;
+    // Every output to its temporary first, then renamed: the report and
+    // the page before the robot file, so that a robot file never exists
+    // without its report.
+    use hexcal::io::atomic;
+    let mut staged = Vec::new();
     if let Some(rp) = &a.report {
-        super::emit_json(rp, &inputs, &summary)?;
+        atomic::check_not_input(rp, &inputs)?;
+        staged.push(atomic::stage_streamed(rp, |w| {
+            report::write_json(w, &summary)
+        })?);
     }
     if let Some(hp) = &a.html {
         let page = html::calibration_page(
@@ -259,11 +266,17 @@ pub fn calibrate_cmd(a: CalibrateArgs) -> Result<Outcome, CliError> {
             &a.data.display().to_string(),
             &summary,
         );
-        emit(&Some(hp.clone()), &inputs, &page)?;
+        atomic::check_not_input(hp, &inputs)?;
+        staged.push(atomic::stage(hp, page.as_bytes())?);
+    }
+    atomic::check_not_input(&a.out, &inputs)?;
+    staged.push(atomic::stage(&a.out, text.as_bytes())?);
+    for s in staged {
+        s.commit()?;
     }
     super::print(&terminal::calibration(&summary))?;
     super::warn_gates(&cal.warnings);
-    Ok(Outcome::of(&cal.warnings))
+    Ok(Outcome::from(cal.verdict()))
 }
 
 /// `hexcal observe`

@@ -33,6 +33,49 @@ pub struct ExportArgs {
     /// Write the export even when the difference exceeds --tolerance.
     #[arg(long)]
     force: bool,
+    /// Write the export even from a robot file whose calibration was not
+    /// trusted (its `[calibration] verdict = "untrusted"`).
+    #[arg(long)]
+    allow_untrusted: bool,
+}
+
+/// Refuse a robot file whose calibration was not trusted, unless
+/// `--allow-untrusted`; note a file with no verdict.
+fn check_verdict(a: &ExportArgs, robot: &hexcal::robot::Robot) -> Result<(), CliError> {
+    let Some(rec) = &robot.calibration else {
+        super::note(&format!(
+            "{}: no [calibration] table: a robot file written by hand, exported as it is",
+            a.robot.display()
+        ));
+        return Ok(());
+    };
+    let Some(_) = &rec.verdict else {
+        super::note(&format!(
+            "{}: its [calibration] table records no verdict: exported as it is",
+            a.robot.display()
+        ));
+        return Ok(());
+    };
+    if !rec.untrusted() {
+        return Ok(());
+    }
+    let why = format!(
+        "{}: its calibration is untrusted (exit status {}{})",
+        a.robot.display(),
+        rec.exit_status.map_or("?".into(), |e| e.to_string()),
+        if rec.gates.is_empty() {
+            String::new()
+        } else {
+            format!("; failed gates: {}", rec.gates.join(", "))
+        }
+    );
+    if !a.allow_untrusted {
+        return Err(CliError(format!(
+            "{why}; a controller file is not written from it (--allow-untrusted writes it anyway)"
+        )));
+    }
+    super::warn(&format!("{why}; written because of --allow-untrusted"));
+    Ok(())
 }
 
 pub fn export_cmd(a: ExportArgs) -> Result<(), CliError> {
@@ -46,6 +89,7 @@ pub fn export_cmd(a: ExportArgs) -> Result<(), CliError> {
         )));
     }
     let robot = load_robot(&a.robot)?;
+    check_verdict(&a, &robot)?;
     let model = export::controller_model(&robot);
     let diff = export::difference(&robot, &model);
     if diff.samples == 0 {

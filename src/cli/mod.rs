@@ -268,16 +268,15 @@ impl Outcome {
             Outcome::RankDeficient => 4,
         }
     }
+}
 
-    /// The outcome of a calibration's gate warnings.
-    pub fn of(warnings: &[hexcal::calib::verdict::GateWarning]) -> Outcome {
-        use hexcal::calib::verdict::Gate;
-        if warnings.iter().any(|w| w.gate != Gate::RankDeficient) {
-            Outcome::Untrusted
-        } else if warnings.is_empty() {
-            Outcome::Trusted
-        } else {
-            Outcome::RankDeficient
+impl From<hexcal::calib::Verdict> for Outcome {
+    fn from(v: hexcal::calib::Verdict) -> Outcome {
+        use hexcal::calib::Verdict;
+        match v {
+            Verdict::Trusted => Outcome::Trusted,
+            Verdict::Untrusted => Outcome::Untrusted,
+            Verdict::RankDeficient => Outcome::RankDeficient,
         }
     }
 }
@@ -294,6 +293,11 @@ pub fn warn_gates(warnings: &[hexcal::calib::verdict::GateWarning]) {
             eprintln!("  {a}");
         }
     }
+}
+
+/// Print a note on stderr: a remark that is no reason for distrust.
+pub fn note(msg: &str) {
+    eprintln!("hexcal: note: {msg}");
 }
 
 /// Print a warning on stderr.
@@ -376,17 +380,6 @@ pub fn emit(out: &Option<PathBuf>, inputs: &[(&str, &Path)], text: &str) -> Resu
         }
         None => print(text),
     }
-}
-
-/// A JSON report to `path` (atomically, never over an input), streamed.
-pub fn emit_json<T: serde::Serialize>(
-    path: &Path,
-    inputs: &[(&str, &Path)],
-    value: &T,
-) -> Result<(), CliError> {
-    atomic::check_not_input(path, inputs)?;
-    atomic::write_atomic_streamed(path, |w| hexcal::report::write_json(w, value))?;
-    Ok(())
 }
 
 /// [`emit`] for a text made of parts (formatted in parallel), written in

@@ -72,6 +72,17 @@ fn reidentify(
     }
 }
 
+/// The warning for a calibrated robot file whose verdict is untrusted.
+fn untrusted(a: &ValidateArgs, calibrated: &hexcal::robot::Robot) -> Option<String> {
+    let rec = calibrated.calibration.as_ref().filter(|c| c.untrusted())?;
+    Some(format!(
+        "{}: its calibration is untrusted (exit status {}; failed gates: {}): the comparison below validates a result hexcal did not trust",
+        a.calibrated.display(),
+        rec.exit_status.map_or("?".into(), |e| e.to_string()),
+        if rec.gates.is_empty() { "none recorded".into() } else { rec.gates.join(", ") }
+    ))
+}
+
 pub fn validate_cmd(a: ValidateArgs) -> Result<(), CliError> {
     let inputs = [
         ("--robot", a.robot.as_path()),
@@ -81,6 +92,10 @@ pub fn validate_cmd(a: ValidateArgs) -> Result<(), CliError> {
     check_outputs(&[&a.report, &a.html], &inputs)?;
     let nominal = load_robot(&a.robot)?;
     let calibrated = load_robot(&a.calibrated)?;
+    let untrusted = untrusted(&a, &calibrated);
+    if let Some(u) = &untrusted {
+        super::warn(u);
+    }
     let data = super::load_data(&nominal, &a.data, &a.files.read())?;
     let (reid, why) = reidentify(&a, &calibrated)?;
     if let (true, Some(why)) = (reid, &why) {
@@ -101,6 +116,7 @@ pub fn validate_cmd(a: ValidateArgs) -> Result<(), CliError> {
         "robot": a.robot.display().to_string(),
         "calibrated": a.calibrated.display().to_string(),
         "data": a.data.display().to_string(),
+        "calibrated_verdict": calibrated.calibration.as_ref().and_then(|c| c.verdict.clone()),
         "carried_over": validation::comparison_report(&carried, "carried over"),
     });
     let mut text = format!(

@@ -34,6 +34,11 @@ struct RawCalibration {
     method: String,
     data: String,
     targets_identified: bool,
+    verdict: Option<toml::Spanned<String>>,
+    exit_status: Option<i32>,
+    #[serde(default)]
+    gates: Vec<String>,
+    run_id: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -249,11 +254,37 @@ pub fn parse_robot(text: &str, path: &str) -> Result<Robot, FileError> {
             tolerances,
             sensors,
         },
-        calibration: raw.calibration.map(|c| crate::robot::CalibrationRecord {
-            method: c.method,
-            data: c.data,
-            targets_identified: c.targets_identified,
-        }),
+        calibration: raw
+            .calibration
+            .map(|c| convert_calibration(&ck, c))
+            .transpose()?,
+    })
+}
+
+/// The `[calibration]` table; `verdict` is `trusted` or `untrusted`.
+fn convert_calibration(
+    ck: &Checker,
+    c: RawCalibration,
+) -> Result<crate::robot::CalibrationRecord, FileError> {
+    if let Some(v) = &c.verdict {
+        if !matches!(v.get_ref().as_str(), "trusted" | "untrusted") {
+            return Err(ck.at(
+                v.span().start,
+                format!(
+                    "[calibration] verdict: expected \"trusted\" or \"untrusted\", found {:?}",
+                    v.get_ref()
+                ),
+            ));
+        }
+    }
+    Ok(crate::robot::CalibrationRecord {
+        method: c.method,
+        data: c.data,
+        targets_identified: c.targets_identified,
+        verdict: c.verdict.map(|v| v.into_inner()),
+        exit_status: c.exit_status,
+        gates: c.gates,
+        run_id: c.run_id,
     })
 }
 
@@ -465,6 +496,19 @@ pub fn robot_to_toml(robot: &Robot) -> String {
         let _ = writeln!(s, "method = {}", toml_string(&c.method));
         let _ = writeln!(s, "data = {}", toml_string(&c.data));
         let _ = writeln!(s, "targets_identified = {}", c.targets_identified);
+        if let Some(v) = &c.verdict {
+            let _ = writeln!(s, "verdict = {}", toml_string(v));
+        }
+        if let Some(e) = c.exit_status {
+            let _ = writeln!(s, "exit_status = {e}");
+        }
+        if c.verdict.is_some() {
+            let g: Vec<String> = c.gates.iter().map(|g| toml_string(g)).collect();
+            let _ = writeln!(s, "gates = [{}]", g.join(", "));
+        }
+        if let Some(r) = &c.run_id {
+            let _ = writeln!(s, "run_id = {}", toml_string(r));
+        }
     }
     let setup = &robot.setup;
     write_tolerances(&mut s, "prior", &setup.priors);

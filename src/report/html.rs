@@ -188,6 +188,7 @@ pub fn calibration_section(page: &mut Page, name: &str, cal: &CalibrationSummary
         cal.s2,
     ));
     warnings_list(page, cal);
+    notes_list(page, cal);
     let o = &cal.observability;
     page.p(&format!(
         "Observability: rank {} of {} unknowns; condition number {:.3e}; Borm-Menq O1 {:.3e}; noise amplification O4 {:.3e}.",
@@ -250,6 +251,19 @@ fn warnings_list(page: &mut Page, cal: &CalibrationSummary) {
         page.body.push_str("</li>");
     }
     page.body.push_str("</ul></div>\n");
+}
+
+/// The notes: remarks that are no reason for distrust.
+fn notes_list(page: &mut Page, cal: &CalibrationSummary) {
+    if cal.notes.is_empty() {
+        return;
+    }
+    page.body
+        .push_str("<p>Notes (no reason for distrust):</p><ul>");
+    for n in cal.notes {
+        let _ = write!(page.body, "<li>{}</li>", esc(&n.message));
+    }
+    page.body.push_str("</ul>\n");
 }
 
 /// How a parameter took part, in words.

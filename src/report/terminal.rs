@@ -201,5 +201,29 @@ pub fn calibration(c: &CalibrationSummary) -> String {
     parameters(c, &mut s);
     configurations(c, &mut s);
     priors_and_restarts(c, &mut s);
+    verdict(c, &mut s);
     s
+}
+
+/// The notes, then the verdict with its exit status and run id.
+fn verdict(c: &CalibrationSummary, s: &mut String) {
+    if !c.notes.is_empty() {
+        s.push_str("notes (no reason for distrust):\n");
+        for n in c.notes {
+            let _ = writeln!(s, "  {}", n.message);
+        }
+    }
+    let gates: Vec<&str> = c.warnings.iter().map(|w| w.gate.name()).collect();
+    let _ = writeln!(
+        s,
+        "verdict: {} (exit {}{}); run id {}",
+        c.verdict.word(),
+        c.exit_status,
+        if gates.is_empty() {
+            String::new()
+        } else {
+            format!("; failed gates: {}", gates.join(", "))
+        },
+        c.run_id
+    );
 }

@@ -180,18 +180,18 @@ fn radians_read_as_degrees_exit_3() {
 
 #[test]
 fn swapped_leg_columns_exit_3() {
-    // Legs 2 and 3 exchanged: M-I fits a relabelled robot with s^2 near 1,
-    // and only the joints' move beyond their tolerance tells.
+    // Legs 2 and 3 exchanged: M-I fits a relabelled robot with s^2 near 1;
+    // its joints match the file's legs only in the order 1,3,2,4,5,6.
     let d = campaign("swapped");
     rewrite(&d, "mm.csv", "swap.csv", |h, _| h.swap(1, 2));
     let o = calibrate(&d, "swap.csv", &[]);
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
     assert!(
-        stderr(&o).contains("columns whose names do not match"),
+        stderr(&o).contains("L1..L6 look like legs 1,3,2,4,5,6"),
         "{}",
         stderr(&o)
     );
-    assert_eq!(gates(&d), ["beyond_tolerance"]);
+    assert_eq!(gates(&d), ["leg_permutation"]);
 }
 
 #[test]

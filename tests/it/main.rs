@@ -21,6 +21,7 @@ mod methods;
 mod new_robot;
 mod real_data;
 mod residual_records;
+mod trust;
 mod uncertainty;
 mod validate_cli;
 mod validation;
