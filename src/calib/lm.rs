@@ -213,6 +213,23 @@ pub fn minimize_from(
     }
 }
 
+/// The damping's factor after an accepted step with gain ratio `rho`
+/// (actual over predicted reduction): a third wherever the model predicted
+/// at least a quarter of the reduction, else Nielsen's smooth rule, which
+/// raises it as `rho` falls towards 0. Nielsen's rule alone barely lowers
+/// the damping at `rho` near 0.6; along a curved valley (a weak direction
+/// whose eigenvalue is far below the damping) that holds the step at a
+/// fraction of what the model allows, and the solve crawls: 187 accepted
+/// steps, against 7 with this rule, on a three-reflector calibration at
+/// condition number 7.5e4.
+fn damping_factor(rho: f64) -> f64 {
+    if rho > 0.25 {
+        1.0 / 3.0
+    } else {
+        (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3))
+    }
+}
+
 impl<'p, P: LeastSquares + ?Sized> LevenbergMarquardt<'p, P> {
     /// The state at `x0` (projected onto the bounds), or the report of a
     /// start that cannot be evaluated.
@@ -438,7 +455,7 @@ impl<'p, P: LeastSquares + ?Sized> LevenbergMarquardt<'p, P> {
         for (j, d) in self.diag.iter_mut().enumerate() {
             *d = d.max(self.normal.jtj[(j, j)]);
         }
-        self.mu *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
+        self.mu *= damping_factor(rho);
         self.nu = 2.0;
         if self.normal.cost <= self.opts.zero_cost_per_residual * self.normal.residuals as f64 {
             Some(Termination::ZeroResidual)

@@ -400,10 +400,12 @@ fn clean_runs_on_four_geometries_all_exit_0() {
         }
     }
     assert!(runs >= 100, "{runs}");
-    // The one kind of false alarm left: on the Jugglebot-like design with
-    // three reflectors the solver crawls along a curved valley (accepted
-    // steps with a gain ratio near 0.6) and stops at 200 iterations, in 3
-    // of the 28 runs there. Every other clean run is trusted.
+    // The one false alarm left: on the Jugglebot-like design with three
+    // reflectors the solver can still crawl along a curved valley (its
+    // steps limited by the valley's bend, the damping oscillating between
+    // accepted and rejected trials) and stop at 200 trials, in 2 of the 28
+    // runs there (issue 31's solver item, open). Every other clean run is
+    // trusted.
     let crawls = alarms
         .iter()
         .filter(|a| {
@@ -411,7 +413,7 @@ fn clean_runs_on_four_geometries_all_exit_0() {
         })
         .count();
     assert!(
-        crawls == alarms.len() && crawls <= 3,
+        crawls == alarms.len() && crawls <= 2,
         "{} of {runs}: {alarms:#?}",
         alarms.len()
     );
