@@ -171,6 +171,7 @@ pub struct CalibrateArgs {
     reject: Option<f64>,
     loss: Option<String>,
     loss_scale: f64,
+    max_reject: f64,
     prior: Option<PathBuf>,
     max_s2: f64,
     max_change: f64,
@@ -185,6 +186,16 @@ fn positive(name: &str, v: f64) -> PyResult<f64> {
     } else {
         Err(py_err(format!(
             "{name}: expected a positive number, found {v}"
+        )))
+    }
+}
+
+fn fraction(name: &str, v: f64) -> PyResult<f64> {
+    if v.is_finite() && (0.0..=1.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(py_err(format!(
+            "{name}: expected a fraction in [0, 1], found {v}"
         )))
     }
 }
@@ -229,6 +240,7 @@ fn options(robot: &hexcal::robot::Robot, a: &CalibrateArgs) -> PyResult<Calibrat
         o.bounds.extend(b);
     }
     o.outliers = outliers(a)?;
+    o.max_reject = fraction("max_reject", a.max_reject)?;
     o.fix = param_set("fix", &a.fix)?;
     o.free = param_set("free", &a.free)?;
     o.ujoint_defects = a.ujoint_defects;

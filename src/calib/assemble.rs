@@ -149,6 +149,8 @@ pub fn assemble(
         weights: opts.weights,
         poses,
         priors: unc.priors,
+        robust_scale: solved.robust_scale,
+        reject_limit: solved.reject_limit,
         lm: solved.report,
         warnings: Vec::new(),
         notes: Vec::new(),

@@ -77,7 +77,10 @@ pub fn calibrate_observed(
         opts.outliers,
         &opts.lm,
         norm,
-        min_configs,
+        solve::RejectLimits {
+            min_configs,
+            max_fraction: opts.max_reject,
+        },
         observer,
     );
     let unc = uncertainty::assess(&setup, &ident, &solved)?;

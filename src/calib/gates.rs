@@ -59,6 +59,7 @@ pub fn check(
     w.extend(sig::scale_gate(start, data, cal));
     w.extend(sig::degenerate_gate(cal));
     w.extend(sig::repeated_gate(data, cal));
+    w.extend(outlier_gate(cal, opts));
     w.extend(rank_gate(cal, structural));
     let mut notes = large_corrections(start, cal, opts);
     notes.extend(noise_free(cal));
@@ -135,11 +136,18 @@ fn sigma_advice(method: &MethodSpec, n: &NoiseModel) -> Vec<String> {
 fn s2_gate(cal: &Calibration, opts: &CalibrationOptions) -> Option<GateWarning> {
     let noise = cal.weights?;
     let max = opts.gates.max_s2;
-    if !(cal.s2 > max) {
+    // With a robust loss the down-weighted outliers still inflate s^2
+    // (Huber's linear tail): the majority's agreement with the noise model
+    // is the robust scale's square.
+    let (s2, what) = match (opts.outliers, cal.robust_scale) {
+        (super::options::OutlierPolicy::Robust(_), Some(r)) => (r * r, "the robust scale squared"),
+        _ => (cal.s2, "s^2"),
+    };
+    if !(s2 > max) {
         return None;
     }
     // Far above: a misread file; a little above: the accuracies.
-    let gross = cal.s2 > 1e4;
+    let gross = s2 > 1e4;
     let likely_causes = if gross {
         vec![
             Cause::Units,
@@ -153,16 +161,15 @@ fn s2_gate(cal: &Calibration, opts: &CalibrationOptions) -> Option<GateWarning> 
     };
     let mut advice = vec![format!(
         "if the data are right, the sensors are about {:.3} times less accurate than the noise model: set {}",
-        cal.s2.sqrt(),
+        s2.sqrt(),
         sigma_advice(&cal.method, &noise).join("; ")
     )];
     advice.push(format!("--max-s2 changes the threshold ({max})"));
     Some(GateWarning {
         gate: Gate::ResidualsAboveNoise,
         message: format!(
-            "s^2 = {:.4e}: the residuals are {:.3} times the noise model's standard deviations (threshold s^2 <= {max})",
-            cal.s2,
-            cal.s2.sqrt()
+            "{what} = {s2:.4e}: the residuals are {:.3} times the noise model's standard deviations (threshold s^2 <= {max})",
+            s2.sqrt()
         ),
         likely_causes,
         advice,
@@ -305,6 +312,22 @@ fn stroke_gate(start: &Robot, data: &Dataset, g: &GateOptions) -> Option<GateWar
         ),
         likely_causes,
         advice: vec!["check the units of the device and leg columns, and the robot file's leg offsets l_i and gains".into()],
+    })
+}
+
+/// Rejection stopped at `--max-reject`: more configurations look wrong
+/// than a few outliers explain.
+fn outlier_gate(cal: &Calibration, opts: &CalibrationOptions) -> Option<GateWarning> {
+    let allowed = cal.reject_limit?;
+    Some(GateWarning {
+        gate: Gate::TooManyOutliers,
+        message: format!(
+            "rejection stopped at --max-reject {} ({allowed} of {} configurations rejected) with configurations still beyond the threshold: more of the data look wrong than a few outliers explain",
+            opts.max_reject,
+            cal.poses.len()
+        ),
+        likely_causes: vec![Cause::ColumnOrder, Cause::Units, Cause::StartRobot],
+        advice: vec!["check how the rows were joined and the file's conventions; --max-reject raises the limit".into()],
     })
 }
 

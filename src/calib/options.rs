@@ -47,6 +47,9 @@ pub struct CalibrationOptions {
     pub min_poses: Option<usize>,
     /// Treatment of outlying configurations.
     pub outliers: OutlierPolicy,
+    /// Largest fraction of the configurations `Reject` may remove
+    /// (`--max-reject`, default 0.2); beyond it the result is untrusted.
+    pub max_reject: f64,
     /// Gaussian priors: parameters and their design tolerance.
     pub priors: Vec<(ParamSet, Tolerance)>,
     /// Hard bounds: parameters and `[min, max]` (file units).
@@ -79,6 +82,7 @@ impl CalibrationOptions {
             seed: 1,
             min_poses: None,
             outliers: OutlierPolicy::None,
+            max_reject: 0.2,
             priors: Vec::new(),
             bounds: Vec::new(),
             gates: GateOptions::default(),
@@ -93,9 +97,11 @@ pub enum OutlierPolicy {
     /// Ordinary least squares.
     None,
     /// Reject, one at a time, the configuration with the largest
-    /// normalised residual while it exceeds this many sigma.
+    /// normalised residual while it exceeds this many robust scales (the
+    /// median normalised residual, about 1 sigma on clean data).
     Reject(f64),
-    /// Down-weight every configuration by a robust loss (IRLS).
+    /// Down-weight every configuration by a robust loss (IRLS) whose scale
+    /// is in robust scales.
     Robust(Loss),
 }
 

@@ -158,6 +158,11 @@ pub struct Calibration {
     pub weights: Option<NoiseModel>,
     /// Every configuration with its status and normalised residual.
     pub poses: Vec<PoseReport>,
+    /// The robust scale of the normalised residuals (with an outlier
+    /// policy): `--reject K` and `--loss-scale S` are in its units.
+    pub robust_scale: Option<f64>,
+    /// Rejection stopped at `--max-reject`: the number allowed.
+    pub reject_limit: Option<usize>,
     /// What each prior did.
     pub priors: Vec<PriorReport>,
     /// Reasons not to trust the result (empty: every gate passed).

@@ -364,6 +364,9 @@ pub struct CalibrationSummary<'a> {
     pub warnings: &'a [super::verdict::GateWarning],
     /// Remarks that are no reason for distrust.
     pub notes: &'a [super::verdict::Note],
+    /// The robust scale of the normalised residuals, with an outlier
+    /// policy (`--reject K` and `--loss-scale S` are in its units).
+    pub robust_scale: Option<f64>,
     /// Whether the result can be trusted.
     pub verdict: super::verdict::Verdict,
     /// The exit status of `hexcal calibrate`.
@@ -448,6 +451,7 @@ impl Calibration {
             priors: &self.priors,
             warnings: &self.warnings,
             notes: &self.notes,
+            robust_scale: self.robust_scale,
             verdict: self.verdict(),
             exit_status: self.verdict().exit_status(),
             run_id: self

@@ -32,6 +32,9 @@ pub enum Gate {
     /// Identical rows: their weight makes the standard deviations too
     /// small.
     RepeatedRows,
+    /// Rejection would remove more than `--max-reject` of the
+    /// configurations.
+    TooManyOutliers,
 }
 
 impl Gate {
@@ -47,6 +50,7 @@ impl Gate {
             Gate::UnitScale => "unit_scale",
             Gate::DegenerateFit => "degenerate_fit",
             Gate::RepeatedRows => "repeated_rows",
+            Gate::TooManyOutliers => "too_many_outliers",
         }
     }
 }

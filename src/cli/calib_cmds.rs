@@ -93,14 +93,18 @@ pub struct ProblemArgs {
     /// Robust loss on each configuration's normalised residual.
     #[arg(long, value_enum, conflicts_with = "reject")]
     pub loss: Option<LossArg>,
-    /// Scale of the robust loss, in normalised-residual units (sigma with
-    /// noise weights; median configuration without).
+    /// Scale of the robust loss, in robust scales of the normalised
+    /// residuals (their median, about 1 sigma on clean weighted data).
     #[arg(long, default_value_t = 3.0)]
     pub loss_scale: f64,
     /// Reject, one at a time, the configuration whose normalised residual is
-    /// largest while it exceeds K (sigma), refitting each time.
+    /// largest while it exceeds K robust scales, refitting each time.
     #[arg(long, value_name = "K")]
     pub reject: Option<f64>,
+    /// Largest fraction of the configurations --reject may remove; beyond
+    /// it the result is untrusted (gate too_many_outliers).
+    #[arg(long, default_value_t = 0.2, value_name = "FRACTION")]
+    pub max_reject: f64,
     /// Prior file with [prior] and [bounds] tables (added to the robot file's).
     #[arg(long, value_name = "FILE")]
     pub prior: Option<PathBuf>,
@@ -148,6 +152,13 @@ impl ProblemArgs {
             o.bounds.extend(b);
         }
         o.outliers = self.outliers()?;
+        if !(self.max_reject.is_finite() && (0.0..=1.0).contains(&self.max_reject)) {
+            return Err(CliError(format!(
+                "--max-reject: expected a fraction in [0, 1], found {}",
+                self.max_reject
+            )));
+        }
+        o.max_reject = self.max_reject;
         o.fix = param_set("--fix", &self.fix)?;
         o.free = param_set("--free", &self.free)?;
         o.ujoint_defects = !self.no_ujoint_defects;

@@ -418,3 +418,77 @@ fn clean_runs_on_four_geometries_all_exit_0() {
         alarms.len()
     );
 }
+
+/// M-I data with configurations 6 and 13 mis-joined: the legs of one pose
+/// with the device reading of another.
+fn mis_joined() -> (Robot, hexcal::io::table::Dataset) {
+    let nominal = example_robot();
+    let truth = common::actual(&nominal, 1, &[]);
+    let mut s = samples(&truth, 30, 2);
+    s[5].device = s[20].device;
+    s[12].device = s[25].device;
+    (nominal, sim::dataset(&s, "<mis-joined>"))
+}
+
+#[test]
+fn a_robust_scale_isolates_exactly_the_two_mis_joined_rows() {
+    use hexcal::calib::robust::Loss;
+    use hexcal::calib::{OutlierPolicy, PoseStatus};
+    let (nominal, data) = mis_joined();
+    for policy in [
+        OutlierPolicy::Reject(3.0),
+        OutlierPolicy::Robust(Loss::Cauchy(3.0)),
+        OutlierPolicy::Robust(Loss::Huber(3.0)),
+    ] {
+        let mut o = options(Setup::M1);
+        o.outliers = policy;
+        let c = calibrate(&nominal, &data, &o).unwrap();
+        let low: Vec<usize> = c
+            .poses
+            .iter()
+            .filter(|p| p.weight() < 0.2)
+            .map(|p| p.index)
+            .collect();
+        assert_eq!(low, [6, 13], "{policy:?}");
+        let others = c.poses.iter().filter(|p| p.index != 6 && p.index != 13);
+        assert!(others.clone().all(|p| p.weight() > 0.5), "{policy:?}");
+        if let OutlierPolicy::Reject(_) = policy {
+            assert!(
+                c.poses
+                    .iter()
+                    .filter(|p| p.status == PoseStatus::Rejected)
+                    .count()
+                    == 2
+            );
+        }
+        assert_eq!(
+            c.verdict(),
+            Verdict::Trusted,
+            "{policy:?}: {:?}",
+            c.warnings
+        );
+    }
+}
+
+#[test]
+fn rejection_stops_at_max_reject_and_says_so() {
+    use hexcal::calib::OutlierPolicy;
+    let nominal = example_robot();
+    let truth = common::actual(&nominal, 1, &[]);
+    let mut s = samples(&truth, 30, 2);
+    // 9 of 30 configurations (30 %) with the device 0.2 mm off, each in
+    // its own direction.
+    for k in 0..9 {
+        let mut d = Vector3::zeros();
+        d[k % 3] = if k % 2 == 0 { 0.2 } else { -0.2 };
+        s[3 * k].device.p += d;
+    }
+    let mut o = options(Setup::M1);
+    o.outliers = OutlierPolicy::Reject(3.0);
+    let c = calibrate(&nominal, &sim::dataset(&s, "<30 % wrong>"), &o).unwrap();
+    assert_eq!(c.reject_limit, Some(6), "0.2 of 30");
+    let rejected = c.poses.iter().filter(|p| p.weight() == 0.0).count();
+    assert_eq!(rejected, 6);
+    assert!(c.warnings.iter().any(|w| w.gate == Gate::TooManyOutliers));
+    assert_ne!(c.verdict(), Verdict::Trusted);
+}
