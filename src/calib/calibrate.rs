@@ -50,8 +50,9 @@ pub fn calibrate_observed(
     opts: &CalibrationOptions,
     observer: &mut dyn Observer,
 ) -> Result<Calibration, CalibError> {
-    let setup = Setup::new(robot, data, opts)?;
-    let own = super::structural::assess(robot, opts).unwrap_or_default();
+    let (registered, registration) = super::registration::register(robot, data, opts);
+    let setup = Setup::new(&registered, data, opts)?;
+    let own = super::structural::assess(&registered, opts).unwrap_or_default();
     let ident = identifiability::assess(&setup, &own)?;
     degrees_of_freedom(&setup, &ident, data)?;
     let problem = setup.problem(ident.active.clone())?;
@@ -63,9 +64,6 @@ pub fn calibrate_observed(
             .saturating_sub(setup.eliminated_per_config()),
         weighted: opts.weights.is_some(),
     };
-    let min_configs = opts
-        .min_poses
-        .unwrap_or(opts.method.builtin.map_or(1, Method::min_poses));
     let (x0, start) = match solve::even_warm_start(&setup, &ident, &opts.lm)? {
         Some(warm) => warm,
         None => (ident.start_point(&setup), ident.start()),
@@ -77,12 +75,25 @@ pub fn calibrate_observed(
         opts.outliers,
         &opts.lm,
         norm,
-        solve::RejectLimits {
-            min_configs,
-            max_fraction: opts.max_reject,
-        },
+        limits(opts),
         observer,
     );
+    let mut solved = solved;
+    for _ in 0..FRAME_ROUNDS {
+        if solved.report.termination.converged() {
+            break;
+        }
+        solved = frames_again(
+            &setup,
+            &ident,
+            solved,
+            opts,
+            &registered,
+            data,
+            norm,
+            observer,
+        )?;
+    }
     let unc = uncertainty::assess(&setup, &ident, &solved)?;
     let restarts = super::restarts::restarts(&setup, &ident, &solved, &unc, opts)?;
     let stages = Stages {
@@ -91,14 +102,80 @@ pub fn calibrate_observed(
         unc,
         restarts,
     };
-    let mut cal = assemble(robot, data, opts, &setup, stages);
+    let mut cal = assemble(&registered, data, opts, &setup, stages);
     let own_names: Vec<String> = own.iter().map(|h| h.name.clone()).collect();
-    let found = super::gates::check(robot, data, &cal, opts, &own_names);
+    let found = super::gates::check(robot, &registered, data, &cal, opts, &own_names);
     cal.warnings = found.warnings;
     cal.notes = found.notes;
+    use super::registration::Registration;
+    if let Registration::Registered(n) | Registration::Failed(n) = registration {
+        cal.notes.insert(0, n);
+    }
     cal.notes.extend(super::structural::notes(&cal, &own));
     super::assemble::record_verdict(&mut cal);
     Ok(cal)
+}
+
+/// Rounds of [`frames_again`] at most.
+const FRAME_ROUNDS: usize = 3;
+
+/// A solve that stopped unconverged with a device: its frames fitted anew
+/// to the solved geometry in closed form (a jump along the curved valley
+/// of a device far from the robot, where the frame's rotation and its
+/// origin trade off), and solved again from there; the better of the two.
+#[allow(clippy::too_many_arguments)]
+fn frames_again(
+    setup: &Setup,
+    ident: &Identifiability,
+    solved: solve::Solved,
+    opts: &CalibrationOptions,
+    registered: &Robot,
+    data: &Dataset,
+    norm: Normalisation,
+    observer: &mut dyn Observer,
+) -> Result<solve::Solved, CalibError> {
+    if solved.report.termination.converged()
+        || opts.method.device == crate::method::DeviceKind::None
+    {
+        return Ok(solved);
+    }
+    let problem = setup.problem(ident.active.clone())?;
+    let z = problem.full(solved.report.x.as_slice());
+    let mut robot = registered.clone();
+    robot.geometry = crate::params::Geometry::from_vector(&setup.param.params(&z));
+    let Some(framed) = super::registration::frames(&robot, data, opts.method.device) else {
+        return Ok(solved);
+    };
+    let zt = setup.param.coordinates_of(&framed.geometry.to_vector());
+    let x0: Vec<f64> = ident.active.iter().map(|&c| zt[c]).collect();
+    let Ok(start) = problem.normal(&x0, super::blocks::Eval::WithJacobian) else {
+        return Ok(solved);
+    };
+    let again = solve::solve(
+        problem,
+        x0,
+        start,
+        opts.outliers,
+        &opts.lm,
+        norm,
+        limits(opts),
+        observer,
+    );
+    Ok(if again.report.cost < solved.report.cost {
+        again
+    } else {
+        solved
+    })
+}
+
+/// The rejection limits of `opts`.
+fn limits(opts: &CalibrationOptions) -> solve::RejectLimits {
+    solve::RejectLimits {
+        min_configs: opts
+            .min_poses
+            .unwrap_or(opts.method.builtin.map_or(1, Method::min_poses)),
+        max_fraction: opts.max_reject,
+    }
 }
 
 /// Refuse a problem with no residual degree of freedom: `s^2` and every

@@ -7,7 +7,7 @@
 //! on a fit that agrees with the noise model is no mistake: it is a
 //! [`Note`], not a warning.
 
-use super::options::{CalibrationOptions, GateOptions};
+use super::options::CalibrationOptions;
 use super::result::{Calibration, ParameterResult};
 use super::verdict::{Cause, Gate, GateWarning, Note, NoteKind};
 use crate::io::table::Dataset;
@@ -39,10 +39,13 @@ pub struct Findings {
     pub notes: Vec<Note>,
 }
 
-/// Run every gate on a finished calibration.
-/// `structural` lists the unknowns the method's table never identifies
-/// (the [`super::structural`] stage), which are no reason for distrust.
+/// Run every gate on a finished calibration. `file` is the robot file as
+/// given, `start` the start of the fit (its device frame registered from
+/// the data). `structural` lists the unknowns the method's table never
+/// identifies (the [`super::structural`] stage), which are no reason for
+/// distrust.
 pub fn check(
+    file: &Robot,
     start: &Robot,
     data: &Dataset,
     cal: &Calibration,
@@ -51,17 +54,17 @@ pub fn check(
 ) -> Findings {
     use super::signatures as sig;
     let mut w = Vec::new();
-    w.extend(stroke_gate(start, data, &opts.gates));
+    w.extend(stroke_gate(start, data, opts));
     w.extend(convergence_gate(cal));
     w.extend(s2_gate(cal, opts));
-    w.extend(sig::geometry_gates(start, data, cal));
-    w.extend(sig::upside_down_gate(start, data, cal));
-    w.extend(sig::scale_gate(start, data, cal));
+    w.extend(sig::geometry_gates(file, data, cal));
+    w.extend(sig::upside_down_gate(file, data, cal));
+    w.extend(sig::scale_gate(file, data, cal));
     w.extend(sig::degenerate_gate(cal));
     w.extend(sig::repeated_gate(data, cal));
     w.extend(outlier_gate(cal, opts));
     w.extend(rank_gate(cal, structural));
-    let mut notes = large_corrections(start, cal, opts);
+    let mut notes = large_corrections(file, cal, opts);
     notes.extend(noise_free(cal));
     Findings { warnings: w, notes }
 }
@@ -270,7 +273,13 @@ fn large_corrections(start: &Robot, cal: &Calibration, opts: &CalibrationOptions
 /// At the start robot, the configurations with a leg outside its stroke
 /// (by more than a tenth of the stroke), judged from the device pose and
 /// from the leg readings.
-fn stroke_gate(start: &Robot, data: &Dataset, g: &GateOptions) -> Option<GateWarning> {
+fn stroke_gate(start: &Robot, data: &Dataset, opts: &CalibrationOptions) -> Option<GateWarning> {
+    let g = &opts.gates;
+    // Device columns a method does not use (M-II's) say nothing of it.
+    let device = data
+        .device
+        .as_ref()
+        .filter(|_| opts.method.device == DeviceKind::Pose);
     let kin = Kinematics::new(start);
     let s = start.limits.stroke;
     let margin = 0.1 * (s[1] - s[0]);
@@ -280,7 +289,7 @@ fn stroke_gate(start: &Robot, data: &Dataset, g: &GateOptions) -> Option<GateWar
     let counts = crate::parallel::map_chunks(&chunks, |range| {
         let mut c = [0usize; 3];
         for k in range {
-            let pose_out = data.device.as_ref().is_some_and(|d| {
+            let pose_out = device.is_some_and(|d| {
                 let pose = kin.pose_from_device(&d[k]);
                 (0..6).any(|i| kin.leg_length(i, &pose).map_or(true, outside))
             });

@@ -15,7 +15,7 @@
 //! * the request [`options`], the errors [`error`], the result [`result`]
 //!   and the vocabulary of trust [`verdict`], below every stage;
 //! * the pipeline [`calibrate`] of stages [`setup`], [`identifiability`],
-//!   [`structural`], [`solve`], [`uncertainty`], [`restarts`], [`assemble`],
+//!   [`registration`], [`structural`], [`solve`], [`uncertainty`], [`restarts`], [`assemble`],
 //!   [`gates`] and [`signatures`], rendered by [`summary`].
 
 pub mod analysis;
@@ -33,6 +33,7 @@ pub mod lm;
 pub mod model;
 pub mod normal;
 pub mod options;
+pub mod registration;
 pub mod restarts;
 pub mod result;
 pub mod robust;

@@ -131,6 +131,9 @@ pub enum NoteKind {
     HeldByMethod,
     /// The robot file carries no verdict (written by hand).
     NoVerdict,
+    /// The device frame was registered from the data before the solve (or
+    /// could not be).
+    DeviceRegistered,
 }
 
 /// A remark that is no reason for distrust.

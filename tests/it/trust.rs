@@ -361,21 +361,28 @@ fn no_plausible_mistake_exits_0() {
 }
 
 /// A clean run's variant: free gains, leg offsets 10 to 20 mm off the
-/// design file, or a tracker 2 m away turned 147 deg (stated in the file).
+/// design file, a tracker 2 m away turned 147 deg where the robot file
+/// says nothing of it, or one turned upside down (seeds 1, 5 and 3).
 fn clean_truth(nominal: &Robot, seed: u64) -> (Robot, Robot, bool) {
-    let mut nominal = nominal.clone();
-    let far = seed % 4 == 1;
-    if far {
-        nominal.geometry.target.a0 = Vector3::new(2000.0, 300.0, -400.0);
-        nominal.geometry.target.ra0 = Vector3::new(147f64.to_radians(), 0.0, 0.0);
+    let mut truth = common::actual(nominal, 100 + seed, &[]);
+    let t = &mut truth.geometry.target;
+    match seed % 4 {
+        1 => {
+            t.a0 = Vector3::new(2000.0, 300.0, -400.0);
+            t.ra0 = Vector3::new(147f64.to_radians(), 0.0, 0.0);
+        }
+        3 => {
+            t.a0 = Vector3::new(-300.0, 200.0, 1800.0);
+            t.ra0 = Vector3::new(37f64.to_radians(), 0.0, 180f64.to_radians());
+        }
+        _ => {}
     }
-    let mut truth = common::actual(&nominal, 100 + seed, &[]);
     if seed.is_multiple_of(2) {
         for (i, l) in truth.geometry.legs.iter_mut().enumerate() {
             l.l += 10.0 + 2.0 * i as f64;
         }
     }
-    (nominal, truth, seed.is_multiple_of(3))
+    (nominal.clone(), truth, seed.is_multiple_of(3))
 }
 
 #[test]
@@ -400,20 +407,19 @@ fn clean_runs_on_four_geometries_all_exit_0() {
         }
     }
     assert!(runs >= 100, "{runs}");
-    // The one false alarm left: on the Jugglebot-like design with three
-    // reflectors the solver can still crawl along a curved valley (its
-    // steps limited by the valley's bend, the damping oscillating between
-    // accepted and rejected trials) and stop at 200 trials, in 2 of the 28
-    // runs there (issue 31's solver item, open). Every other clean run is
-    // trusted.
+    // The one false alarm left: on the Jugglebot-like design (condition
+    // number near 6e4), with its tracker upside down 1.8 m above it and the
+    // gains free, the solver still crawls along the curved valley where the
+    // device frame's rotation trades off against its origin and the base
+    // joints, even after three closed-form refits of the frames, and stops
+    // unconverged (1 of the 112 runs; issue 31's solver item, open). Every
+    // other clean run is trusted.
     let crawls = alarms
         .iter()
-        .filter(|a| {
-            a.starts_with("geometry 3") && a.contains("Points: Untrusted Some([NotConverged])")
-        })
+        .filter(|a| a.starts_with("geometry 3") && a.ends_with("Untrusted Some([NotConverged])"))
         .count();
     assert!(
-        crawls == alarms.len() && crawls <= 2,
+        crawls == alarms.len() && crawls <= 1,
         "{} of {runs}: {alarms:#?}",
         alarms.len()
     );
