@@ -109,6 +109,9 @@ pub enum DesignError {
         "the home pose is not reachable: {0} (check the radii, the home height and the stroke)"
     )]
     Home(crate::kinematics::KinematicsError),
+    /// The design cannot work (docs/formats.md, robot files).
+    #[error("the design cannot work: {0}")]
+    Fault(crate::kinematics::design_check::DesignFault),
 }
 
 fn check(
@@ -241,6 +244,12 @@ pub fn robot(d: &Design) -> Result<Robot, DesignError> {
         setup: CalibrationSetup::default(),
         calibration: None,
     };
+    if let Some(f) = crate::kinematics::design_check::design_faults(&robot)
+        .into_iter()
+        .next()
+    {
+        return Err(DesignError::Fault(f));
+    }
     Kinematics::new(&robot)
         .inverse_checked(&robot.workspace.home())
         .map_err(DesignError::Home)?;

@@ -243,7 +243,7 @@ pub fn parse_robot(text: &str, path: &str) -> Result<Robot, FileError> {
     }
     let (priors, bounds) = convert_priors(&ck, &raw.prior, &raw.bounds, &geometry.space())?;
     let tolerances = convert_tolerances(&ck, "tolerance", &raw.tolerance, &geometry.space())?;
-    Ok(Robot {
+    let robot = Robot {
         name: raw.name,
         geometry,
         limits,
@@ -258,7 +258,16 @@ pub fn parse_robot(text: &str, path: &str) -> Result<Robot, FileError> {
             .calibration
             .map(|c| convert_calibration(&ck, c))
             .transpose()?,
-    })
+    };
+    let faults = crate::kinematics::design_check::design_faults(&robot);
+    if !faults.is_empty() {
+        let list: Vec<String> = faults.iter().map(|f| f.to_string()).collect();
+        return Err(FileError::Content {
+            path: path.to_string(),
+            message: format!("the design cannot work: {}", list.join("; ")),
+        });
+    }
+    Ok(robot)
 }
 
 /// The `[calibration]` table; `verdict` is `trusted` or `untrusted`.

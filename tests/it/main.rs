@@ -19,6 +19,7 @@ mod kinematics;
 mod large_input;
 mod methods;
 mod new_robot;
+mod outputs;
 mod real_data;
 mod residual_records;
 mod trust;

@@ -3,7 +3,25 @@
 //! header, and fields with optional double quotes.
 
 use crate::io::FileError;
-use std::io::BufRead;
+use std::io::{BufRead, Read};
+
+/// The longest line read (bytes, without its end): a measurement row or
+/// header of thousands of columns fits many times over; a file without line
+/// ends, or not a text table, is refused with bounded memory.
+pub const MAX_LINE_BYTES: usize = 1 << 20;
+
+/// The error for a line longer than [`MAX_LINE_BYTES`].
+pub fn line_too_long(label: &str, line: usize) -> FileError {
+    FileError::At {
+        path: label.to_string(),
+        line,
+        column: None,
+        message: format!(
+            "the line is longer than {} MiB: expected a text table with one row per line (is this the right file?)",
+            MAX_LINE_BYTES >> 20
+        ),
+    }
+}
 
 /// A streaming line reader that keeps the 1-based number of the current
 /// line.
@@ -30,8 +48,8 @@ impl<R: BufRead> Lines<R> {
     /// Advance to the next line; `false` at the end of the file.
     pub fn advance(&mut self) -> Result<bool, FileError> {
         self.buf.clear();
-        let n = self
-            .reader
+        let n = (&mut self.reader)
+            .take(MAX_LINE_BYTES as u64 + 3)
             .read_until(b'\n', &mut self.buf)
             .map_err(|source| FileError::Read {
                 path: self.label.clone(),
@@ -42,6 +60,9 @@ impl<R: BufRead> Lines<R> {
         }
         self.consumed += n;
         self.line += 1;
+        if n > MAX_LINE_BYTES + 2 {
+            return Err(line_too_long(&self.label, self.line));
+        }
         if self.buf.last() == Some(&b'\n') {
             self.buf.pop();
         }

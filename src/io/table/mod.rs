@@ -356,6 +356,9 @@ fn read_blocks(
         } else {
             match memchr::memrchr(b'\n', &buf) {
                 Some(k) if buf.len() >= BLOCK_BYTES / 2 => k + 1,
+                None if buf.len() > BLOCK_BYTES + lines::MAX_LINE_BYTES => {
+                    return Err(lines::line_too_long(label, line));
+                }
                 _ => continue, // a short read, or a line longer than a block
             }
         };
