@@ -27,6 +27,7 @@ fn parameter_results(
     unc: &Uncertainty,
     pv: &[f64],
     weighted: bool,
+    noise_free: bool,
 ) -> Vec<ParameterResult> {
     let mut dependent = vec![false; setup.space.len()];
     for (c, coord) in setup.param.coords.iter().enumerate() {
@@ -49,7 +50,10 @@ fn parameter_results(
                 _ => ParamStatus::Identified,
             };
             let var = unc.variance[i];
-            let std = var.map_or(0.0, |v| (v * unc.s2).sqrt() * f);
+            let std = match var {
+                Some(v) if !noise_free => (v * unc.s2).sqrt() * f,
+                _ => 0.0,
+            };
             let (value, nom) = (pv[i] * f, nominal[i] * f);
             let flag = if status != ParamStatus::Identified || !moves(role) {
                 None
@@ -92,7 +96,15 @@ pub fn assemble(
         .expect("the bounds resolved for this set before")
         .full(solved.report.x.as_slice());
     let pv = setup.param.params(&z);
-    let parameters = parameter_results(setup, &ident, &unc, &pv, opts.weights.is_some());
+    // Noise-free data: every residual is zero, and so is every standard
+    // deviation (s^2 is 0 up to rounding, where the covariance may not
+    // even be computable).
+    let noise_free = matches!(
+        solved.report.termination,
+        super::lm::Termination::ZeroResidual
+    );
+    let parameters =
+        parameter_results(setup, &ident, &unc, &pv, opts.weights.is_some(), noise_free);
     let covariance = uncertainty::named_covariance(setup, &ident.active, &unc);
     let count: usize = solved.residuals.iter().map(|r| r.len()).sum();
     let rms_mm = (solved

@@ -19,6 +19,12 @@ const RANK_TOLERANCE: f64 = 1e-9;
 /// Why a design cannot work.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum DesignFault {
+    /// A leg whose length at home is not a finite number.
+    #[error("leg {leg} has no finite length at home (its joints are beyond the range of numbers)")]
+    NotFinite {
+        /// The leg (1-based).
+        leg: usize,
+    },
     /// A leg of zero length at home.
     #[error("leg {leg} has zero length at home (its base joint is its platform joint there)")]
     ZeroLength {
@@ -46,7 +52,10 @@ pub fn design_faults(robot: &Robot) -> Vec<DesignFault> {
     let b: Vec<Vector3<f64>> = (0..6).map(|i| kin.platform_point(i, &home)).collect();
     let mut faults = Vec::new();
     for i in 0..6 {
-        if (b[i] - a[i]).norm() < COINCIDENT_MM {
+        let length = (b[i] - a[i]).norm();
+        if !length.is_finite() {
+            faults.push(DesignFault::NotFinite { leg: i + 1 });
+        } else if length < COINCIDENT_MM {
             faults.push(DesignFault::ZeroLength { leg: i + 1 });
         }
     }

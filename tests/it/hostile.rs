@@ -230,10 +230,14 @@ fn huge_values_give_errors_not_numbers() {
     r.geometry.legs[0].a[0] = 1e308;
     let kin = Kinematics::new(&r);
     assert!(kin.inverse_checked(&r.workspace.home()).is_err());
-    let err = parse_robot(&robot_to_toml(&r), "h.toml");
+    // 1e308 is a finite number, but no leg length is: the design cannot
+    // work, and the file says which leg.
+    let err = parse_robot(&robot_to_toml(&r), "h.toml")
+        .unwrap_err()
+        .to_string();
     assert!(
-        err.is_ok(),
-        "1e308 is a finite number; the robot is then unreachable, not unreadable"
+        err.contains("h.toml") && err.contains("leg 1 has no finite length at home"),
+        "{err}"
     );
 }
 

@@ -498,3 +498,41 @@ fn rejection_stops_at_max_reject_and_says_so() {
     assert!(c.warnings.iter().any(|w| w.gate == Gate::TooManyOutliers));
     assert_ne!(c.verdict(), Verdict::Trusted);
 }
+
+#[test]
+fn noise_free_fits_end_as_zero_residual_within_20_iterations_with_std_0() {
+    for (g, nominal) in geometries().iter().enumerate() {
+        let truth = common::actual(nominal, 500 + g as u64, &["d*", "beta*"]);
+        let data = common::dataset(
+            &truth,
+            &common::poses(&truth, 30, 501),
+            &NoiseModel::none(),
+            502,
+        );
+        for s in SETUPS {
+            let c = calibrate(nominal, &data, &options(s)).unwrap();
+            let what = format!(
+                "geometry {g} {s:?}: {:?} after {}",
+                c.lm.termination, c.lm.iterations
+            );
+            assert!(
+                matches!(
+                    c.lm.termination,
+                    hexcal::calib::lm::Termination::ZeroResidual
+                ),
+                "{what}"
+            );
+            assert!(c.lm.iterations <= 20, "{what}");
+            assert!(
+                c.parameters.iter().all(|p| p.std == 0.0 || !p.identified()),
+                "{what}: std not 0"
+            );
+            assert!(
+                c.notes
+                    .iter()
+                    .any(|n| n.kind == hexcal::calib::NoteKind::NoiseFree),
+                "{what}"
+            );
+        }
+    }
+}
