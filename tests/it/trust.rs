@@ -536,3 +536,31 @@ fn noise_free_fits_end_as_zero_residual_within_20_iterations_with_std_0() {
         }
     }
 }
+
+#[test]
+fn m2_with_free_gains_holds_the_scale_it_cannot_see() {
+    // M-II has no external length: with every gain free its cost falls
+    // towards a robot of size 0. The structural stage holds one gain.
+    let nominal = example_robot();
+    let truth = common::actual(&nominal, 1, &["gain*"]);
+    let data = sim::dataset(&samples(&truth, 30, 2), "<m2>");
+    let mut o = options(Setup::M2);
+    o.free = hexcal::params::ParamSet::parse(["gain*"]).unwrap();
+    let c = calibrate(&nominal, &data, &o).unwrap();
+    let gains: Vec<f64> = c
+        .parameters
+        .iter()
+        .filter(|p| p.kind == hexcal::params::ParamKind::Gain)
+        .map(|p| p.value)
+        .collect();
+    assert!(gains.iter().all(|g| (g - 1.0).abs() < 1e-3), "{gains:?}");
+    let held: Vec<&hexcal::calib::Note> = c
+        .notes
+        .iter()
+        .filter(|n| n.kind == hexcal::calib::NoteKind::HeldByMethod)
+        .collect();
+    assert_eq!(held.len(), 1, "{:?}", c.notes);
+    assert!(held[0].parameter.as_deref().unwrap().starts_with("gain"));
+    assert_eq!(c.verdict(), Verdict::Trusted, "{:?}", c.warnings);
+    assert!(c.s2 > 0.5 && c.s2 < 2.0, "s^2 {}", c.s2);
+}
