@@ -112,7 +112,11 @@ def test_noise_free_m1_equals_the_cli(cell):
     cli = json.load(open(cell / "report.json"))
     cli_values = {p["name"]: p["value"] for p in cli["parameters"]}
     cal = hexcal.calibrate(nominal, cell / "data.csv", method="m1")
-    assert cal.status == "trusted"
+    assert cal.status == "trusted" == cli["verdict"]
+    # The same inputs and options: the same run id as the command's.
+    assert cal.run_id == cli["run_id"] and len(cal.run_id) == 16
+    assert [n["kind"] for n in cal.notes] == [n["kind"] for n in cli["notes"]]
+    assert "noise_free" in [n["kind"] for n in cal.notes]
     assert cal.rank == cli["rank"] == 42
     assert len(cal.unknowns) == cli["unknowns"] == 42
     for name, v in cal.params.items():
