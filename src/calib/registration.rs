@@ -58,8 +58,8 @@ pub fn register(robot: &Robot, data: &Dataset, opts: &CalibrationOptions) -> (Ro
     let found = poses.iter().filter(|p| p.is_some()).count();
     if found < 3 {
         return (robot.clone(), failed(format!(
-            "the device frame was not registered: the nominal forward kinematics solved only {found} of {} configurations (give the device frame a0, ra0 in the robot file, near where the device stands)",
-            data.len()
+            "the device frame was not registered: the nominal forward kinematics solved only {found} of the {} configurations tried (give the device frame a0, ra0 in the robot file, near where the device stands)",
+            data.len().min(SAMPLE)
         )));
     }
     let fit = match device {
@@ -120,17 +120,26 @@ fn failed(message: String) -> Registration {
     })
 }
 
-/// The nominal forward kinematics of every configuration's legs, from home
-/// (`None` where it fails or a reading is missing).
+/// Configurations used for registration at most (evenly spaced): the
+/// frames' 12 unknowns need few, and a large file costs no more.
+const SAMPLE: usize = 500;
+
+/// The nominal forward kinematics of the legs of up to [`SAMPLE`] evenly
+/// spaced configurations, from home (`None` where it fails, a reading is
+/// missing, or the configuration is not sampled).
 fn nominal_poses(robot: &Robot, data: &Dataset) -> Vec<Option<Pose>> {
     let kin = Kinematics::new(robot);
     let home = robot.workspace.home();
     let opts = NewtonOptions::default();
+    let stride = data.len().div_ceil(SAMPLE).max(1);
     data.legs
         .as_ref()
         .map(|legs| {
             legs.iter()
+                .enumerate()
+                .map(|(k, l)| if k % stride == 0 { Some(l) } else { None })
                 .map(|l| {
+                    let l = l?;
                     l.iter()
                         .all(|x| x.is_finite())
                         .then(|| fk::newton(&kin, l, &home, &opts).ok().map(|s| s.pose))
