@@ -185,7 +185,8 @@ pub fn record_verdict(cal: &mut Calibration) {
     }
 }
 
-/// FNV-1a, 64 bits: a stable digest (the standard library's hasher may
+/// FNV-1a, 64 bits (over bytes, and over whole words for numbers): a
+/// stable digest (the standard library's hasher may
 /// change between Rust releases; a run id must not).
 struct Fnv(u64);
 
@@ -201,9 +202,14 @@ impl Fnv {
         }
     }
 
+    /// Numbers a word at a time (a large file's readings hash in
+    /// milliseconds), with a shift after each multiply so that a high bit
+    /// (a sign) also reaches the low ones.
     fn floats<'a>(&mut self, v: impl IntoIterator<Item = &'a f64>) {
         for x in v {
-            self.bytes(&x.to_bits().to_le_bytes());
+            self.0 ^= x.to_bits();
+            self.0 = self.0.wrapping_mul(0x0100_0000_01b3);
+            self.0 ^= self.0 >> 29;
         }
     }
 }

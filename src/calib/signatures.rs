@@ -215,27 +215,33 @@ pub fn geometry_gates(start: &Robot, data: &Dataset, cal: &Calibration) -> Vec<G
         return Vec::new();
     };
     let scale = size(&y);
-    let fitted = fitted_poses(data, cal).into_iter().next();
-    // The calibrated assembly that some relabelling explains best.
-    let Some(all) = joint_sets(&cal.robot, &legs, fitted.as_ref())
+    let fitted = fitted_poses(data, cal, 1).into_iter().next();
+    let sets = joint_sets(&cal.robot, &legs, fitted.as_ref());
+    let identity = [0, 1, 2, 3, 4, 5];
+    // Where some assembly matches in file order, no relabelling is needed
+    // (the 720 orders are searched only when none does).
+    let fits = sets
         .iter()
-        .map(|x| matches(x, &y))
-        .filter(|m| !m.is_empty())
-        .min_by(|a, b| a[0].rms.total_cmp(&b[0].rms))
-    else {
-        return Vec::new();
-    };
-    let Some(identity) = all.iter().find(|m| m.is_identity()).copied() else {
-        return Vec::new();
-    };
-    let best = all[0];
-    if identity.rms > MATCH_FRACTION * scale && best.rms * 3.0 < identity.rms {
-        let ties: Vec<Match> = all
+        .any(|x| fit(x, &y, identity, false).is_some_and(|m| m.rms <= MATCH_FRACTION * scale));
+    if !fits {
+        // The calibrated assembly that some relabelling explains best.
+        let best = sets
             .iter()
-            .filter(|m| m.rms <= 1.5 * best.rms + 0.01 * scale)
-            .copied()
-            .collect();
-        return vec![relabelled(&ties, &identity)];
+            .map(|x| matches(x, &y))
+            .filter(|m| !m.is_empty())
+            .min_by(|a, b| a[0].rms.total_cmp(&b[0].rms));
+        if let Some(all) = best {
+            if let Some(id) = all.iter().find(|m| m.is_identity()).copied() {
+                if all[0].rms * 3.0 < id.rms {
+                    let ties: Vec<Match> = all
+                        .iter()
+                        .filter(|m| m.rms <= 1.5 * all[0].rms + 0.01 * scale)
+                        .copied()
+                        .collect();
+                    return vec![relabelled(&ties, &id)];
+                }
+            }
+        }
     }
     let home = set_at(&Kinematics::new(start), &start.workspace.home());
     device_turn(start, cal, &home).into_iter().collect()
@@ -413,37 +419,53 @@ pub fn repeated_gate(data: &Dataset, cal: &Calibration) -> Option<GateWarning> {
     if matches!(cal.lm.termination, Termination::ZeroResidual) {
         return None;
     }
-    let key = |k: usize| -> Vec<u64> {
-        let mut v = Vec::new();
+    // Every reading of configuration `k`, bit for bit, in a fixed order.
+    let bits = |k: usize, out: &mut Vec<u64>| {
+        out.clear();
         if let Some(l) = &data.legs {
-            v.extend(l[k].iter().map(|x| x.to_bits()));
+            out.extend(l[k].iter().map(|x| x.to_bits()));
         }
         if let Some(e) = &data.encoders {
-            v.extend(e[k].iter().flatten().map(|x| x.to_bits()));
+            out.extend(e[k].iter().flatten().map(|x| x.to_bits()));
         }
         if let Some(d) = &data.device {
-            v.extend(d[k].to_file_row().iter().map(|x| x.to_bits()));
+            out.extend(d[k].to_file_row().iter().map(|x| x.to_bits()));
         }
         if let Some(p) = &data.points {
             let n = data.point_count;
-            v.extend(
+            out.extend(
                 p[k * n..(k + 1) * n]
                     .iter()
                     .flat_map(|q| q.iter().map(|x| x.to_bits())),
             );
         }
-        v
     };
-    let mut seen: std::collections::HashMap<Vec<u64>, usize> = std::collections::HashMap::new();
+    // Rows by a hash of their bits, compared in full where hashes meet.
+    let hash = |v: &[u64]| {
+        v.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, x| {
+            (h ^ x).wrapping_mul(0x0100_0000_01b3)
+        })
+    };
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    let mut order: Vec<(u64, usize)> = (0..data.len())
+        .map(|k| {
+            bits(k, &mut a);
+            (hash(&a), k)
+        })
+        .collect();
+    order.sort_unstable();
     let mut repeats = Vec::new();
-    for k in 0..data.len() {
-        match seen.get(&key(k)) {
-            Some(&first) => repeats.push((data.lines[first], data.lines[k])),
-            None => {
-                seen.insert(key(k), k);
+    for w in order.windows(2) {
+        if w[0].0 == w[1].0 {
+            bits(w[0].1, &mut a);
+            bits(w[1].1, &mut b);
+            if a == b {
+                let (first, k) = (w[0].1.min(w[1].1), w[0].1.max(w[1].1));
+                repeats.push((data.lines[first], data.lines[k]));
             }
         }
     }
+    repeats.sort_unstable();
     if repeats.is_empty() {
         return None;
     }
@@ -467,13 +489,21 @@ pub fn repeated_gate(data: &Dataset, cal: &Calibration) -> Option<GateWarning> {
     })
 }
 
-/// The platform poses the calibrated device frames give, per
-/// configuration: from the device's pose readings, or from a rigid fit of
-/// the target points seen.
-fn fitted_poses(data: &Dataset, cal: &Calibration) -> Vec<Pose> {
+/// Configurations the pose checks look at, at most (evenly spaced).
+const POSE_SAMPLE: usize = 500;
+
+/// The platform poses the calibrated device frames give, for up to
+/// `limit` evenly spaced configurations: from the device's pose readings,
+/// or from a rigid fit of the target points seen.
+fn fitted_poses(data: &Dataset, cal: &Calibration, limit: usize) -> Vec<Pose> {
     let kin = Kinematics::new(&cal.robot);
+    let stride = data.len().div_ceil(limit.max(1)).max(1);
     if let Some(d) = &data.device {
-        return d.iter().map(|r| kin.pose_from_device(r)).collect();
+        return d
+            .iter()
+            .step_by(stride)
+            .map(|r| kin.pose_from_device(r))
+            .collect();
     }
     let (Some(p), n) = (&data.points, data.point_count) else {
         return Vec::new();
@@ -483,6 +513,7 @@ fn fitted_poses(data: &Dataset, cal: &Calibration) -> Vec<Pose> {
         return Vec::new();
     }
     p.chunks(n)
+        .step_by(stride)
         .filter(|seen| seen.iter().all(|q| q.iter().all(|x| x.is_finite())))
         .filter_map(|seen| {
             let (r, o) = kabsch(t, seen)?;
@@ -495,7 +526,7 @@ fn fitted_poses(data: &Dataset, cal: &Calibration) -> Vec<Pose> {
 /// axis negated (a left-handed frame) fits the same robot turned through
 /// its base, where every leg keeps its length when the joints are planar.
 pub fn upside_down_gate(start: &Robot, data: &Dataset, cal: &Calibration) -> Option<GateWarning> {
-    let poses = fitted_poses(data, cal);
+    let poses = fitted_poses(data, cal, POSE_SAMPLE);
     let base: Vec<Vector3<f64>> = start.geometry.legs.iter().map(|l| l.a).collect();
     let centre = base.iter().sum::<Vector3<f64>>() / 6.0;
     let home = start.workspace.home().p - centre;
