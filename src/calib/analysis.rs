@@ -50,6 +50,17 @@ pub struct Dependency {
     pub why: Why,
 }
 
+/// An unknown the method cannot identify, with what it is tied to.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Held {
+    /// The unknown's label.
+    pub name: String,
+    /// The labels of the unknowns it is tied to, with their coefficients.
+    pub tied_to: Vec<(String, f64)>,
+    /// Why it is not identifiable.
+    pub why: Why,
+}
+
 /// Set the reasons of dependencies from the diagonal of `J^T J` before any
 /// elimination, after the latent's, and at the end.
 pub fn explain(

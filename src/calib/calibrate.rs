@@ -111,7 +111,7 @@ pub fn calibrate_observed(
     if let Registration::Registered(n) | Registration::Failed(n) = registration {
         cal.notes.insert(0, n);
     }
-    cal.notes.extend(super::structural::notes(&cal, &own));
+    cal.notes.extend(super::gates::held_by_method(&cal, &own));
     super::assemble::record_verdict(&mut cal);
     Ok(cal)
 }

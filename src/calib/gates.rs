@@ -368,3 +368,23 @@ fn rank_gate(cal: &Calibration, own: &[String]) -> Option<GateWarning> {
         advice: vec!["--fix them to make the set identifiable, or measure more varied configurations (hexcal plan)".into()],
     })
 }
+
+/// Notes on the unknowns the method holds.
+pub fn held_by_method(cal: &Calibration, own: &[super::analysis::Held]) -> Vec<Note> {
+    own.iter()
+        .filter(|h| cal.coordinates.contains(&h.name))
+        .map(|h| {
+            let tied: Vec<&str> = h.tied_to.iter().take(4).map(|(n, _)| n.as_str()).collect();
+            Note {
+                kind: NoteKind::HeldByMethod,
+                parameter: Some(h.name.clone()),
+                message: format!(
+                    "{} held at its file value: the method cannot identify it whatever the configurations ({}{})",
+                    h.name,
+                    h.why.text(),
+                    if tied.is_empty() { String::new() } else { format!(": {}", tied.join(", ")) }
+                ),
+            }
+        })
+        .collect()
+}

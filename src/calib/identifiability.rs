@@ -4,12 +4,12 @@
 //! the elimination of the per-configuration unknowns empties are held
 //! first (docs/model.md, the third trap).
 
+use super::analysis::Held;
 use super::analysis::{self, Dependency};
 use super::blocks::Eval;
 use super::error::CalibError;
 use super::normal::NormalEquations;
 use super::setup::Setup;
-use super::structural::Held;
 
 /// What the data identify at the start.
 #[derive(Clone, Debug)]

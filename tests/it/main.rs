@@ -17,6 +17,7 @@ mod jacobians;
 mod jugglebot;
 mod kinematics;
 mod large_input;
+mod layers;
 mod methods;
 mod new_robot;
 mod outputs;
