@@ -325,3 +325,63 @@ fn a_line_of_megabytes_is_refused_with_bounded_memory() {
         e.len()
     );
 }
+
+#[test]
+fn the_same_bytes_for_any_thread_count() {
+    // 6,000 configurations: three chunks of the accumulation, so that 1, 2
+    // and 3 threads split the work differently.
+    let d = tmpdir("threads");
+    for args in [
+        vec!["example-robot", "--out", "nom.toml"],
+        vec![
+            "perturb", "--robot", "nom.toml", "--seed", "1", "--out", "act.toml",
+        ],
+        vec![
+            "poses", "--robot", "act.toml", "--count", "6000", "--seed", "2", "--out", "p.csv",
+        ],
+    ] {
+        assert!(hexcal(&args, &d).status.success(), "{args:?}");
+    }
+    for method in ["m1", "m3"] {
+        let data = format!("{method}.csv");
+        let o = hexcal(
+            &[
+                "simulate", "--robot", "act.toml", "--poses", "p.csv", "--seed", "3", "--method",
+                method, "--out", &data,
+            ],
+            &d,
+        );
+        assert!(o.status.success(), "{}", stderr(&o));
+        let mut outputs = Vec::new();
+        for threads in ["1", "2", "3"] {
+            let out = format!("c-{method}-{threads}.toml");
+            let report = format!("c-{method}-{threads}.json");
+            let o = std::process::Command::new(env!("CARGO_BIN_EXE_hexcal"))
+                .args([
+                    "calibrate",
+                    "--robot",
+                    "nom.toml",
+                    "--data",
+                    &data,
+                    "--method",
+                    method,
+                ])
+                .args(["--out", &out, "--report", &report, "--quiet"])
+                .env("HEXCAL_THREADS", threads)
+                .current_dir(&d)
+                .output()
+                .unwrap();
+            assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+            let read = |f: &str| std::fs::read(d.join(f)).unwrap();
+            outputs.push((read(&out), read(&report), o.stdout));
+        }
+        assert!(outputs[0].0.len() > 1000 && outputs[0].1.len() > 100_000);
+        for (k, o) in outputs.iter().enumerate().skip(1) {
+            assert!(
+                o == &outputs[0],
+                "{method}: {} threads differ from 1",
+                k + 1
+            );
+        }
+    }
+}
