@@ -30,8 +30,21 @@ import numpy as np
 from . import _native
 from ._native import HexcalError
 
+
+class HexcalOSError(OSError, HexcalError):
+    """The operating system refused to read or write a file (also a
+    :class:`HexcalError`): ``errno`` and ``filename`` are set."""
+
+
+class HexcalFileNotFoundError(FileNotFoundError, HexcalOSError):
+    """A file that is not there (a :class:`FileNotFoundError`, an
+    :class:`OSError` and a :class:`HexcalError`)."""
+
+
 __all__ = [
     "HexcalError",
+    "HexcalOSError",
+    "HexcalFileNotFoundError",
     "HexcalWarning",
     "Robot",
     "Calibration",

@@ -16,6 +16,9 @@ __version__: str
 class HexcalError(ValueError):
     """An error with the command line's one-line message."""
 
+class HexcalOSError(OSError, HexcalError): ...
+class HexcalFileNotFoundError(FileNotFoundError, HexcalOSError): ...
+
 class HexcalWarning(UserWarning):
     """A result hexcal does not trust: a failed sanity gate."""
 

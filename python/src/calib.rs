@@ -2,7 +2,7 @@
 //! command line's options and messages.
 
 use crate::data::load;
-use crate::py_err;
+use crate::{py_err, py_file_err};
 use crate::robot::PyRobot;
 use hexcal::calib::summary::Provenance;
 use hexcal::calib::{
@@ -22,7 +22,7 @@ use std::path::PathBuf;
 /// A method by name or method file, with the command line's message.
 fn method(value: &str) -> PyResult<MethodSpec> {
     method_by_name_or_file(value).map_err(|e| match e {
-        MethodChoiceError::File(f) => py_err(f),
+        MethodChoiceError::File(f) => py_file_err(f),
         e => py_err(format!("method: {e}")),
     })
 }
@@ -235,7 +235,7 @@ fn options(robot: &hexcal::robot::Robot, a: &CalibrateArgs) -> PyResult<Calibrat
     o.bounds = robot.setup.bounds.clone();
     if let Some(pf) = &a.prior {
         let (p, b) =
-            hexcal::io::robot_file::read_priors(pf, &robot.geometry.space()).map_err(py_err)?;
+            hexcal::io::robot_file::read_priors(pf, &robot.geometry.space()).map_err(py_file_err)?;
         o.priors.extend(p);
         o.bounds.extend(b);
     }
@@ -335,7 +335,7 @@ impl PyCalibration {
             &self.provenance.data,
             &summary,
         );
-        hexcal::io::atomic::write_atomic(&path, page.as_bytes()).map_err(py_err)
+        hexcal::io::atomic::write_atomic(&path, page.as_bytes()).map_err(py_file_err)
     }
 }
 

@@ -2,7 +2,7 @@
 //! frame) read by the same reader as a measurement file, so that every
 //! check and message is the command line's.
 
-use crate::py_err;
+use crate::{py_err, py_file_err};
 use hexcal::io::table::{
     parse_dataset_bytes, AngleUnit, CsvText, Dataset, EulerConvention, LengthUnit, ReadOptions,
 };
@@ -86,7 +86,7 @@ pub fn load(
 /// A data set from columns, or from a measurement file at `path`.
 fn dataset(robot: &Robot, source: DataSource, opts: &ReadOptions) -> PyResult<Dataset> {
     let mut data = match source {
-        DataSource::Path(p) => hexcal::io::table::read_dataset_with(&p, opts).map_err(py_err)?,
+        DataSource::Path(p) => hexcal::io::table::read_dataset_with(&p, opts).map_err(py_file_err)?,
         DataSource::Columns(names, columns) => {
             let text = columns_text(&names, &columns)?;
             parse_dataset_bytes(text.as_bytes(), COLUMNS_LABEL, opts).map_err(py_err)?

@@ -24,6 +24,37 @@ pub(crate) fn py_err(e: impl std::fmt::Display) -> PyErr {
     HexcalError::new_err(e.to_string())
 }
 
+/// A file error as Python users expect it: a file that is not there
+/// raises `hexcal.HexcalFileNotFoundError` (a `FileNotFoundError`), any
+/// other failure of the operating system `hexcal.HexcalOSError` (an
+/// `OSError`), both also `HexcalError`s; errors of content raise
+/// `HexcalError` naming the file, line and column.
+pub(crate) fn py_file_err(e: hexcal::io::FileError) -> PyErr {
+    use hexcal::io::FileError;
+    let (path, source) = match &e {
+        FileError::Read { path, source } | FileError::Write { path, source } => (path, source),
+        _ => return py_err(e),
+    };
+    let class = if source.kind() == std::io::ErrorKind::NotFound {
+        "HexcalFileNotFoundError"
+    } else {
+        "HexcalOSError"
+    };
+    Python::attach(|py| {
+        let made = py.import("hexcal").and_then(|m| m.getattr(class)).and_then(|c| {
+            c.call1((
+                source.raw_os_error().unwrap_or(0),
+                format!("{e}"),
+                path.clone(),
+            ))
+        });
+        match made {
+            Ok(v) => PyErr::from_value(v),
+            Err(err) => err,
+        }
+    })
+}
+
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("HexcalError", m.py().get_type::<HexcalError>())?;

@@ -1,6 +1,6 @@
 //! `hexcal.Robot`: a robot file in memory, its parameters, IK and FK.
 
-use crate::py_err;
+use crate::{py_err, py_file_err};
 use hexcal::io::robot_file::{parse_robot, read_robot, robot_to_toml};
 use hexcal::params::{param_unit, Geometry};
 use hexcal::robot::Robot;
@@ -28,7 +28,7 @@ impl PyRobot {
     /// Read a robot file (TOML, `hexcal-robot/1`).
     #[staticmethod]
     fn load(path: PathBuf) -> PyResult<PyRobot> {
-        read_robot(&path).map(PyRobot::new).map_err(py_err)
+        read_robot(&path).map(PyRobot::new).map_err(py_file_err)
     }
 
     /// The built-in example robot (the paper's proportions).
@@ -55,7 +55,7 @@ impl PyRobot {
             "# written by hexcal (Python)\n{}",
             robot_to_toml(&self.robot)
         );
-        hexcal::io::atomic::write_atomic(&path, text.as_bytes()).map_err(py_err)
+        hexcal::io::atomic::write_atomic(&path, text.as_bytes()).map_err(py_file_err)
     }
 
     /// The robot's name.

@@ -362,3 +362,26 @@ def test_readme_example_runs():
     lines = [l for l in code.splitlines() if l.strip()]
     assert len(lines) <= 15, len(lines)
     exec(compile(code, "README.md", "exec"), {})
+
+
+def test_file_errors_are_os_errors_and_hexcal_errors(tmp_path):
+    missing = tmp_path / "missing.toml"
+    with pytest.raises(FileNotFoundError) as e:
+        hexcal.Robot.load(missing)
+    assert isinstance(e.value, hexcal.HexcalError)
+    assert isinstance(e.value, hexcal.HexcalFileNotFoundError)
+    assert e.value.errno == 2 and e.value.filename == str(missing)
+    # A folder where a file is expected: an OSError, not "not found".
+    with pytest.raises(OSError) as e:
+        hexcal.Robot.load(tmp_path)
+    assert isinstance(e.value, hexcal.HexcalOSError)
+    assert not isinstance(e.value, FileNotFoundError)
+    # Content errors stay HexcalError (a ValueError) naming the place.
+    bad = tmp_path / "bad.toml"
+    bad.write_text("format = 1\n")
+    with pytest.raises(hexcal.HexcalError) as e:
+        hexcal.Robot.load(bad)
+    assert not isinstance(e.value, OSError)
+    assert "bad.toml:1" in str(e.value)
+    with pytest.raises(FileNotFoundError):
+        hexcal.calibrate(hexcal.Robot.example(), tmp_path / "none.csv", method="m1")
