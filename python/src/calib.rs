@@ -2,8 +2,8 @@
 //! command line's options and messages.
 
 use crate::data::load;
-use crate::{py_err, py_file_err};
 use crate::robot::PyRobot;
+use crate::{py_err, py_file_err};
 use hexcal::calib::summary::Provenance;
 use hexcal::calib::{
     calibrate as run_calibration, Calibration, CalibrationOptions, OutlierPolicy, Route,
@@ -234,8 +234,8 @@ fn options(robot: &hexcal::robot::Robot, a: &CalibrateArgs) -> PyResult<Calibrat
     o.priors = robot.setup.priors.clone();
     o.bounds = robot.setup.bounds.clone();
     if let Some(pf) = &a.prior {
-        let (p, b) =
-            hexcal::io::robot_file::read_priors(pf, &robot.geometry.space()).map_err(py_file_err)?;
+        let (p, b) = hexcal::io::robot_file::read_priors(pf, &robot.geometry.space())
+            .map_err(py_file_err)?;
         o.priors.extend(p);
         o.bounds.extend(b);
     }

@@ -86,7 +86,9 @@ pub fn load(
 /// A data set from columns, or from a measurement file at `path`.
 fn dataset(robot: &Robot, source: DataSource, opts: &ReadOptions) -> PyResult<Dataset> {
     let mut data = match source {
-        DataSource::Path(p) => hexcal::io::table::read_dataset_with(&p, opts).map_err(py_file_err)?,
+        DataSource::Path(p) => {
+            hexcal::io::table::read_dataset_with(&p, opts).map_err(py_file_err)?
+        }
         DataSource::Columns(names, columns) => {
             let text = columns_text(&names, &columns)?;
             parse_dataset_bytes(text.as_bytes(), COLUMNS_LABEL, opts).map_err(py_err)?

@@ -41,13 +41,16 @@ pub(crate) fn py_file_err(e: hexcal::io::FileError) -> PyErr {
         "HexcalOSError"
     };
     Python::attach(|py| {
-        let made = py.import("hexcal").and_then(|m| m.getattr(class)).and_then(|c| {
-            c.call1((
-                source.raw_os_error().unwrap_or(0),
-                format!("{e}"),
-                path.clone(),
-            ))
-        });
+        let made = py
+            .import("hexcal")
+            .and_then(|m| m.getattr(class))
+            .and_then(|c| {
+                c.call1((
+                    source.raw_os_error().unwrap_or(0),
+                    format!("{e}"),
+                    path.clone(),
+                ))
+            });
         match made {
             Ok(v) => PyErr::from_value(v),
             Err(err) => err,
