@@ -564,3 +564,116 @@ fn m2_with_free_gains_holds_the_scale_it_cannot_see() {
     assert_eq!(c.verdict(), Verdict::Trusted, "{:?}", c.warnings);
     assert!(c.s2 > 0.5 && c.s2 < 2.0, "s^2 {}", c.s2);
 }
+
+#[test]
+fn the_issues_ill_conditioned_tracker_converges_within_50_iterations() {
+    // issue 31's case: a Jugglebot-like design with three reflectors,
+    // perturb seed 64, poses seed 164, simulate seed 264; it stopped at 188
+    // iterations (MaxIterations), condition number 3.1e5.
+    use crate::common::run::{hexcal, stderr, tmpdir};
+    let d = tmpdir("tracker");
+    let ok = |args: &[&str]| {
+        let o = hexcal(args, &d);
+        assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+    };
+    ok(&[
+        "new-robot",
+        "--base-radius",
+        "410",
+        "--platform-radius",
+        "219.075",
+        "--base-half-angle",
+        "10",
+        "--platform-half-angle",
+        "55.6987777",
+        "--home-height",
+        "565",
+        "--stroke",
+        "640",
+        "1000",
+        "--first-pair",
+        "210",
+        "--gain",
+        "75.69212",
+        "71.19667",
+        "72.34184",
+        "70.80093",
+        "70.62112",
+        "71.26226",
+        "--zero",
+        "home",
+        "--x",
+        "-50",
+        "50",
+        "--y",
+        "-50",
+        "50",
+        "--z",
+        "0",
+        "250",
+        "--out",
+        "j0.toml",
+    ]);
+    let text = std::fs::read_to_string(d.join("j0.toml")).unwrap();
+    let points = "points = [[131.445, 0, 30], [-65.7225, 113.919, 25], [-65.7225, -113.919, 40]]";
+    let text = if text.contains("[target]") {
+        text.replacen("[target]", &format!("[target]\n{points}"), 1)
+    } else {
+        format!("{text}\n[target]\n{points}\n")
+    };
+    std::fs::write(d.join("j.toml"), text).unwrap();
+    std::fs::write(
+        d.join("tracker.toml"),
+        "format = \"hexcal-method/1\"\nname = \"three reflectors\"\n[device]\nkind = \"points\"\n[joints]\nq1 = \"free\"\nq2 = \"free\"\nq3 = \"measured\"\n",
+    )
+    .unwrap();
+    ok(&[
+        "perturb", "--robot", "j.toml", "--seed", "64", "--out", "ja.toml",
+    ]);
+    ok(&[
+        "poses", "--robot", "ja.toml", "--count", "30", "--seed", "164", "--out", "p.csv",
+    ]);
+    ok(&[
+        "simulate",
+        "--robot",
+        "ja.toml",
+        "--poses",
+        "p.csv",
+        "--seed",
+        "264",
+        "--method",
+        "tracker.toml",
+        "--noise",
+        "paper",
+        "--out",
+        "d.csv",
+    ]);
+    let o = hexcal(
+        &[
+            "calibrate",
+            "--robot",
+            "j.toml",
+            "--data",
+            "d.csv",
+            "--method",
+            "tracker.toml",
+            "--out",
+            "c.toml",
+            "--report",
+            "c.json",
+            "--quiet",
+        ],
+        &d,
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("c.json")).unwrap()).unwrap();
+    let its = r["iterations"].as_u64().unwrap();
+    let cond = r["observability"]["condition_number"].as_f64().unwrap();
+    assert!(cond > 1e5, "condition number {cond:e}");
+    assert!(
+        r["converged"].as_bool().unwrap() && its <= 50,
+        "{} after {its}",
+        r["termination"]
+    );
+}
