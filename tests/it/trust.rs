@@ -565,15 +565,13 @@ fn m2_with_free_gains_holds_the_scale_it_cannot_see() {
     assert!(c.s2 > 0.5 && c.s2 < 2.0, "s^2 {}", c.s2);
 }
 
-#[test]
-fn the_issues_ill_conditioned_tracker_converges_within_50_iterations() {
-    // issue 31's case: a Jugglebot-like design with three reflectors,
-    // perturb seed 64, poses seed 164, simulate seed 264; it stopped at 188
-    // iterations (MaxIterations), condition number 3.1e5.
-    use crate::common::run::{hexcal, stderr, tmpdir};
-    let d = tmpdir("tracker");
+/// issue 31's ill-conditioned campaign in `d`: a Jugglebot-like design
+/// with three reflectors (`j.toml`, `tracker.toml`), perturb seed 64,
+/// poses seed 164, simulate seed 264 (`d.csv`).
+fn tracker_campaign(d: &std::path::Path) {
+    use crate::common::run::{hexcal, stderr};
     let ok = |args: &[&str]| {
-        let o = hexcal(args, &d);
+        let o = hexcal(args, d);
         assert!(o.status.success(), "{args:?}: {}", stderr(&o));
     };
     ok(&[
@@ -648,6 +646,16 @@ fn the_issues_ill_conditioned_tracker_converges_within_50_iterations() {
         "--out",
         "d.csv",
     ]);
+}
+
+#[test]
+fn the_issues_ill_conditioned_tracker_converges_within_50_iterations() {
+    // issue 31's case: a Jugglebot-like design with three reflectors,
+    // perturb seed 64, poses seed 164, simulate seed 264; it stopped at 188
+    // iterations (MaxIterations), condition number 3.1e5.
+    use crate::common::run::{hexcal, stderr, tmpdir};
+    let d = tmpdir("tracker");
+    tracker_campaign(&d);
     let o = hexcal(
         &[
             "calibrate",
