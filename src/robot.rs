@@ -167,6 +167,23 @@ impl CalibrationRecord {
     pub fn untrusted(&self) -> bool {
         self.verdict.as_deref().is_some_and(|v| v != "trusted")
     }
+
+    /// "its calibration is untrusted (exit status 3; failed gates: ...)",
+    /// when it is.
+    pub fn distrust(&self) -> Option<String> {
+        if !self.untrusted() {
+            return None;
+        }
+        Some(format!(
+            "its calibration is untrusted (exit status {}{})",
+            self.exit_status.map_or("?".into(), |e| e.to_string()),
+            if self.gates.is_empty() {
+                String::new()
+            } else {
+                format!("; failed gates: {}", self.gates.join(", "))
+            }
+        ))
+    }
 }
 
 /// What a calibration of a robot needs beyond its geometry: design

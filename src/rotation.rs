@@ -217,10 +217,10 @@ fn adjugate_column(a: &nalgebra::Matrix4<f64>, j: usize) -> nalgebra::Vector4<f6
     })
 }
 
-/// The proper rotation maximising `tr(R^T h)` by the SVD of `h`; `None`
-/// for degenerate points (a second singular value below 1e-12 of the
-/// first).
-fn svd_rotation(h: &Matrix3<f64>) -> Option<Matrix3<f64>> {
+/// The proper rotation maximising `tr(R^T h)` by the SVD of `h` (the
+/// rotation nearest `h`); `None` for degenerate points (a second singular
+/// value below 1e-12 of the first).
+pub fn svd_rotation(h: &Matrix3<f64>) -> Option<Matrix3<f64>> {
     let svd = h.svd(true, true);
     let (u, vt) = (svd.u?, svd.v_t?);
     let s = svd.singular_values;

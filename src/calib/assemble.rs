@@ -185,7 +185,7 @@ pub fn record_verdict(cal: &mut Calibration) {
     }
 }
 
-/// FNV-1a, 64 bits (over bytes, and over whole words for numbers): a
+/// FNV-1a, 64 bits (over bytes, and over whole words for readings): a
 /// stable digest (the standard library's hasher may
 /// change between Rust releases; a run id must not).
 struct Fnv(u64);
@@ -202,12 +202,12 @@ impl Fnv {
         }
     }
 
-    /// Numbers a word at a time (a large file's readings hash in
-    /// milliseconds), with a shift after each multiply so that a high bit
-    /// (a sign) also reaches the low ones.
-    fn floats<'a>(&mut self, v: impl IntoIterator<Item = &'a f64>) {
+    /// Words at a time (a large file's readings hash in milliseconds),
+    /// with a shift after each multiply so that a high bit (a sign) also
+    /// reaches the low ones.
+    fn words(&mut self, v: &[u64]) {
         for x in v {
-            self.0 ^= x.to_bits();
+            self.0 ^= x;
             self.0 = self.0.wrapping_mul(0x0100_0000_01b3);
             self.0 ^= self.0 >> 29;
         }
@@ -222,19 +222,10 @@ pub fn run_id(robot: &Robot, data: &Dataset, opts: &CalibrationOptions) -> Strin
     h.bytes(env!("CARGO_PKG_VERSION").as_bytes());
     h.bytes(crate::io::robot_file::robot_to_toml(robot).as_bytes());
     h.bytes(format!("{opts:?}").as_bytes());
-    if let Some(l) = &data.legs {
-        h.floats(l.iter().flatten());
-    }
-    if let Some(e) = &data.encoders {
-        h.floats(e.iter().flatten().flatten());
-    }
-    if let Some(d) = &data.device {
-        for p in d {
-            h.floats(&p.to_file_row());
-        }
-    }
-    if let Some(p) = &data.points {
-        h.floats(p.iter().flat_map(|q| q.iter()));
+    let mut row = Vec::new();
+    for k in 0..data.len() {
+        data.row_bits(k, &mut row);
+        h.words(&row);
     }
     for ids in [&data.experiment, &data.pose_id].into_iter().flatten() {
         for i in ids {

@@ -1,9 +1,11 @@
-//! One calibration as a pipeline of named stages, and nothing else: set-up
-//! (data checks, unknowns, formulation), [`identifiability`](super::identifiability)
-//! (start rank, held unknowns), [`solve`](super::solve) (Levenberg-Marquardt
-//! with an outlier policy), [`uncertainty`](super::uncertainty),
-//! [`restarts`](super::restarts), [`assemble`](super::assemble) and the
-//! [`gates`](super::gates). The request, the errors and the result are
+//! One calibration as a pipeline of named stages, and nothing else:
+//! [`registration`](super::registration) (the device frame from the data),
+//! set-up (data checks, unknowns, formulation),
+//! [`structural`](super::structural) (what the method never identifies),
+//! [`identifiability`](super::identifiability) (start rank, held unknowns),
+//! [`solve`](super::solve) (Levenberg-Marquardt with an outlier policy),
+//! [`uncertainty`](super::uncertainty), [`restarts`](super::restarts),
+//! [`assemble`](super::assemble) and the [`gates`](super::gates). The request, the errors and the result are
 //! types of their own modules below the stages.
 
 use super::analysis::Observability;
@@ -68,31 +70,23 @@ pub fn calibrate_observed(
         Some(warm) => warm,
         None => (ident.start_point(&setup), ident.start()),
     };
-    let solved = solve::solve(
-        problem,
-        x0,
-        start,
-        opts.outliers,
-        &opts.lm,
-        norm,
-        limits(opts),
-        observer,
-    );
-    let mut solved = solved;
-    for _ in 0..FRAME_ROUNDS {
-        if solved.report.termination.converged() {
-            break;
+    let mut solved = solve_from(problem, x0, start, opts, norm, observer);
+    if opts.method.device != crate::method::DeviceKind::None {
+        for _ in 0..FRAME_ROUNDS {
+            if solved.report.termination.converged() {
+                break;
+            }
+            solved = frames_again(
+                &setup,
+                &ident,
+                solved,
+                opts,
+                &registered,
+                data,
+                norm,
+                observer,
+            )?;
         }
-        solved = frames_again(
-            &setup,
-            &ident,
-            solved,
-            opts,
-            &registered,
-            data,
-            norm,
-            observer,
-        )?;
     }
     let unc = uncertainty::assess(&setup, &ident, &solved)?;
     let restarts = super::restarts::restarts(&setup, &ident, &solved, &unc, opts)?;
@@ -103,15 +97,13 @@ pub fn calibrate_observed(
         restarts,
     };
     let mut cal = assemble(&registered, data, opts, &setup, stages);
-    let own_names: Vec<String> = own.iter().map(|h| h.name.clone()).collect();
-    let found = super::gates::check(robot, &registered, data, &cal, opts, &own_names);
+    let found = super::gates::check(robot, &registered, data, &cal, opts, &own);
     cal.warnings = found.warnings;
     cal.notes = found.notes;
     use super::registration::Registration;
     if let Registration::Registered(n) | Registration::Failed(n) = registration {
         cal.notes.insert(0, n);
     }
-    cal.notes.extend(super::gates::held_by_method(&cal, &own));
     super::assemble::record_verdict(&mut cal);
     Ok(cal)
 }
@@ -119,7 +111,7 @@ pub fn calibrate_observed(
 /// Rounds of [`frames_again`] at most.
 const FRAME_ROUNDS: usize = 3;
 
-/// A solve that stopped unconverged with a device: its frames fitted anew
+/// A solve with a device that stopped unconverged: its frames fitted anew
 /// to the solved geometry in closed form (a jump along the curved valley
 /// of a device far from the robot, where the frame's rotation and its
 /// origin trade off), and solved again from there; the better of the two.
@@ -134,11 +126,6 @@ fn frames_again(
     norm: Normalisation,
     observer: &mut dyn Observer,
 ) -> Result<solve::Solved, CalibError> {
-    if solved.report.termination.converged()
-        || opts.method.device == crate::method::DeviceKind::None
-    {
-        return Ok(solved);
-    }
     let problem = setup.problem(ident.active.clone())?;
     let z = problem.full(solved.report.x.as_slice());
     let mut robot = registered.clone();
@@ -151,16 +138,7 @@ fn frames_again(
     let Ok(start) = problem.normal(&x0, super::blocks::Eval::WithJacobian) else {
         return Ok(solved);
     };
-    let again = solve::solve(
-        problem,
-        x0,
-        start,
-        opts.outliers,
-        &opts.lm,
-        norm,
-        limits(opts),
-        observer,
-    );
+    let again = solve_from(problem, x0, start, opts, norm, observer);
     Ok(if again.report.cost < solved.report.cost {
         again
     } else {
@@ -168,14 +146,32 @@ fn frames_again(
     })
 }
 
-/// The rejection limits of `opts`.
-fn limits(opts: &CalibrationOptions) -> solve::RejectLimits {
-    solve::RejectLimits {
+/// The solve stage from `x0` with the start's normal equations `start`,
+/// with the outlier policy, solver settings and rejection limits of `opts`.
+fn solve_from(
+    problem: super::normal::Problem,
+    x0: Vec<f64>,
+    start: super::normal::NormalEquations,
+    opts: &CalibrationOptions,
+    norm: Normalisation,
+    observer: &mut dyn Observer,
+) -> solve::Solved {
+    let limits = solve::RejectLimits {
         min_configs: opts
             .min_poses
             .unwrap_or(opts.method.builtin.map_or(1, Method::min_poses)),
         max_fraction: opts.max_reject,
-    }
+    };
+    solve::solve(
+        problem,
+        x0,
+        start,
+        opts.outliers,
+        &opts.lm,
+        norm,
+        limits,
+        observer,
+    )
 }
 
 /// Refuse a problem with no residual degree of freedom: `s^2` and every

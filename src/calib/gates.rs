@@ -7,6 +7,7 @@
 //! on a fit that agrees with the noise model is no mistake: it is a
 //! [`Note`], not a warning.
 
+use super::analysis::Held;
 use super::options::CalibrationOptions;
 use super::result::{Calibration, ParameterResult};
 use super::verdict::{Cause, Gate, GateWarning, Note, NoteKind};
@@ -50,22 +51,19 @@ pub fn check(
     data: &Dataset,
     cal: &Calibration,
     opts: &CalibrationOptions,
-    structural: &[String],
+    structural: &[Held],
 ) -> Findings {
     use super::signatures as sig;
     let mut w = Vec::new();
     w.extend(stroke_gate(start, data, opts));
     w.extend(convergence_gate(cal));
     w.extend(s2_gate(cal, opts));
-    w.extend(sig::geometry_gates(file, data, cal));
-    w.extend(sig::upside_down_gate(file, data, cal));
-    w.extend(sig::scale_gate(file, data, cal));
-    w.extend(sig::degenerate_gate(cal));
-    w.extend(sig::repeated_gate(data, cal));
+    w.extend(sig::signature_gates(file, data, cal));
     w.extend(outlier_gate(cal, opts));
     w.extend(rank_gate(cal, structural));
     let mut notes = large_corrections(file, cal, opts);
     notes.extend(noise_free(cal));
+    notes.extend(held_by_method(cal, structural));
     Findings { warnings: w, notes }
 }
 
@@ -343,7 +341,7 @@ fn outlier_gate(cal: &Calibration, opts: &CalibrationOptions) -> Option<GateWarn
 /// Unknowns held because this data cannot identify them, beyond those the
 /// method's table never identifies (which the report lists with their
 /// reasons, and which are no reason for distrust).
-fn rank_gate(cal: &Calibration, own: &[String]) -> Option<GateWarning> {
+fn rank_gate(cal: &Calibration, own: &[Held]) -> Option<GateWarning> {
     if cal.start_dependent.is_empty() {
         return None;
     }
@@ -351,7 +349,7 @@ fn rank_gate(cal: &Calibration, own: &[String]) -> Option<GateWarning> {
         .start_dependent
         .iter()
         .map(|d| cal.coordinates[d.coordinate].as_str())
-        .filter(|n| !own.iter().any(|o| o == n))
+        .filter(|n| !own.iter().any(|o| o.name == *n))
         .collect();
     if names.is_empty() {
         return None;
@@ -370,7 +368,7 @@ fn rank_gate(cal: &Calibration, own: &[String]) -> Option<GateWarning> {
 }
 
 /// Notes on the unknowns the method holds.
-pub fn held_by_method(cal: &Calibration, own: &[super::analysis::Held]) -> Vec<Note> {
+fn held_by_method(cal: &Calibration, own: &[Held]) -> Vec<Note> {
     own.iter()
         .filter(|h| cal.coordinates.contains(&h.name))
         .map(|h| {

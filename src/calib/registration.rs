@@ -17,7 +17,7 @@ use crate::kinematics::Kinematics;
 use crate::method::DeviceKind;
 use crate::params::{param_kind, ParamKind};
 use crate::robot::{Pose, Robot};
-use crate::rotation::{euler_angles, kabsch};
+use crate::rotation::{angle_between, euler, euler_angles, kabsch, svd_rotation};
 use nalgebra::{DMatrix, Matrix3, Vector3};
 
 /// The file's frames are replaced when their RMS misfit of the device
@@ -62,11 +62,7 @@ pub fn register(robot: &Robot, data: &Dataset, opts: &CalibrationOptions) -> (Ro
             data.len().min(SAMPLE)
         )));
     }
-    let fit = match device {
-        DeviceKind::Pose => pose_frames(robot, data, &poses),
-        _ => point_frame(robot, data, &poses),
-    };
-    let Some(registered) = fit else {
+    let Some(registered) = fit_frames(robot, data, &poses, device) else {
         return (robot.clone(), failed("the device frame was not registered: its equations are degenerate on these configurations (give a0, ra0 in the robot file)".into()));
     };
     let before = misfit(robot, data, &poses);
@@ -82,9 +78,7 @@ pub fn register(robot: &Robot, data: &Dataset, opts: &CalibrationOptions) -> (Ro
     }
     let t0 = &robot.geometry.target;
     let t1 = &registered.geometry.target;
-    let turn =
-        (crate::rotation::euler(&t0.ra0).transpose() * crate::rotation::euler(&t1.ra0)).trace();
-    let angle = ((turn - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees();
+    let angle = angle_between(&euler(&t0.ra0), &euler(&t1.ra0)).to_degrees();
     let note = Note {
         kind: NoteKind::DeviceRegistered,
         parameter: None,
@@ -105,9 +99,20 @@ pub fn frames(robot: &Robot, data: &Dataset, device: DeviceKind) -> Option<Robot
     if poses.iter().filter(|p| p.is_some()).count() < 3 {
         return None;
     }
+    fit_frames(robot, data, &poses, device)
+}
+
+/// `robot` with the frames of its `device` fitted at the platform poses
+/// `poses` (`None` for no device, or degenerate equations).
+fn fit_frames(
+    robot: &Robot,
+    data: &Dataset,
+    poses: &[Option<Pose>],
+    device: DeviceKind,
+) -> Option<Robot> {
     match device {
-        DeviceKind::Pose => pose_frames(robot, data, &poses),
-        DeviceKind::Points => point_frame(robot, data, &poses),
+        DeviceKind::Pose => pose_frames(robot, data, poses),
+        DeviceKind::Points => point_frame(robot, data, poses),
         DeviceKind::None => None,
     }
 }
@@ -150,17 +155,6 @@ fn nominal_poses(robot: &Robot, data: &Dataset) -> Vec<Option<Pose>> {
         .unwrap_or_default()
 }
 
-/// The nearest rotation to `m` (by its SVD), `None` when degenerate.
-fn nearest_rotation(m: &Matrix3<f64>) -> Option<Matrix3<f64>> {
-    let svd = m.svd(true, true);
-    let (u, vt) = (svd.u?, svd.v_t?);
-    let mut d = Matrix3::identity();
-    if (u * vt).determinant() < 0.0 {
-        d[(2, 2)] = -1.0;
-    }
-    Some(u * d * vt)
-}
-
 /// `A0` and `B0` of a pose device from `X_k B0 = A0 D_k`.
 fn pose_frames(robot: &Robot, data: &Dataset, poses: &[Option<Pose>]) -> Option<Robot> {
     let d = data.device.as_ref()?;
@@ -196,10 +190,7 @@ fn pose_frames(robot: &Robot, data: &Dataset, poses: &[Option<Pose>]) -> Option<
     let ra = Matrix3::from_fn(|r, c| v[3 * c + r]);
     let rb = Matrix3::from_fn(|r, c| v[9 + 3 * c + r]);
     let sign = if ra.determinant() < 0.0 { -1.0 } else { 1.0 };
-    let (ra, rb) = (
-        nearest_rotation(&(ra * sign))?,
-        nearest_rotation(&(rb * sign))?,
-    );
+    let (ra, rb) = (svd_rotation(&(ra * sign))?, svd_rotation(&(rb * sign))?);
     // Translations: p_A - R_X p_B = p_X - R_A p_D.
     let mut a = DMatrix::<f64>::zeros(3 * pairs.len(), 6);
     let mut b = nalgebra::DVector::<f64>::zeros(3 * pairs.len());

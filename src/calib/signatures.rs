@@ -13,7 +13,7 @@ use crate::kinematics::fk::{self, NewtonOptions};
 use crate::kinematics::Kinematics;
 use crate::params::ParamKind;
 use crate::robot::{Pose, Robot};
-use crate::rotation::{euler, kabsch};
+use crate::rotation::{angle_between, euler, kabsch};
 use nalgebra::{Matrix3, Vector3};
 
 /// Unit factors a gain or a size can be off by: mm per m, per cm, per dm,
@@ -32,6 +32,9 @@ const FACTOR_CLOSENESS: f64 = 0.03;
 /// A joint set fits another "well" within this fraction of the design's
 /// size (RMS joint distance from the centroid).
 const MATCH_FRACTION: f64 = 0.05;
+
+/// File order, no relabelling.
+const IDENTITY: [usize; 6] = [0, 1, 2, 3, 4, 5];
 
 /// A rotation is one of the design's symmetry angles within this (rad).
 const SYMMETRY_ANGLE: f64 = 5.0 * std::f64::consts::PI / 180.0;
@@ -112,7 +115,7 @@ pub struct Match {
 impl Match {
     /// Whether this is the identity relabelling without a mirror.
     pub fn is_identity(&self) -> bool {
-        !self.mirrored && self.perm == [0, 1, 2, 3, 4, 5]
+        !self.mirrored && self.perm == IDENTITY
     }
 
     /// The inverse relabelling.
@@ -197,7 +200,7 @@ fn symmetries(start: &[Vector3<f64>]) -> Vec<Match> {
 
 /// Rotation angle of a rotation matrix (rad).
 fn angle(r: &Matrix3<f64>) -> f64 {
-    ((r.trace() - 1.0) / 2.0).clamp(-1.0, 1.0).acos()
+    angle_between(&Matrix3::identity(), r)
 }
 
 /// The leg readings of the start robot at its home pose.
@@ -207,44 +210,83 @@ fn home_readings(start: &Robot) -> Option<[f64; 6]> {
     Some(kin.readings(&j).legs)
 }
 
+/// The joints the geometric gates compare, computed once: the start
+/// robot's at the data's first leg readings, and the calibrated robot's
+/// assemblies at the same readings.
+pub struct Joints {
+    /// The start robot's joints.
+    start: Vec<Vector3<f64>>,
+    /// The calibrated robot's, one set per assembly found.
+    calibrated: Vec<Vec<Vector3<f64>>>,
+}
+
+impl Joints {
+    /// The joints of `start` and of the calibration's robot (`None` when
+    /// the start robot reaches neither the readings nor home).
+    pub fn of(start: &Robot, data: &Dataset, cal: &Calibration) -> Option<Joints> {
+        let (start, legs) = start_set(start, data)?;
+        let fitted = fitted_poses(data, cal, 1).into_iter().next();
+        let calibrated = joint_sets(&cal.robot, &legs, fitted.as_ref());
+        Some(Joints { start, calibrated })
+    }
+}
+
+/// Every signature gate, in order: reflection and permutation, the
+/// platform through its base, unit factors, a degenerate fit, repeated
+/// rows.
+pub fn signature_gates(start: &Robot, data: &Dataset, cal: &Calibration) -> Vec<GateWarning> {
+    let joints = Joints::of(start, data, cal);
+    let mut w = joints
+        .as_ref()
+        .map(|j| geometry_gates(start, j, cal))
+        .unwrap_or_default();
+    w.extend(upside_down_gate(start, data, cal));
+    w.extend(scale_gate(joints.as_ref(), cal));
+    w.extend(degenerate_gate(cal));
+    w.extend(repeated_gate(data, cal));
+    w
+}
+
 /// Reflection and permutation: the calibrated joints matched to the start
 /// robot's in every order, mirrored or not; and the device frame compared
 /// with the start's for a turn by one of the design's symmetry angles.
-pub fn geometry_gates(start: &Robot, data: &Dataset, cal: &Calibration) -> Vec<GateWarning> {
-    let Some((y, legs)) = start_set(start, data) else {
-        return Vec::new();
-    };
-    let scale = size(&y);
-    let fitted = fitted_poses(data, cal, 1).into_iter().next();
-    let sets = joint_sets(&cal.robot, &legs, fitted.as_ref());
-    let identity = [0, 1, 2, 3, 4, 5];
+fn geometry_gates(start: &Robot, joints: &Joints, cal: &Calibration) -> Vec<GateWarning> {
+    let y = &joints.start;
+    let scale = size(y);
     // Where some assembly matches in file order, no relabelling is needed
     // (the 720 orders are searched only when none does).
-    let fits = sets
+    let fits = joints
+        .calibrated
         .iter()
-        .any(|x| fit(x, &y, identity, false).is_some_and(|m| m.rms <= MATCH_FRACTION * scale));
+        .any(|x| fit(x, y, IDENTITY, false).is_some_and(|m| m.rms <= MATCH_FRACTION * scale));
     if !fits {
-        // The calibrated assembly that some relabelling explains best.
-        let best = sets
-            .iter()
-            .map(|x| matches(x, &y))
-            .filter(|m| !m.is_empty())
-            .min_by(|a, b| a[0].rms.total_cmp(&b[0].rms));
-        if let Some(all) = best {
-            if let Some(id) = all.iter().find(|m| m.is_identity()).copied() {
-                if all[0].rms * 3.0 < id.rms {
-                    let ties: Vec<Match> = all
-                        .iter()
-                        .filter(|m| m.rms <= 1.5 * all[0].rms + 0.01 * scale)
-                        .copied()
-                        .collect();
-                    return vec![relabelled(&ties, &id)];
-                }
-            }
+        if let Some(w) = relabelling(joints, scale) {
+            return vec![w];
         }
     }
     let home = set_at(&Kinematics::new(start), &start.workspace.home());
     device_turn(start, cal, &home).into_iter().collect()
+}
+
+/// The warning for the calibrated assembly that some relabelling explains
+/// far better than file order, if any.
+fn relabelling(joints: &Joints, scale: f64) -> Option<GateWarning> {
+    let all = joints
+        .calibrated
+        .iter()
+        .map(|x| matches(x, &joints.start))
+        .filter(|m| !m.is_empty())
+        .min_by(|a, b| a[0].rms.total_cmp(&b[0].rms))?;
+    let id = all.iter().find(|m| m.is_identity()).copied()?;
+    if all[0].rms * 3.0 >= id.rms {
+        return None;
+    }
+    let ties: Vec<Match> = all
+        .iter()
+        .filter(|m| m.rms <= 1.5 * all[0].rms + 0.01 * scale)
+        .copied()
+        .collect();
+    Some(relabelled(&ties, &id))
 }
 
 /// The warning for joints that match the start's only relabelled or
@@ -252,9 +294,7 @@ pub fn geometry_gates(start: &Robot, data: &Dataset, cal: &Calibration) -> Vec<G
 fn relabelled(ties: &[Match], identity: &Match) -> GateWarning {
     // A mirror is named when the joints match mirrored in file order; a
     // mirrored match in another order would need two mistakes at once.
-    let mirror = ties
-        .iter()
-        .any(|m| m.mirrored && m.perm == [0, 1, 2, 3, 4, 5]);
+    let mirror = ties.iter().any(|m| m.mirrored && m.perm == IDENTITY);
     // Of the equally good orders (a design with several mirror planes has
     // one per plane), the one that needs the least turn of the frames.
     let orders: Vec<String> = ties
@@ -334,7 +374,7 @@ pub fn unit_factor(r: f64) -> Option<(f64, &'static str)> {
 }
 
 /// Gains, or the joints' overall size, changed by a unit factor.
-pub fn scale_gate(start: &Robot, data: &Dataset, cal: &Calibration) -> Option<GateWarning> {
+fn scale_gate(joints: Option<&Joints>, cal: &Calibration) -> Option<GateWarning> {
     let mut seen = Vec::new();
     for p in cal
         .parameters
@@ -351,9 +391,8 @@ pub fn scale_gate(start: &Robot, data: &Dataset, cal: &Calibration) -> Option<Ga
             }
         }
     }
-    let sets = start_set(start, data).map(|(y, l)| (y, joint_sets(&cal.robot, &l, None)));
-    if let Some((y, x)) = sets.and_then(|(y, x)| Some((y, x.into_iter().next()?))) {
-        let r = size(&x) / size(&y);
+    if let Some((y, x)) = joints.and_then(|j| Some((&j.start, j.calibrated.first()?))) {
+        let r = size(x) / size(y);
         if let Some((f, what)) = unit_factor(r) {
             seen.push(format!(
                 "the joints span {r:.4} times the robot file's ({f}: {what}?)"
@@ -374,7 +413,7 @@ pub fn scale_gate(start: &Robot, data: &Dataset, cal: &Calibration) -> Option<Ga
 /// A collapse: identified gains shrunk below a tenth of their file value
 /// or turned negative, or identified standard deviations that cannot be
 /// computed.
-pub fn degenerate_gate(cal: &Calibration) -> Option<GateWarning> {
+fn degenerate_gate(cal: &Calibration) -> Option<GateWarning> {
     let collapsed: Vec<String> = cal
         .parameters
         .iter()
@@ -415,41 +454,22 @@ pub fn degenerate_gate(cal: &Calibration) -> Option<GateWarning> {
 /// Identical rows (every reading equal, bit for bit), which a noisy
 /// measurement never repeats: each copy counts as a new measurement and
 /// shrinks the standard deviations.
-pub fn repeated_gate(data: &Dataset, cal: &Calibration) -> Option<GateWarning> {
+fn repeated_gate(data: &Dataset, cal: &Calibration) -> Option<GateWarning> {
     if matches!(cal.lm.termination, Termination::ZeroResidual) {
         return None;
     }
-    // Every reading of configuration `k`, bit for bit, in a fixed order.
-    let bits = |k: usize, out: &mut Vec<u64>| {
-        out.clear();
-        if let Some(l) = &data.legs {
-            out.extend(l[k].iter().map(|x| x.to_bits()));
-        }
-        if let Some(e) = &data.encoders {
-            out.extend(e[k].iter().flatten().map(|x| x.to_bits()));
-        }
-        if let Some(d) = &data.device {
-            out.extend(d[k].to_file_row().iter().map(|x| x.to_bits()));
-        }
-        if let Some(p) = &data.points {
-            let n = data.point_count;
-            out.extend(
-                p[k * n..(k + 1) * n]
-                    .iter()
-                    .flat_map(|q| q.iter().map(|x| x.to_bits())),
-            );
-        }
-    };
-    // Rows by a hash of their bits, compared in full where hashes meet.
+    // Rows sorted by a hash of their bits, compared in full where hashes
+    // meet (in-process only: the standard hasher need not be stable).
     let hash = |v: &[u64]| {
-        v.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, x| {
-            (h ^ x).wrapping_mul(0x0100_0000_01b3)
-        })
+        use std::hash::{Hash, Hasher};
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        v.hash(&mut h);
+        h.finish()
     };
     let (mut a, mut b) = (Vec::new(), Vec::new());
     let mut order: Vec<(u64, usize)> = (0..data.len())
         .map(|k| {
-            bits(k, &mut a);
+            data.row_bits(k, &mut a);
             (hash(&a), k)
         })
         .collect();
@@ -457,8 +477,8 @@ pub fn repeated_gate(data: &Dataset, cal: &Calibration) -> Option<GateWarning> {
     let mut repeats = Vec::new();
     for w in order.windows(2) {
         if w[0].0 == w[1].0 {
-            bits(w[0].1, &mut a);
-            bits(w[1].1, &mut b);
+            data.row_bits(w[0].1, &mut a);
+            data.row_bits(w[1].1, &mut b);
             if a == b {
                 let (first, k) = (w[0].1.min(w[1].1), w[0].1.max(w[1].1));
                 repeats.push((data.lines[first], data.lines[k]));
@@ -525,7 +545,7 @@ fn fitted_poses(data: &Dataset, cal: &Calibration, limit: usize) -> Vec<Pose> {
 /// The platform on the other side of the base plane: a device with its z
 /// axis negated (a left-handed frame) fits the same robot turned through
 /// its base, where every leg keeps its length when the joints are planar.
-pub fn upside_down_gate(start: &Robot, data: &Dataset, cal: &Calibration) -> Option<GateWarning> {
+fn upside_down_gate(start: &Robot, data: &Dataset, cal: &Calibration) -> Option<GateWarning> {
     let poses = fitted_poses(data, cal, POSE_SAMPLE);
     let base: Vec<Vector3<f64>> = start.geometry.legs.iter().map(|l| l.a).collect();
     let centre = base.iter().sum::<Vector3<f64>>() / 6.0;

@@ -129,8 +129,6 @@ pub enum NoteKind {
     /// An unknown the method itself cannot identify was held at its file
     /// value.
     HeldByMethod,
-    /// The robot file carries no verdict (written by hand).
-    NoVerdict,
     /// The device frame was registered from the data before the solve (or
     /// could not be).
     DeviceRegistered,

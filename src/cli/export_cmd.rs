@@ -56,19 +56,10 @@ fn check_verdict(a: &ExportArgs, robot: &hexcal::robot::Robot) -> Result<(), Cli
         ));
         return Ok(());
     };
-    if !rec.untrusted() {
+    let Some(distrust) = rec.distrust() else {
         return Ok(());
-    }
-    let why = format!(
-        "{}: its calibration is untrusted (exit status {}{})",
-        a.robot.display(),
-        rec.exit_status.map_or("?".into(), |e| e.to_string()),
-        if rec.gates.is_empty() {
-            String::new()
-        } else {
-            format!("; failed gates: {}", rec.gates.join(", "))
-        }
-    );
+    };
+    let why = format!("{}: {distrust}", a.robot.display());
     if !a.allow_untrusted {
         return Err(CliError(format!(
             "{why}; a controller file is not written from it (--allow-untrusted writes it anyway)"

@@ -74,12 +74,10 @@ fn reidentify(
 
 /// The warning for a calibrated robot file whose verdict is untrusted.
 fn untrusted(a: &ValidateArgs, calibrated: &hexcal::robot::Robot) -> Option<String> {
-    let rec = calibrated.calibration.as_ref().filter(|c| c.untrusted())?;
+    let distrust = calibrated.calibration.as_ref()?.distrust()?;
     Some(format!(
-        "{}: its calibration is untrusted (exit status {}; failed gates: {}): the comparison below validates a result hexcal did not trust",
-        a.calibrated.display(),
-        rec.exit_status.map_or("?".into(), |e| e.to_string()),
-        if rec.gates.is_empty() { "none recorded".into() } else { rec.gates.join(", ") }
+        "{}: {distrust}: the comparison below validates a result hexcal did not trust",
+        a.calibrated.display()
     ))
 }
 

@@ -111,14 +111,15 @@ pub struct Staged {
 }
 
 impl Staged {
-    /// Rename the temporary into place.
+    /// Rename the temporary into place (on failure, dropping it removes
+    /// the temporary).
     pub fn commit(mut self) -> Result<(), FileError> {
-        let r = std::fs::rename(&self.tmp, &self.path).map_err(|source| FileError::Write {
+        std::fs::rename(&self.tmp, &self.path).map_err(|source| FileError::Write {
             path: self.path.display().to_string(),
             source,
-        });
+        })?;
         self.tmp = PathBuf::new();
-        r
+        Ok(())
     }
 }
 
@@ -141,6 +142,17 @@ pub fn stage_streamed(
     path: &Path,
     write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
 ) -> Result<Staged, FileError> {
+    stage_with(path, 1 << 16, |f| write(f))
+}
+
+/// Write what `write` produces to `path`'s temporary file (stale ones of
+/// dead runs removed first), through a buffer of `buffer` bytes; dropped
+/// on error, the temporary is removed.
+fn stage_with(
+    path: &Path,
+    buffer: usize,
+    write: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>,
+) -> Result<Staged, FileError> {
     remove_stale(path);
     let tmp = temporary(path);
     let staged = Staged {
@@ -148,8 +160,11 @@ pub fn stage_streamed(
         path: path.to_path_buf(),
     };
     let result = (|| {
-        let mut f = std::io::BufWriter::with_capacity(1 << 16, std::fs::File::create(&tmp)?);
+        let mut f = std::io::BufWriter::with_capacity(buffer, std::fs::File::create(&tmp)?);
         write(&mut f)?;
+        // No fsync: the rename makes the write atomic for every reader and
+        // against an interrupted run; flushing to the disk (1 to 2 ms, more
+        // than a small calibration) guards only against a power cut.
         f.into_inner().map_err(|e| e.into_error())?;
         Ok(())
     })();
@@ -188,24 +203,5 @@ fn write_atomic_with(
     buffer: usize,
     write: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>,
 ) -> Result<(), FileError> {
-    let err = |source| FileError::Write {
-        path: path.display().to_string(),
-        source,
-    };
-    remove_stale(path);
-    let tmp = temporary(path);
-    let result = (|| {
-        let mut f = std::io::BufWriter::with_capacity(buffer, std::fs::File::create(&tmp)?);
-        write(&mut f)?;
-        // No fsync: the rename makes the write atomic for every reader and
-        // against an interrupted run; flushing to the disk (1 to 2 ms, more
-        // than a small calibration) guards only against a power cut.
-        f.into_inner().map_err(|e| e.into_error())?;
-        std::fs::rename(&tmp, path)
-    })();
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(err(e));
-    }
-    Ok(())
+    stage_with(path, buffer, write)?.commit()
 }

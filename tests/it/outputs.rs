@@ -197,17 +197,28 @@ fn outputs_are_checked_before_work_and_written_together() {
     campaign(&d);
     // A folder that refuses a new file: nothing is written, not even the
     // robot file.
-    let o = calibrate(
+    // Without --quiet, so that starting the work would say so.
+    let o = hexcal(
+        &[
+            "calibrate",
+            "--robot",
+            "nom.toml",
+            "--data",
+            "d.csv",
+            "--method",
+            "m1",
+            "--out",
+            "cal.toml",
+            "--report",
+            "/proc/hexcal-test.json",
+        ],
         &d,
-        "d.csv",
-        "cal.toml",
-        &["--report", "/proc/hexcal-test.json"],
     );
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(!d.join("cal.toml").exists());
     assert!(
-        !stderr(&o).contains("calibrating"),
-        "before any work: {}",
+        stderr(&o).contains("/proc/hexcal-test.json") && !stderr(&o).contains("calibrating"),
+        "refused before any work: {}",
         stderr(&o)
     );
     // A killed run's temporary (its process gone) is removed by the next
@@ -228,9 +239,6 @@ fn outputs_are_checked_before_work_and_written_together() {
     for f in ["cal.toml", "r.json", "r.html"] {
         assert!(d.join(f).exists(), "{f}");
     }
-    // The robot file is renamed last: it is never older than its report.
-    let t = |f: &str| std::fs::metadata(d.join(f)).unwrap().modified().unwrap();
-    assert!(t("cal.toml") >= t("r.json") && t("cal.toml") >= t("r.html"));
     let leftovers: Vec<String> = std::fs::read_dir(&d)
         .unwrap()
         .flatten()

@@ -348,11 +348,7 @@ fn no_plausible_mistake_exits_0() {
             }
         }
     }
-    assert!(
-        kinds.len() >= 20 && runs >= 60,
-        "{} mistakes, {runs} runs",
-        kinds.len()
-    );
+    assert_eq!((kinds.len(), runs), (22, 67), "mistakes and runs");
     assert!(
         missed.is_empty(),
         "trusted ({} of {runs}): {missed:?}",
@@ -406,7 +402,7 @@ fn clean_runs_on_four_geometries_all_exit_0() {
             }
         }
     }
-    assert!(runs >= 100, "{runs}");
+    assert_eq!(runs, 112);
     // The one false alarm left: on the Jugglebot-like design (condition
     // number near 6e4), with its tracker upside down 1.8 m above it and the
     // gains free, the solver still crawls along the curved valley where the

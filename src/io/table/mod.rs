@@ -207,6 +207,30 @@ impl Dataset {
         self.lines.len()
     }
 
+    /// Every reading of configuration `k`, bit for bit, into `out`
+    /// (cleared first): legs, encoders, device pose, target points, in that
+    /// order. Two rows with the same bits are the same measurement.
+    pub fn row_bits(&self, k: usize, out: &mut Vec<u64>) {
+        out.clear();
+        if let Some(l) = &self.legs {
+            out.extend(l[k].iter().map(|x| x.to_bits()));
+        }
+        if let Some(e) = &self.encoders {
+            out.extend(e[k].iter().flatten().map(|x| x.to_bits()));
+        }
+        if let Some(d) = &self.device {
+            out.extend(d[k].to_file_row().iter().map(|x| x.to_bits()));
+        }
+        if let Some(p) = &self.points {
+            let n = self.point_count;
+            out.extend(
+                p[k * n..(k + 1) * n]
+                    .iter()
+                    .flat_map(|q| q.iter().map(|x| x.to_bits())),
+            );
+        }
+    }
+
     /// Whether there are no configurations.
     pub fn is_empty(&self) -> bool {
         self.lines.is_empty()
