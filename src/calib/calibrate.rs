@@ -58,12 +58,10 @@ pub fn calibrate_observed(
     let ident = identifiability::assess(&setup, &own)?;
     degrees_of_freedom(&setup, &ident, data)?;
     let problem = setup.problem(ident.active.clone())?;
+    let rows_per_config = setup.form.rows().len();
     let norm = Normalisation {
-        dof_per_config: setup
-            .form
-            .rows()
-            .len()
-            .saturating_sub(setup.eliminated_per_config()),
+        dof_per_config: rows_per_config.saturating_sub(setup.eliminated_per_config()),
+        rows_per_config,
         weighted: opts.weights.is_some(),
     };
     let (x0, start) = match solve::even_warm_start(&setup, &ident, &opts.lm)? {

@@ -39,6 +39,9 @@ pub struct Solved {
 pub struct Normalisation {
     /// Degrees of freedom of one configuration's residuals.
     pub dof_per_config: usize,
+    /// Residual rows of a configuration with every reading (one without
+    /// some target points has fewer, and as many fewer degrees of freedom).
+    pub rows_per_config: usize,
     /// Whether the residuals are whitened by a noise model (then in sigma;
     /// otherwise divided by the median configuration's).
     pub weighted: bool,
@@ -59,12 +62,13 @@ fn normalised(
         .and_then(|n| n.records.as_ref())
         .and_then(|r| r.config_residuals(configs));
     let res = recorded.unwrap_or_else(|| problem.config_residuals(report.x.as_slice()));
-    let dof = norm.dof_per_config.max(1) as f64;
+    let eliminated = norm.rows_per_config.saturating_sub(norm.dof_per_config);
+    let dof = |rows: usize| rows.saturating_sub(eliminated).max(1) as f64;
     let rms: Vec<f64> = res
         .iter()
         .map(|r| {
             r.as_ref()
-                .map_or(f64::INFINITY, |r| (r.sum_squares / dof).sqrt())
+                .map_or(f64::INFINITY, |r| (r.sum_squares / dof(r.raw.len())).sqrt())
         })
         .collect();
     let raw = res

@@ -3,6 +3,7 @@
 mod calib_cmds;
 mod demo_cmd;
 mod export_cmd;
+mod join_cmd;
 mod kin_cmds;
 mod method_cmd;
 mod new_robot_cmd;
@@ -42,6 +43,9 @@ enum Command {
     Perturb(kin_cmds::PerturbArgs),
     /// Draw random reachable poses in the workspace box.
     Poses(kin_cmds::PosesArgs),
+    /// Join a leg log and a tracker's reflector sightings into one
+    /// measurement file.
+    Join(join_cmd::JoinArgs),
     /// Simulate the measurement file the real cell would give.
     Simulate(kin_cmds::SimulateArgs),
     /// Identify a robot's parameters from a measurement file.
@@ -81,6 +85,10 @@ pub struct FileArgs {
     /// export that carries the measurement target.
     #[arg(long, value_name = "NAME")]
     pub body: Option<String>,
+    /// Decimal mark of the numbers read (default: comma in ';'-delimited
+    /// files, else point).
+    #[arg(long, value_enum)]
+    pub decimal: Option<hexcal::io::table::DecimalMark>,
 }
 
 impl FileArgs {
@@ -93,6 +101,7 @@ impl FileArgs {
             euler: self.euler,
             body: self.body.clone(),
             file_wins: false,
+            decimal: self.decimal,
         }
     }
 
@@ -146,6 +155,7 @@ impl WriteArgs {
             angles: self.angles,
             euler: Some(self.euler),
             body: None,
+            decimal: None,
         }
         .format(self.rotation.rotation)
     }
@@ -231,6 +241,7 @@ pub fn run() -> i32 {
         Command::Perturb(a) => done(kin_cmds::perturb(a)),
         Command::Poses(a) => done(kin_cmds::poses(a)),
         Command::Simulate(a) => done(kin_cmds::simulate(a)),
+        Command::Join(a) => done(join_cmd::join_cmd(a)),
         Command::Calibrate(a) => calib_cmds::calibrate_cmd(a),
         Command::Observe(a) => calib_cmds::observe_cmd(a),
         Command::Plan(a) => done(plan_cmd::plan_cmd(a)),

@@ -103,6 +103,10 @@ pub struct NewRobotArgs {
     /// Orientation of b0: AZ AY AX (deg).
     #[arg(long, num_args = 3, allow_hyphen_values = true, default_values_t = [0.0, 0.0, 0.0])]
     rb0: Vec<f64>,
+    /// Target points on the platform (reflectors), platform frame, mm:
+    /// "x,y,z; x,y,z; ..." (written as `[target] points`).
+    #[arg(long, value_name = "\"x,y,z; ...\"", allow_hyphen_values = true)]
+    points: Option<String>,
     /// Output robot file (default: stdout).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -176,9 +180,41 @@ fn design(a: &NewRobotArgs) -> Result<Design, CliError> {
             ra0: vec3(&a.ra0).map(deg),
             b0: vec3(&a.b0),
             rb0: vec3(&a.rb0).map(deg),
-            points: Vec::new(),
+            points: match &a.points {
+                Some(text) => parse_points(text)?,
+                None => Vec::new(),
+            },
         },
     })
+}
+
+/// `--points "x,y,z; x,y,z; ..."`: each point three finite numbers (mm).
+fn parse_points(text: &str) -> Result<Vec<Vector3<f64>>, CliError> {
+    let mut out = Vec::new();
+    for (k, part) in text.split(';').enumerate() {
+        let part = part.trim();
+        if part.is_empty() && k > 0 {
+            continue; // a trailing ';'
+        }
+        let v: Vec<f64> = part
+            .split(',')
+            .map(|x| x.trim().parse::<f64>().ok().filter(|v| v.is_finite()))
+            .collect::<Option<Vec<f64>>>()
+            .filter(|v| v.len() == 3)
+            .ok_or_else(|| {
+                CliError(format!(
+                    "--points: point {} is '{part}': expected three numbers x,y,z (mm, platform frame), points separated by ';'",
+                    k + 1
+                ))
+            })?;
+        out.push(Vector3::new(v[0], v[1], v[2]));
+    }
+    if out.is_empty() {
+        return Err(CliError(
+            "--points: no point given: expected \"x,y,z; x,y,z; ...\"".into(),
+        ));
+    }
+    Ok(out)
 }
 
 pub fn new_robot(a: NewRobotArgs) -> Result<(), CliError> {

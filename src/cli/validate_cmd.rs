@@ -20,6 +20,12 @@ pub struct ValidateArgs {
     /// Validation measurement file (L1..L6 and the device columns).
     #[arg(long)]
     data: PathBuf,
+    /// The measurement set-up of the data (built-in name or method file):
+    /// with a `points` device each reflector's predicted position is
+    /// compared with the measured one; otherwise (the default) the device
+    /// pose.
+    #[arg(long, value_name = "NAME|FILE")]
+    method: Option<String>,
     #[command(flatten)]
     files: super::FileArgs,
     /// Also re-identify the target frames a0, ra0, b0, rb0 of both robots
@@ -81,21 +87,25 @@ fn untrusted(a: &ValidateArgs, calibrated: &hexcal::robot::Robot) -> Option<Stri
     ))
 }
 
-pub fn validate_cmd(a: ValidateArgs) -> Result<(), CliError> {
-    let inputs = [
-        ("--robot", a.robot.as_path()),
-        ("--calibrated", a.calibrated.as_path()),
-        ("--data", a.data.as_path()),
-    ];
-    check_outputs(&[&a.report, &a.html], &inputs)?;
+/// What validate reads and how: the robots, the data, the method, and
+/// the weights of a re-identification (`None`: none).
+struct Inputs {
+    nominal: hexcal::robot::Robot,
+    calibrated: hexcal::robot::Robot,
+    data: hexcal::io::table::Dataset,
+    method: Option<hexcal::method::MethodSpec>,
+    weights: Option<Option<hexcal::sensors::NoiseModel>>,
+}
+
+fn read_inputs(a: &ValidateArgs) -> Result<Inputs, CliError> {
     let nominal = load_robot(&a.robot)?;
     let calibrated = load_robot(&a.calibrated)?;
-    let untrusted = untrusted(&a, &calibrated);
-    if let Some(u) = &untrusted {
-        super::warn(u);
+    if let Some(u) = untrusted(a, &calibrated) {
+        super::warn(&u);
     }
+    let method = a.method.as_deref().map(super::load_method).transpose()?;
     let data = super::load_data(&nominal, &a.data, &a.files.read())?;
-    let (reid, why) = reidentify(&a, &calibrated)?;
+    let (reid, why) = reidentify(a, &calibrated)?;
     if let (true, Some(why)) = (reid, &why) {
         super::warn(why);
     }
@@ -104,10 +114,40 @@ pub fn validate_cmd(a: ValidateArgs) -> Result<(), CliError> {
     } else {
         None
     };
-    let (carried, reidentified) = comparisons(&nominal, &calibrated, &data, weights)?;
+    Ok(Inputs {
+        nominal,
+        calibrated,
+        data,
+        method,
+        weights,
+    })
+}
+
+pub fn validate_cmd(a: ValidateArgs) -> Result<(), CliError> {
+    let inputs = [
+        ("--robot", a.robot.as_path()),
+        ("--calibrated", a.calibrated.as_path()),
+        ("--data", a.data.as_path()),
+    ];
+    check_outputs(&[&a.report, &a.html], &inputs)?;
+    let v = read_inputs(&a)?;
+    match &v.method {
+        Some(m) if m.device == hexcal::method::DeviceKind::Points => {
+            return validate_points(&a, &v, m)
+        }
+        Some(m) if m.device == hexcal::method::DeviceKind::None => {
+            return Err(CliError(format!(
+                "--method {}: validate compares a device's readings with the model's; this method has no device",
+                m.name
+            )))
+        }
+        _ => {}
+    }
+    let (nominal, calibrated, data) = (&v.nominal, &v.calibrated, &v.data);
+    let (carried, reidentified) = comparisons(nominal, calibrated, data, v.weights)?;
     let mut page =
         hexcal::report::html::Page::new(&format!("hexcal validation on {}", a.data.display()));
-    hexcal::report::html::robot_section(&mut page, &calibrated, "Calibrated robot");
+    hexcal::report::html::robot_section(&mut page, calibrated, "Calibrated robot");
     let mut report = json!({
         "format": "hexcal-report/1",
         "command": "validate",
@@ -147,6 +187,82 @@ pub fn validate_cmd(a: ValidateArgs) -> Result<(), CliError> {
     }
     if let Some(hp) = &a.html {
         emit(&Some(hp.clone()), &inputs, &page.finish())?;
+    }
+    super::print(&text)
+}
+
+/// `validate --method` with a points device: reflector positions.
+fn validate_points(
+    a: &ValidateArgs,
+    v: &Inputs,
+    method: &hexcal::method::MethodSpec,
+) -> Result<(), CliError> {
+    let inputs = [
+        ("--robot", a.robot.as_path()),
+        ("--calibrated", a.calibrated.as_path()),
+        ("--data", a.data.as_path()),
+    ];
+    if a.html.is_some() {
+        return Err(CliError(
+            "--html: the HTML report of reflector validation is not available; use --report".into(),
+        ));
+    }
+    // A design file does not know where the tracker stands: its device
+    // frame is registered on this data, as calibrate does.
+    let registered;
+    let nominal = if v.nominal.calibration.is_none() {
+        super::progress::info(&format!(
+            "{}: the nominal robot's device frame (a0, ra0) is fitted to this data (a design file does not know where the device stands)",
+            a.robot.display()
+        ));
+        registered = hexcal::validate::reidentify_device_frame(
+            &v.nominal,
+            &v.data,
+            method,
+            a.weights.noise(&a.sigma)?,
+        )?;
+        &registered
+    } else {
+        &v.nominal
+    };
+    let (carried, reidentified) =
+        hexcal::validate::point_comparisons(nominal, &v.calibrated, &v.data, method, v.weights)?;
+    let mut report = json!({
+        "format": "hexcal-report/1",
+        "command": "validate",
+        "method": method.name,
+        "robot": a.robot.display().to_string(),
+        "calibrated": a.calibrated.display().to_string(),
+        "data": a.data.display().to_string(),
+        "calibrated_verdict": v.calibrated.calibration.as_ref().and_then(|c| c.verdict.clone()),
+        "carried_over": validation::point_report(&carried, "carried over"),
+    });
+    let mut text = format!(
+        "hexcal validate: {} configurations of {} with {}; each reflector predicted by forward kinematics from the leg readings against the measured one (device frame)\n",
+        v.data.len(),
+        a.data.display(),
+        method.name
+    );
+    text += &validation::points_text(
+        &carried,
+        "device frame CARRIED OVER from the robot files (nominal and calibrated):",
+    );
+    if let Some(re) = &reidentified {
+        text += "\n";
+        text += &validation::points_text(
+            re,
+            "device frame RE-IDENTIFIED on this data (both robots), other parameters carried over:",
+        );
+        report["targets_reidentified"] =
+            serde_json::to_value(validation::point_report(re, "re-identified"))
+                .expect("the report serialises");
+    }
+    if let Some(rp) = &a.report {
+        emit(
+            &Some(rp.clone()),
+            &inputs,
+            &hexcal::report::json_text(&report),
+        )?;
     }
     super::print(&text)
 }

@@ -3,6 +3,7 @@
 //! names the file, the line (and column or key) and what was expected.
 
 pub mod atomic;
+pub mod join;
 pub mod method_file;
 pub mod robot_file;
 pub mod table;

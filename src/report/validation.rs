@@ -2,6 +2,8 @@
 //! after calibration, ISO 9283 accuracy and repeatability, as terminal
 //! text and as the JSON of `hexcal validate --report`.
 
+use crate::validate::iso9283::PoseAccuracy;
+use crate::validate::points::{PointComparison, PointStats};
 use crate::validate::stats::{AxisStats, Stats};
 use crate::validate::{improvement, Comparison, ModelErrors, ModelStats};
 use serde::Serialize;
@@ -151,6 +153,11 @@ fn axis_rows(s: &mut String, what: &str, unit: &str, b: &AxisStats, a: &AxisStat
 /// Statistics before and after, and ISO 9283 figures when poses repeat.
 fn statistics(s: &mut String, c: &Comparison) {
     let (b, a) = (c.stats(false), c.stats(true));
+    pose_statistics(s, c, &b, &a);
+    iso_rows(s, &b.iso9283, &a.iso9283, "measured");
+}
+
+fn pose_statistics(s: &mut String, c: &Comparison, b: &ModelStats, a: &ModelStats) {
     let _ = writeln!(
         s,
         "  {:<22} {:>39}   {:>39}",
@@ -172,10 +179,14 @@ fn statistics(s: &mut String, c: &Comparison) {
         &b.leg_residuals_mm,
         &a.leg_residuals_mm,
     );
-    if !a.iso9283.is_empty() {
+}
+
+/// ISO 9283 figures per repeated `pose_id`, before and after.
+fn iso_rows(s: &mut String, b: &[PoseAccuracy], a: &[PoseAccuracy], attained: &str) {
+    if !a.is_empty() {
         let _ = writeln!(
             s,
-            "ISO 9283 per repeated pose_id (commanded: FK of the model; attained: measured):"
+            "ISO 9283 per repeated pose_id (commanded: FK of the model; attained: {attained}):"
         );
         let _ = writeln!(
             s,
@@ -188,7 +199,7 @@ fn statistics(s: &mut String, c: &Comparison) {
             "AP_a,b,c after deg",
             "RP_a,b,c deg"
         );
-        for (pb, pa) in b.iso9283.iter().zip(&a.iso9283) {
+        for (pb, pa) in b.iter().zip(a) {
             let f3 = |v: &[f64; 3]| format!("{:.4} {:.4} {:.4}", v[0], v[1], v[2]);
             let _ = writeln!(
                 s,
@@ -215,5 +226,57 @@ pub fn text(c: &Comparison, title: &str) -> String {
         s,
         "leg-length residual RMS (gains applied): {lb:.5} mm before, {la:.5} mm after"
     );
+    s
+}
+
+/// The JSON of a comparison on reflector data.
+#[derive(Serialize)]
+pub struct PointReport {
+    /// How the target frames were obtained.
+    targets: &'static str,
+    configurations: usize,
+    stats_before: PointStats,
+    stats_after: PointStats,
+}
+
+/// The JSON of one reflector comparison; `targets` as for
+/// [`comparison_report`].
+pub fn point_report(c: &PointComparison, targets: &'static str) -> PointReport {
+    PointReport {
+        targets,
+        configurations: c.configs.len(),
+        stats_before: c.stats(false),
+        stats_after: c.stats(true),
+    }
+}
+
+/// The terminal text of one reflector comparison under a title.
+pub fn points_text(c: &PointComparison, title: &str) -> String {
+    let (b, a) = (c.stats(false), c.stats(true));
+    let mut s = format!("{title}\n");
+    let _ = writeln!(
+        s,
+        "  {:<22} {:>39}   {:>39}",
+        format!("over {} configurations", c.configs.len()),
+        "before: mean, RMS, max, p95",
+        "after: mean, RMS, max, p95"
+    );
+    for (j, (pb, pa)) in b.points_mm.iter().zip(&a.points_mm).enumerate() {
+        axis_rows(&mut s, &format!("p{}", j + 1), "mm", pb, pa);
+    }
+    axis_rows(
+        &mut s,
+        "all points",
+        "mm",
+        &b.all_points_mm,
+        &a.all_points_mm,
+    );
+    stats_row(
+        &mut s,
+        "leg residual (mm)",
+        &b.leg_residuals_mm,
+        &a.leg_residuals_mm,
+    );
+    iso_rows(&mut s, &b.iso9283, &a.iso9283, "fitted to the reflectors");
     s
 }

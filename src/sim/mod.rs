@@ -218,6 +218,7 @@ pub fn dataset(samples: &[Sample], label: &str) -> crate::io::table::Dataset {
         point_count,
         experiment: None,
         pose_id: None,
+        config: None,
         fields: columns.clone(),
         columns,
         warnings: vec![],

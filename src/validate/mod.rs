@@ -8,6 +8,7 @@
 //! the validation data (for a device moved between sessions).
 
 pub mod iso9283;
+pub mod points;
 pub mod stats;
 
 use iso9283::{PoseAccuracy, Visit};
@@ -297,6 +298,46 @@ pub fn reidentify_targets(
     let mut r = robot.clone();
     r.geometry.target = cal.robot.geometry.target;
     Ok(r)
+}
+
+/// `robot` with only its device frame (`a0`, `ra0`) re-identified on
+/// reflector data with the points method `spec` (everything else carried
+/// over).
+pub fn reidentify_device_frame(
+    robot: &Robot,
+    data: &Dataset,
+    spec: &crate::method::MethodSpec,
+    weights: Option<NoiseModel>,
+) -> Result<Robot, CalibError> {
+    let mut o = CalibrationOptions::for_spec(spec.clone());
+    use ParamKind::*;
+    o.fix = ParamSet::kinds(&[A, Ra, B, L, Gain, Theta1, Theta2, Beta, D, B0, Rb0, Point]);
+    o.weights = weights;
+    o.min_poses = Some(2);
+    let cal = calibrate(robot, data, &o)?;
+    let mut r = robot.clone();
+    r.geometry.target.a0 = cal.robot.geometry.target.a0;
+    r.geometry.target.ra0 = cal.robot.geometry.target.ra0;
+    Ok(r)
+}
+
+/// `validate`'s comparisons on reflector data: with the robots' own
+/// device frames, and, with `reidentify = Some(weights)`, with the device
+/// frame of both robots re-identified on this data.
+pub fn point_comparisons(
+    nominal: &Robot,
+    calibrated: &Robot,
+    data: &Dataset,
+    spec: &crate::method::MethodSpec,
+    reidentify: Option<Option<NoiseModel>>,
+) -> Result<(points::PointComparison, Option<points::PointComparison>), ValidateError> {
+    let carried = points::compare_points(nominal, calibrated, data)?;
+    let Some(weights) = reidentify else {
+        return Ok((carried, None));
+    };
+    let n2 = reidentify_device_frame(nominal, data, spec, weights)?;
+    let c2 = reidentify_device_frame(calibrated, data, spec, weights)?;
+    Ok((carried, Some(points::compare_points(&n2, &c2, data)?)))
 }
 
 /// `validate`'s two comparisons: with the robots' own target frames, and,

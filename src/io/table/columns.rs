@@ -19,6 +19,10 @@ pub const EXPERIMENT_COLUMN: &str = "experiment";
 /// statistics of `validate`).
 pub const POSE_ID_COLUMN: &str = "pose_id";
 
+/// Column of the configuration's number in a joined measurement file
+/// (`hexcal join`): a whole number, unique per row.
+pub const CONFIG_COLUMN: &str = "config";
+
 /// The column `hexcal fk` writes: 1 where Newton's method ended in another
 /// assembly mode than its start. Readers ignore it.
 pub const ASSEMBLY_MODE_COLUMN: &str = "assembly_mode_changed";
@@ -104,7 +108,8 @@ pub(super) const S_ROTVEC: usize = 28;
 pub(super) const S_POINTS: usize = 31;
 pub(super) const S_EXPERIMENT: usize = S_POINTS + 3 * MAX_POINTS;
 pub(super) const S_POSE_ID: usize = S_EXPERIMENT + 1;
-pub(super) const N_SLOTS: usize = S_POSE_ID + 1;
+pub(super) const S_CONFIG: usize = S_POSE_ID + 1;
+pub(super) const N_SLOTS: usize = S_CONFIG + 1;
 
 /// The canonical name of each slot (the default convention's names).
 pub(super) fn slot_names() -> Vec<String> {
@@ -120,6 +125,7 @@ pub(super) fn slot_names() -> Vec<String> {
     v.extend(point_columns(MAX_POINTS));
     v.push(EXPERIMENT_COLUMN.to_string());
     v.push(POSE_ID_COLUMN.to_string());
+    v.push(CONFIG_COLUMN.to_string());
     v
 }
 

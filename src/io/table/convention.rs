@@ -63,6 +63,17 @@ impl std::fmt::Display for LengthUnit {
     }
 }
 
+/// The decimal mark of a file's numbers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum DecimalMark {
+    /// `526.9004` (the default, except in `;`-delimited files).
+    #[default]
+    Point,
+    /// `526,9004` (detected in `;`-delimited files; a point is read as
+    /// well there).
+    Comma,
+}
+
 /// Unit of the angle columns (Euler angles, rotation vectors, encoders).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum AngleUnit {

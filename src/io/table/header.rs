@@ -46,7 +46,29 @@ pub(super) fn read_layout<R: BufRead>(
     };
     merge_declared(&mut layout.declared, declared);
     finish(&mut layout, label)?;
+    layout.decimal_comma = decimal_comma(label, lines.number(), delim, opts)?;
     Ok(layout)
+}
+
+/// Whether a comma is the file's decimal mark: `--decimal`, else a
+/// `;`-delimited file's. A comma-delimited file cannot hold one.
+pub(super) fn decimal_comma(
+    label: &str,
+    line: usize,
+    delim: u8,
+    opts: &ReadOptions,
+) -> Result<bool, FileError> {
+    use super::DecimalMark;
+    match opts.decimal {
+        Some(DecimalMark::Comma) if delim == b',' => Err(super::at(
+            label,
+            line,
+            None,
+            "--decimal comma, but the header is comma-delimited: a decimal comma needs ';' or tab between fields".into(),
+        )),
+        Some(mark) => Ok(mark == DecimalMark::Comma),
+        None => Ok(delim == b';'),
+    }
 }
 
 /// Directives in comments take precedence over nothing; an export's own
@@ -59,7 +81,11 @@ fn merge_declared(into: &mut Declared, comments: Declared) {
 
 /// A `# key: value` comment naming a convention (`units`, `angles`,
 /// `euler`; keys and values case-insensitive). Other comments are ignored.
-fn directive<R: BufRead>(lines: &Lines<R>, label: &str, d: &mut Declared) -> Result<(), FileError> {
+pub(super) fn directive<R: BufRead>(
+    lines: &Lines<R>,
+    label: &str,
+    d: &mut Declared,
+) -> Result<(), FileError> {
     let Ok(text) = lines.text() else {
         return Ok(());
     };

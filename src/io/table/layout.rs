@@ -53,6 +53,8 @@ pub(super) struct Layout {
     pub source: Source,
     /// The file must state its length unit (or the command give it).
     pub needs_units: bool,
+    /// Whether a comma is the decimal mark (a point is read as well).
+    pub decimal_comma: bool,
 }
 
 impl Layout {
@@ -69,6 +71,7 @@ impl Layout {
             warnings: Vec::new(),
             source,
             needs_units: false,
+            decimal_comma: false,
         }
     }
 

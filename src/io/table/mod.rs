@@ -10,6 +10,7 @@ mod convention;
 mod header;
 mod layout;
 mod lines;
+mod long;
 mod mocap;
 mod reader;
 mod writer;
@@ -17,18 +18,19 @@ mod writer;
 pub use columns::{
     encoder_columns, joint_columns, leg_columns, measurement_header, measurement_row,
     method_columns, method_row, point_columns, readings_row, required_columns, Group,
-    ASSEMBLY_MODE_COLUMN, EXPERIMENT_COLUMN, POSE_COLUMNS, POSE_ID_COLUMN,
+    ASSEMBLY_MODE_COLUMN, CONFIG_COLUMN, EXPERIMENT_COLUMN, POSE_COLUMNS, POSE_ID_COLUMN,
 };
 pub use convention::{
-    rotation_from, AngleUnit, Conventions, EulerConvention, LengthUnit, PoseFormat,
+    rotation_from, AngleUnit, Conventions, DecimalMark, EulerConvention, LengthUnit, PoseFormat,
     RotationColumns, RotationFormat, POSE_ROUNDING, QUATERNION_TOLERANCE,
 };
+pub use long::{parse_sightings, read_sightings, Sighting, Sightings, SIGHTING_COLUMNS};
 pub use writer::{pose_columns, poses_text, poses_to_csv, write_csv, CsvText};
 
 use super::FileError;
 use crate::kinematics::Readings;
 use crate::robot::{Pose, SensorMaps};
-use columns::{S_EXPERIMENT, S_LEGS, S_PHI, S_POS, S_POSE_ID};
+use columns::{S_CONFIG, S_EXPERIMENT, S_LEGS, S_PHI, S_POS, S_POSE_ID};
 use layout::Layout;
 use reader::{stream, Row};
 use std::path::Path;
@@ -52,6 +54,9 @@ pub struct ReadOptions {
     /// own conventions is read by them (otherwise a disagreement between
     /// an option and the file is an error).
     pub file_wins: bool,
+    /// Decimal mark (`--decimal`); `None`: a comma in `;`-delimited files,
+    /// else a point.
+    pub decimal: Option<DecimalMark>,
 }
 
 impl ReadOptions {
@@ -175,6 +180,9 @@ pub struct Dataset {
     pub experiment: Option<Vec<i64>>,
     /// Commanded-pose number of each configuration (`pose_id` column).
     pub pose_id: Option<Vec<i64>>,
+    /// Configuration number of each row (`config` column of a joined
+    /// file).
+    pub config: Option<Vec<i64>>,
     /// The recognised measurement columns present in the file.
     pub columns: Vec<String>,
     /// Warnings (unknown columns).
@@ -473,7 +481,7 @@ struct Columns {
     encoders: Vec<[[f64; 2]; 6]>,
     device: Vec<Pose>,
     points: Vec<nalgebra::Vector3<f64>>,
-    whole: [Vec<i64>; 2],
+    whole: [Vec<i64>; 3],
     lines: Vec<usize>,
 }
 
@@ -543,7 +551,7 @@ fn present_columns(h: &Layout) -> Vec<String> {
         out.extend(["rz", "ry", "rx"].iter().map(|s| s.to_string()));
     }
     out.extend(point_columns(h.points));
-    for slot in [S_EXPERIMENT, S_POSE_ID] {
+    for slot in [S_EXPERIMENT, S_POSE_ID, S_CONFIG] {
         if h.present[slot] {
             out.push(names[slot].clone());
         }
@@ -575,7 +583,7 @@ fn parse_dataset_sized<R: std::io::BufRead>(
 
 /// The data set of a layout's columns.
 fn dataset(label: &str, h: Layout, conventions: Conventions, cols: Columns) -> Dataset {
-    let [experiment, pose_id] = cols.whole;
+    let [experiment, pose_id, config] = cols.whole;
     Dataset {
         path: label.to_string(),
         legs: h.any(S_LEGS..S_LEGS + 6).then_some(cols.legs),
@@ -585,6 +593,7 @@ fn dataset(label: &str, h: Layout, conventions: Conventions, cols: Columns) -> D
         point_count: h.points,
         experiment: h.present[S_EXPERIMENT].then_some(experiment),
         pose_id: h.present[S_POSE_ID].then_some(pose_id),
+        config: h.present[S_CONFIG].then_some(config),
         lines: cols.lines,
         columns: present_columns(&h),
         warnings: h.warnings,

@@ -3,7 +3,8 @@
 //! typed vectors.
 
 use super::columns::{
-    N_SLOTS, S_EULER, S_EXPERIMENT, S_LEGS, S_PHI, S_POINTS, S_POS, S_POSE_ID, S_QUAT, S_ROTVEC,
+    N_SLOTS, S_CONFIG, S_EULER, S_EXPERIMENT, S_LEGS, S_PHI, S_POINTS, S_POS, S_POSE_ID, S_QUAT,
+    S_ROTVEC,
 };
 use super::convention::{rotation_from, Conventions, RotationColumns};
 use super::header::read_layout;
@@ -68,7 +69,13 @@ impl<'a> RowParser<'a> {
         check_count(layout, self.label, line, self.ranges.len(), self.needed)?;
         for &(k, slot) in &self.mapped {
             let (a, b) = self.ranges[k];
-            self.cells[slot] = number(&bytes[a..b]).map_err(|why| {
+            let cell = &bytes[a..b];
+            if cell.is_empty() && (S_POINTS..S_EXPERIMENT).contains(&slot) {
+                // A reflector not seen in this configuration.
+                self.cells[slot] = f64::NAN;
+                continue;
+            }
+            self.cells[slot] = number(cell, layout.decimal_comma).map_err(|why| {
                 at(
                     self.label,
                     line,
@@ -222,22 +229,15 @@ fn check_count(
     ))
 }
 
-/// A finite number from a cell, or why not.
-fn number(cell: &[u8]) -> Result<f64, String> {
+/// A finite number from a cell (a comma read as the decimal mark when
+/// `comma`), or why not.
+pub(super) fn number(cell: &[u8], comma: bool) -> Result<f64, String> {
     if cell.is_empty() {
-        return Err("empty cell, expected a number (a motion-capture export leaves occluded values empty: remove those frames)".into());
+        return Err("empty cell, expected a number (only target-point columns may be empty, for a reflector not seen; a motion-capture export leaves occluded values empty: remove those frames)".into());
     }
     let v = match fast_float2::parse::<f64, _>(cell) {
         Ok(v) => v,
-        Err(_) => std::str::from_utf8(cell)
-            .ok()
-            .and_then(|s| s.parse::<f64>().ok())
-            .ok_or_else(|| {
-                format!(
-                    "expected a number, found '{}'",
-                    String::from_utf8_lossy(cell)
-                )
-            })?,
+        Err(_) => slow_number(cell, comma)?,
     };
     if v.is_finite() {
         Ok(v)
@@ -247,6 +247,31 @@ fn number(cell: &[u8]) -> Result<f64, String> {
             String::from_utf8_lossy(cell)
         ))
     }
+}
+
+/// A number the fast parser refused: Rust's own syntax, or one decimal
+/// comma.
+fn slow_number(cell: &[u8], comma: bool) -> Result<f64, String> {
+    let text = std::str::from_utf8(cell).unwrap_or("");
+    if let Ok(v) = text.parse::<f64>() {
+        return Ok(v);
+    }
+    let one_comma = text.matches(',').count() == 1 && !text.contains('.');
+    if one_comma {
+        let pointed = text.replace(',', ".");
+        if let (true, Ok(v)) = (comma, pointed.parse::<f64>()) {
+            return Ok(v);
+        }
+        if !comma && pointed.parse::<f64>().is_ok() {
+            return Err(format!(
+                "expected a number, found '{text}': a decimal comma? Give --decimal comma (detected only in ';'-delimited files)"
+            ));
+        }
+    }
+    Err(format!(
+        "expected a number, found '{}'",
+        String::from_utf8_lossy(cell)
+    ))
 }
 
 impl Row<'_> {
@@ -313,10 +338,10 @@ impl Row<'_> {
             .iter()
             .position(|s| *s == Some(slot))
             .map(|c| c + 1);
-        let name = if slot == S_EXPERIMENT {
-            "experiment"
-        } else {
-            "pose_id"
+        let name = match slot {
+            S_EXPERIMENT => "experiment",
+            S_POSE_ID => "pose_id",
+            _ => "config",
         };
         Err(at(
             label,
@@ -328,4 +353,4 @@ impl Row<'_> {
 }
 
 /// Slots of the whole-number columns.
-pub(super) const WHOLE: [usize; 2] = [S_EXPERIMENT, S_POSE_ID];
+pub(super) const WHOLE: [usize; 3] = [S_EXPERIMENT, S_POSE_ID, S_CONFIG];

@@ -84,6 +84,20 @@ impl CsvText {
         self.text.push('\n');
     }
 
+    /// Append a row of numbers, a NaN as an empty cell (a reflector not
+    /// seen).
+    pub fn row_with_gaps(&mut self, cells: &[f64]) {
+        for (k, &x) in cells.iter().enumerate() {
+            if k > 0 {
+                self.text.push(',');
+            }
+            if !x.is_nan() {
+                push_number(&mut self.text, &mut self.buf, x, self.round);
+            }
+        }
+        self.text.push('\n');
+    }
+
     /// Append a row of numbers.
     pub fn row(&mut self, cells: &[f64]) {
         for (k, &x) in cells.iter().enumerate() {

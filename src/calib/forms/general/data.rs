@@ -34,6 +34,20 @@ pub enum DataError {
         /// Experiment number.
         id: i64,
     },
+    /// A configuration sees too few target points for its pose.
+    #[error("{path}:{line}: {seen} of {points} target points seen; with the method's other readings ({others}) that does not fix the platform pose (more than 6 readings are needed): drop the configuration or sight more reflectors")]
+    TooFewSightings {
+        /// Data file.
+        path: String,
+        /// Line of the configuration.
+        line: usize,
+        /// Points seen.
+        seen: usize,
+        /// Points of the robot.
+        points: usize,
+        /// The method's readings per configuration other than points.
+        others: usize,
+    },
     /// A reading the table needs is not a number in some row.
     #[error("{path}:{line}: column '{column}' is needed by the method but has no value")]
     MissingValue {
@@ -103,6 +117,9 @@ pub fn check(spec: &MethodSpec, data: &Dataset, points: usize) -> Result<(), Dat
         line: data.lines[k],
         column,
     };
+    if spec.device == DeviceKind::Points {
+        check_sightings(spec, data, points)?;
+    }
     for (i, leg) in spec.joints.iter().enumerate() {
         if leg[2] == JointStatus::Measured {
             let legs = data.legs.as_deref().unwrap_or(&[]);
@@ -117,6 +134,29 @@ pub fn check(spec: &MethodSpec, data: &Dataset, points: usize) -> Result<(), Dat
                     return Err(missing(format!("phi{}.{}", i + 1, j + 1), k));
                 }
             }
+        }
+    }
+    Ok(())
+}
+
+/// Every configuration of a points method has more than 6 readings with
+/// the target points it saw (empty cells: not seen).
+fn check_sightings(spec: &MethodSpec, data: &Dataset, points: usize) -> Result<(), DataError> {
+    let others = spec.readings_per_config(0);
+    let n = data.point_count.min(points);
+    for k in 0..data.len() {
+        let seen = data.points_at(k)[..n]
+            .iter()
+            .filter(|p| p.x.is_finite())
+            .count();
+        if others + 3 * seen <= 6 && seen < n {
+            return Err(DataError::TooFewSightings {
+                path: data.path.clone(),
+                line: data.lines[k],
+                seen,
+                points,
+                others,
+            });
         }
     }
     Ok(())

@@ -182,13 +182,16 @@ impl General<'_> {
                 a0.compose(&self.device[k]).compose(&b0.inverse())
             }
             DeviceKind::Points if self.point_count >= 3 => {
-                let seen: Vec<Vector3<f64>> = self.points
-                    [k * self.point_count..(k + 1) * self.point_count]
+                let seen: Vec<usize> = (0..self.point_count).filter(|&j| self.seen(k, j)).collect();
+                let measured: Vec<Vector3<f64>> = seen
                     .iter()
-                    .map(|p| model.a0 + model.ra0 * p)
+                    .map(|&j| model.a0 + model.ra0 * self.points[k * self.point_count + j])
                     .collect();
-                kabsch(&model.points[..self.point_count], &seen)
-                    .map_or(self.home, |(r, p)| Pose { r, p })
+                let target: Vec<Vector3<f64>> = seen.iter().map(|&j| model.points[j]).collect();
+                if seen.len() < 3 {
+                    return self.home;
+                }
+                kabsch(&target, &measured).map_or(self.home, |(r, p)| Pose { r, p })
             }
             _ => self.home,
         }

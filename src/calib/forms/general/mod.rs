@@ -192,6 +192,12 @@ fn sigmas(weights: Option<&Weighting>) -> Sigmas {
 }
 
 impl General<'_> {
+    /// Whether target point `j` was seen in configuration `k` (an empty
+    /// cell reads as NaN: that configuration has no rows for it).
+    fn seen(&self, k: usize, j: usize) -> bool {
+        self.points[k * self.point_count + j].x.is_finite()
+    }
+
     /// The rows of configuration `k` at a given pose and lock values (no
     /// pose fit): what the fit and the finite-difference tests evaluate.
     pub fn rows_at(

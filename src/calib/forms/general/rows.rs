@@ -145,7 +145,10 @@ impl General<'_> {
                     mode,
                 ),
                 RowKind::DevicePose => self.device_rows(model, k, pose, work, mode),
-                RowKind::Point(j) => self.point_rows(model, k, j, pose, work, mode),
+                RowKind::Point(j) if self.seen(k, j) => {
+                    self.point_rows(model, k, j, pose, work, mode)
+                }
+                RowKind::Point(_) => {} // not seen: no rows
             }
         }
         Ok(())
