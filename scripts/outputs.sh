@@ -64,7 +64,7 @@ run fk-big fk --robot a.toml --data d-big.csv --out fk-big.csv
 run validate validate --robot n.toml --calibrated c-m1.toml --data d-m1.csv \
   --report v.json --html v.html
 run export-json export --robot c-m1.toml --format json --out e.json
-run export-cnc export --robot c-m1.toml --format linuxcnc --out e.hal --force
+run export-cnc export --robot c-m1.toml --format linuxcnc --machine-units mm --out e.hal --force
 rm -f big.csv d-big.csv
 # Times on stderr vary from run to run.
 sed -i -E 's/\[ *[0-9.]+ s\]/[time]/g; s/in [0-9.]+ (m?s)\b/in (time)/g' ./*.err

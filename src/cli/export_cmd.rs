@@ -23,9 +23,15 @@ pub struct ExportArgs {
     /// Output format.
     #[arg(long, value_enum)]
     format: FormatArg,
-    /// Output file.
+    /// Output file; with `--format linuxcnc`, NAME.hal also writes the INI
+    /// fragment NAME.ini beside it.
     #[arg(long)]
     out: PathBuf,
+    /// The LinuxCNC machine's length unit (`[TRAJ] LINEAR_UNITS`):
+    /// required with `--format linuxcnc`, whose every length is written in
+    /// it.
+    #[arg(long, value_enum)]
+    machine_units: Option<export::MachineUnits>,
     /// Largest leg-length difference (mm) between hexcal's full model and
     /// the exported one accepted over the workspace box.
     #[arg(long, default_value_t = 0.01)]
@@ -69,10 +75,32 @@ fn check_verdict(a: &ExportArgs, robot: &hexcal::robot::Robot) -> Result<(), Cli
     Ok(())
 }
 
+/// The INI fragment's path beside a HAL file (`NAME.hal` -> `NAME.ini`).
+fn ini_path(out: &std::path::Path) -> Result<PathBuf, CliError> {
+    let ini = out.with_extension("ini");
+    if ini == out {
+        return Err(CliError(format!(
+            "--out {}: the INI fragment is written beside the HAL file as NAME.ini; name the HAL file NAME.hal",
+            out.display()
+        )));
+    }
+    Ok(ini)
+}
+
 pub fn export_cmd(a: ExportArgs) -> Result<(), CliError> {
     let inputs = [("--robot", a.robot.as_path())];
     let out = Some(a.out.clone());
-    check_outputs(&[&out], &inputs)?;
+    let linuxcnc = match (a.format, a.machine_units) {
+        (FormatArg::Linuxcnc, None) => {
+            return Err(CliError(
+                "--format linuxcnc needs --machine-units inch|mm, the machine's [TRAJ] LINEAR_UNITS (lengths are never written in mm silently)".into(),
+            ))
+        }
+        (FormatArg::Linuxcnc, Some(u)) => Some((u, Some(ini_path(&a.out)?))),
+        _ => None,
+    };
+    let ini = linuxcnc.as_ref().and_then(|l| l.1.clone());
+    check_outputs(&[&out, &ini], &inputs)?;
     if !(a.tolerance.is_finite() && a.tolerance >= 0.0) {
         return Err(CliError(format!(
             "--tolerance: expected a length >= 0 (mm), found {}",
@@ -96,13 +124,8 @@ pub fn export_cmd(a: ExportArgs) -> Result<(), CliError> {
     if diff.max_mm > a.tolerance {
         let legs = &robot.geometry.legs;
         let d = legs.iter().map(|l| l.d.abs()).fold(0.0, f64::max);
-        let beta = legs
-            .iter()
-            .map(|l| l.beta.abs())
-            .fold(0.0, f64::max)
-            .to_degrees();
         let msg = format!(
-            "the controller model differs from hexcal's by {:.6} mm of leg length (tolerance {} mm): it has no U-joint defects (largest |d_i| = {d} mm, |beta_i| = {beta} deg)",
+            "the controller model differs from hexcal's by {:.6} mm of leg length (tolerance {} mm): a strut model has no U-joint offsets, and their constant part is folded into the strut offsets (largest |d_i| = {d} mm)",
             diff.max_mm, a.tolerance
         );
         if !a.force {
@@ -112,9 +135,12 @@ pub fn export_cmd(a: ExportArgs) -> Result<(), CliError> {
         }
         super::warn(&format!("{msg}; written because of --force"));
     }
-    let text = match a.format {
-        FormatArg::Linuxcnc => export::linuxcnc(&robot, &model, &diff),
-        FormatArg::Json => export::json(&robot, &model, &diff),
-    };
-    emit(&out, &inputs, &text)
+    match linuxcnc {
+        Some((units, ini)) => {
+            let hal = export::linuxcnc(&robot, &model, &diff, units);
+            emit(&out, &inputs, &hal)?;
+            emit(&ini, &inputs, &export::linuxcnc_ini(&robot, &model, units))
+        }
+        None => emit(&out, &inputs, &export::json(&robot, &model, &diff)),
+    }
 }

@@ -128,7 +128,15 @@ fn export_refuses_an_untrusted_calibration_unless_told() {
     );
     let export = |robot: &str, extra: &[&str]| {
         let mut a = vec![
-            "export", "--robot", robot, "--format", "linuxcnc", "--out", "c.hal",
+            "export",
+            "--robot",
+            robot,
+            "--format",
+            "linuxcnc",
+            "--machine-units",
+            "mm",
+            "--out",
+            "c.hal",
         ];
         a.extend_from_slice(extra);
         let _ = std::fs::remove_file(d.join("c.hal"));
