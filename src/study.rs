@@ -252,7 +252,7 @@ fn tracker_run(
     let planned = plan(&nom, &po, &mut |_| {})?;
     let kin = Kinematics::new(&act);
     let mut srng = sim::rng(opts.seed.wrapping_add(50 + k as u64));
-    let noise = NoiseModel::paper();
+    let noise = NoiseModel::for_device(method.device);
     let samples = planned
         .poses
         .iter()

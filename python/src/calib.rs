@@ -109,8 +109,12 @@ pub fn simulate<'py>(
     per_experiment: usize,
     sigmas: Option<Sigmas>,
 ) -> PyResult<SimulatedTable<'py>> {
+    let spec = method.map(self::method).transpose()?;
+    let device = spec
+        .as_ref()
+        .map_or(hexcal::method::DeviceKind::Pose, |s| s.device);
     let mut n = match noise {
-        "paper" => NoiseModel::paper(),
+        "paper" => NoiseModel::for_device(device),
         "none" => NoiseModel::none(),
         other => {
             return Err(py_err(format!(
@@ -119,7 +123,6 @@ pub fn simulate<'py>(
         }
     };
     sigmas.unwrap_or_default().apply(&mut n, true)?;
-    let spec = method.map(self::method).transpose()?;
     let poses = poses_of(&poses)?;
     let m = hexcal::sim::Measuring {
         method: spec.as_ref(),
@@ -247,7 +250,7 @@ fn options(robot: &hexcal::robot::Robot, a: &CalibrateArgs) -> PyResult<Calibrat
     o.weights = match a.weights.as_str() {
         "none" => None,
         "paper" => {
-            let mut n = NoiseModel::paper();
+            let mut n = NoiseModel::for_device(o.method.device);
             a.sigmas.apply(&mut n, false)?;
             Some(n)
         }
@@ -398,8 +401,7 @@ pub fn plan<'py>(
             )));
         }
     }
-    let mut calib = CalibrationOptions::for_spec(self::method(method)?);
-    calib.weights = Some(NoiseModel::paper());
+    let calib = CalibrationOptions::for_spec(self::method(method)?);
     let mut o = hexcal::design::plan::PlanOptions::new(calib, count);
     o.candidates = candidates;
     o.seed = seed;

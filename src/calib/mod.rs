@@ -24,6 +24,7 @@ pub mod blocks;
 pub mod calibrate;
 pub mod chol6;
 pub mod dense;
+pub mod diagnose;
 pub mod error;
 pub mod forms;
 pub mod gates;

@@ -68,12 +68,12 @@ impl CalibrationOptions {
     /// Defaults for any table.
     pub fn for_spec(method: MethodSpec) -> CalibrationOptions {
         CalibrationOptions {
+            weights: Some(NoiseModel::for_device(method.device)),
             method,
             route: Route::Auto,
             ujoint_defects: true,
             fix: ParamSet::new(),
             free: ParamSet::new(),
-            weights: Some(NoiseModel::paper()),
             lm: LmOptions {
                 zero_cost_per_residual: lm::ZERO_COST_PER_RESIDUAL,
                 ..LmOptions::default()

@@ -189,6 +189,9 @@ pub enum WeightsReport {
         /// `laser-tracker`, `mocap`), if any.
         #[serde(skip_serializing_if = "Option::is_none")]
         device: Option<&'static str>,
+        /// The method's device: which device values the weights use.
+        #[serde(skip)]
+        measures: crate::method::DeviceKind,
     },
 }
 
@@ -203,11 +206,24 @@ impl WeightsReport {
                 device_point_mm,
                 point_mm,
                 device,
+                measures,
                 ..
-            } => format!(
-                "sensor noise model (leg {leg_mm} in sensor units, mm at gain 1; encoder {encoder_deg} deg; pose device {device_point_mm} mm and point device {point_mm} mm per target-point coordinate{})",
-                device.map_or(String::new(), |d| format!(", {d} preset"))
-            ),
+            } => {
+                use crate::method::DeviceKind;
+                let preset = device.map_or(String::new(), |d| format!(", {d} preset"));
+                let dev = match measures {
+                    DeviceKind::Pose => {
+                        format!("; pose device {device_point_mm} mm per target-point coordinate{preset}")
+                    }
+                    DeviceKind::Points => {
+                        format!("; point device {point_mm} mm per coordinate{preset}")
+                    }
+                    DeviceKind::None => String::new(),
+                };
+                format!(
+                    "sensor noise model (leg {leg_mm} in sensor units, mm at gain 1; encoder {encoder_deg} deg{dev})"
+                )
+            }
         }
     }
 }
@@ -402,6 +418,7 @@ impl Calibration {
                     device_radius_mm: n.device_radius,
                     point_mm: n.point,
                     device: n.device.map(|d| d.name()),
+                    measures: self.method.device,
                 },
             },
             termination: self.lm.termination.clone(),

@@ -21,12 +21,18 @@ pub enum WeightsArg {
 }
 
 impl WeightsArg {
-    /// The noise model of the weights, with the `--sigma-*` overrides.
-    pub fn noise(self, sigma: &super::SigmaArgs) -> Result<Option<NoiseModel>, CliError> {
+    /// The noise model of the weights for a set-up with `device`, with the
+    /// `--sigma-*` overrides (a `points` device defaults to a laser
+    /// tracker's accuracies).
+    pub fn noise(
+        self,
+        sigma: &super::SigmaArgs,
+        device: hexcal::method::DeviceKind,
+    ) -> Result<Option<NoiseModel>, CliError> {
         match self {
             WeightsArg::None => Ok(None),
             WeightsArg::Paper => {
-                let mut n = NoiseModel::paper();
+                let mut n = NoiseModel::for_device(device);
                 sigma.apply(&mut n, false)?;
                 Ok(Some(n))
             }
@@ -162,7 +168,7 @@ impl ProblemArgs {
         o.fix = param_set("--fix", &self.fix)?;
         o.free = param_set("--free", &self.free)?;
         o.ujoint_defects = !self.no_ujoint_defects;
-        o.weights = self.weights.noise(&self.sigma)?;
+        o.weights = self.weights.noise(&self.sigma, o.method.device)?;
         for (flag, v) in [("--max-s2", self.max_s2), ("--max-change", self.max_change)] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(CliError(format!(
@@ -242,7 +248,7 @@ pub fn calibrate_cmd(a: CalibrateArgs) -> Result<Outcome, CliError> {
             &mut super::progress::LmProgress(&progress),
         )?
     } else {
-        calibrate(&robot, &data, &o)?
+        calibrate(&robot, &data, &o).map_err(|e| explain_start(e, &robot, &data, &o))?
     };
     super::progress::info(&format!("done in {:.3} s", t0.elapsed().as_secs_f64()));
     let summary = cal.summary(&Provenance {
@@ -287,7 +293,66 @@ pub fn calibrate_cmd(a: CalibrateArgs) -> Result<Outcome, CliError> {
     }
     super::print(&terminal::calibration(&summary))?;
     super::warn_gates(&cal.warnings);
+    if cal.verdict() == hexcal::calib::Verdict::RankDeficient {
+        fewest_configurations(&robot, &o, data.len(), cal.observability.rank);
+    }
     Ok(Outcome::from(cal.verdict()))
+}
+
+/// A model that cannot be evaluated at the file's parameters: the error,
+/// then the checks made on the data and what each suggests.
+fn explain_start(
+    e: hexcal::calib::CalibError,
+    robot: &hexcal::robot::Robot,
+    data: &hexcal::io::table::Dataset,
+    o: &CalibrationOptions,
+) -> CliError {
+    if !matches!(e, hexcal::calib::CalibError::StartNotComputable(_)) {
+        return CliError::from(e);
+    }
+    let checks = hexcal::calib::diagnose::start_checks(robot, data, &o.method);
+    let lines: Vec<String> = checks
+        .iter()
+        .map(|c| {
+            format!(
+                "  [{}] {}",
+                if c.passed { "ok" } else { "FAILED" },
+                c.finding
+            )
+        })
+        .collect();
+    CliError(format!(
+        "{e}\nchecks made on {}:\n{}",
+        data.path,
+        lines.join("\n")
+    ))
+}
+
+/// After a rank-deficient calibration: how many configurations the
+/// set-up needs, found as `observe` finds it (60 drawn configurations),
+/// when the data has fewer.
+fn fewest_configurations(
+    robot: &hexcal::robot::Robot,
+    o: &CalibrationOptions,
+    configs: usize,
+    rank: usize,
+) {
+    use hexcal::design::observe::{observe_table, DrawOptions};
+    let draw = DrawOptions {
+        count: 60,
+        per_experiment: 8,
+        seed: 1,
+    };
+    let Ok(t) = observe_table(robot, o, &draw) else {
+        return;
+    };
+    let full = t.observability.rank;
+    if full > rank && t.minimal > configs {
+        super::warn(&format!(
+            "this set-up identifies {full} unknowns from {} configurations at the fewest (as hexcal observe finds on 60 drawn ones); the data has {configs}: measure at least {} (add a margin for noise; hexcal plan --count N chooses them)",
+            t.minimal, t.minimal
+        ));
+    }
 }
 
 /// `hexcal observe`

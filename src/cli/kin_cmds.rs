@@ -375,12 +375,15 @@ pub fn simulate(a: SimulateArgs) -> Result<(), CliError> {
     let robot = load_robot(&a.robot)?;
     let pf = super::load_poses(&a.poses, &a.files.read_inputs_of_writer())?;
     let format = a.files.format(a.rotation.rotation);
+    let spec = a.method.as_deref().map(super::load_method).transpose()?;
+    let device = spec
+        .as_ref()
+        .map_or(hexcal::method::DeviceKind::Pose, |s| s.device);
     let mut noise = match a.noise {
-        NoiseChoice::Paper => NoiseModel::paper(),
+        NoiseChoice::Paper => NoiseModel::for_device(device),
         NoiseChoice::None => NoiseModel::none(),
     };
     a.sigma.apply(&mut noise, true)?;
-    let spec = a.method.as_deref().map(super::load_method).transpose()?;
     let measuring = sim::Measuring {
         method: spec.as_ref(),
         noise,

@@ -56,7 +56,7 @@ pub fn plan_cmd(a: PlanArgs) -> Result<(), CliError> {
     let robot = load_robot(&a.robot)?;
     let mut calib = CalibrationOptions::for_spec(load_method(&a.method)?);
     calib.ujoint_defects = !a.no_ujoint_defects;
-    calib.weights = a.weights.noise(&a.sigma)?;
+    calib.weights = a.weights.noise(&a.sigma, calib.method.device)?;
     let mut o = PlanOptions::new(calib, a.count);
     o.candidates = a.candidates;
     o.seed = a.seed;
@@ -72,45 +72,10 @@ pub fn plan_cmd(a: PlanArgs) -> Result<(), CliError> {
     let mut progress = super::progress::Progress::new("plan");
     let p = plan(&robot, &o, &mut |msg| progress.step(msg))?;
     drop(progress);
-    let med = |v: &mut Vec<f64>| {
-        v.sort_by(|a, b| a.total_cmp(b));
-        v[v.len() / 2]
-    };
-    let mut rl: Vec<f64> = p.random.iter().map(|q| q.log_det).collect();
-    let mut rc: Vec<f64> = p.random.iter().map(|q| q.condition_number).collect();
-    let mut rs: Vec<f64> = p.random.iter().map(|q| q.median_std).collect();
-    let (rl, rc, rs) = (med(&mut rl), med(&mut rc), med(&mut rs));
-    let name = &o.calib.method.name;
-    eprintln!("hexcal plan: {} poses for {name} ({} unknowns) chosen from {} candidates by DETMAX ({} exchanges{})", a.count, p.unknowns, p.candidates, p.exchanges, if p.converged { ", converged" } else { ", exchange limit reached" });
-    eprintln!(
-        "{:<34} {:>14} {:>20}",
-        "",
-        "planned",
-        format!("random (median of {})", p.random.len())
-    );
-    eprintln!(
-        "{:<34} {:>14.3} {:>20.3}",
-        "log det(J^T J), column-scaled", p.quality.log_det, rl
-    );
-    eprintln!(
-        "{:<34} {:>14.3e} {:>20.3e}",
-        "condition number", p.quality.condition_number, rc
-    );
-    eprintln!(
-        "{:<34} {:>14.4} {:>20.4}",
-        "median std (scaled units)", p.quality.median_std, rs
-    );
-    eprintln!(
-        "median standard deviation divided by {:.2} relative to random poses",
-        rs / p.quality.median_std
-    );
-    eprintln!(
-        "{} of {} chosen poses lie within 2 % of a workspace or joint limit; every one keeps {} % of the stroke and {} deg from the joint limits (--margin, --angle-margin)",
-        p.on_boundary,
-        p.poses.len(),
-        a.margin,
-        a.angle_margin
-    );
+    let rl = median(p.random.iter().map(|q| q.log_det).collect());
+    if !super::progress::quiet() {
+        print_summary(&a, &o, &p);
+    }
     let text = format!(
         "# hexcal plan --method {} --count {} --candidates {} --seed {}: log det {:.6} (random median {:.6})\n{}",
         a.method,
@@ -122,4 +87,61 @@ pub fn plan_cmd(a: PlanArgs) -> Result<(), CliError> {
         table::poses_text(&p.poses, &a.write.format())
     );
     emit(&a.out, &inputs, &text)
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+}
+
+/// The plan's summary on stderr: planned against random designs.
+fn print_summary(a: &PlanArgs, o: &PlanOptions, p: &hexcal::design::plan::Plan) {
+    let of = |f: fn(&hexcal::design::plan::DesignQuality) -> f64| {
+        median(p.random.iter().map(f).collect())
+    };
+    let name = &o.calib.method.name;
+    eprintln!("hexcal plan: {} poses for {name} ({} unknowns) chosen from {} candidates by DETMAX ({} exchanges{})", a.count, p.unknowns, p.candidates, p.exchanges, if p.converged { ", converged" } else { ", exchange limit reached" });
+    eprintln!(
+        "{:<34} {:>14} {:>20}",
+        "",
+        "planned",
+        format!("random (median of {})", p.random.len())
+    );
+    eprintln!(
+        "{:<34} {:>14.3} {:>20.3}",
+        "log det(J^T J), column-scaled",
+        p.quality.log_det,
+        of(|q| q.log_det)
+    );
+    eprintln!(
+        "{:<34} {:>14.3e} {:>20.3e}",
+        "condition number",
+        p.quality.condition_number,
+        of(|q| q.condition_number)
+    );
+    eprintln!(
+        "{:<34} {:>14.4} {:>20.4}",
+        "median std of the lengths (mm)",
+        p.quality.median_std_mm,
+        of(|q| q.median_std_mm)
+    );
+    if p.quality.median_std_deg.is_finite() {
+        eprintln!(
+            "{:<34} {:>14.5} {:>20.5}",
+            "median std of the angles (deg)",
+            p.quality.median_std_deg,
+            of(|q| q.median_std_deg)
+        );
+    }
+    eprintln!(
+        "median standard deviation (column-scaled, all unknowns) divided by {:.2} relative to random poses",
+        of(|q| q.median_std) / p.quality.median_std
+    );
+    eprintln!(
+        "{} of {} chosen poses lie within 2 % of a workspace or joint limit; every one keeps {} % of the stroke and {} deg from the joint limits (--margin, --angle-margin)",
+        p.on_boundary,
+        p.poses.len(),
+        a.margin,
+        a.angle_margin
+    );
 }

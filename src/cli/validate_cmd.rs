@@ -3,6 +3,7 @@
 use super::calib_cmds::WeightsArg;
 use super::{check_outputs, emit, load_robot, CliError};
 use clap::Args;
+use hexcal::method::DeviceKind;
 use hexcal::report::validation;
 use hexcal::validate::comparisons;
 use serde_json::json;
@@ -110,7 +111,8 @@ fn read_inputs(a: &ValidateArgs) -> Result<Inputs, CliError> {
         super::warn(why);
     }
     let weights = if reid {
-        Some(a.weights.noise(&a.sigma)?)
+        let device = method.as_ref().map_or(DeviceKind::Pose, |m| m.device);
+        Some(a.weights.noise(&a.sigma, device)?)
     } else {
         None
     };
@@ -219,7 +221,7 @@ fn validate_points(
             &v.nominal,
             &v.data,
             method,
-            a.weights.noise(&a.sigma)?,
+            a.weights.noise(&a.sigma, DeviceKind::Points)?,
         )?;
         &registered
     } else {

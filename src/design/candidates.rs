@@ -89,8 +89,9 @@ impl CandidateSet {
     }
 
     /// Scale every column to unit mean square per candidate (the zero
-    /// columns stay zero).
-    pub fn scale_columns(&mut self) {
+    /// columns stay zero); returns each column's factor (a scaled unknown
+    /// is the unknown divided by it).
+    pub fn scale_columns(&mut self) -> Vec<f64> {
         let (m, n) = (self.m, self.n);
         let mut sq = vec![0.0; n];
         // Each column's squares in the order of the candidates' rows.
@@ -114,6 +115,7 @@ impl CandidateSet {
                 }
             }
         }
+        scale
     }
 
     /// Information matrix `sum J_c^T J_c` of a design.

@@ -117,6 +117,28 @@ pub struct DesignQuality {
     /// Median over the unknowns of the standard deviation implied by the
     /// noise model, in column-scaled units (comparable between designs).
     pub median_std: f64,
+    /// Median standard deviation of the unknowns in mm (lengths; NaN if
+    /// none).
+    pub median_std_mm: f64,
+    /// Median standard deviation of the angular unknowns in deg (NaN if
+    /// none).
+    pub median_std_deg: f64,
+}
+
+/// The unit of each unknown of the candidates, and the factor from its
+/// column-scaled value to it (mm or deg).
+#[derive(Clone, Debug)]
+struct Columns {
+    unit: Vec<crate::params::Unit>,
+    to_unit: Vec<f64>,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
 }
 
 /// A chosen set of measurement poses.
@@ -143,20 +165,32 @@ pub struct Plan {
     pub candidates: usize,
 }
 
-fn quality(cands: &CandidateSet, design: &[usize]) -> DesignQuality {
+fn quality(cands: &CandidateSet, cols: &Columns, design: &[usize]) -> DesignQuality {
+    use crate::params::Unit;
     let info = cands.information(design);
     let obs = analysis::observability(&info, design.len() * cands.rows(), &[]);
-    let median_std = analysis::inverse_normal(&info).map_or(f64::INFINITY, |inv| {
-        let mut s: Vec<f64> = (0..inv.nrows())
-            .map(|j| inv[(j, j)].max(0.0).sqrt())
-            .collect();
-        s.sort_by(|a, b| a.total_cmp(b));
-        s[s.len() / 2]
-    });
+    let scaled: Vec<f64> = analysis::inverse_normal(&info).map_or_else(
+        || vec![f64::INFINITY; info.nrows()],
+        |inv| {
+            (0..inv.nrows())
+                .map(|j| inv[(j, j)].max(0.0).sqrt())
+                .collect()
+        },
+    );
+    let of_unit = |u: Unit| {
+        median(
+            (0..scaled.len())
+                .filter(|&j| cols.unit[j] == u)
+                .map(|j| scaled[j] * cols.to_unit[j])
+                .collect(),
+        )
+    };
     DesignQuality {
         log_det: log_det(&info).unwrap_or(f64::NEG_INFINITY),
         condition_number: obs.condition_number,
-        median_std,
+        median_std: median(scaled.clone()),
+        median_std_mm: of_unit(Unit::Mm),
+        median_std_deg: of_unit(Unit::Deg),
     }
 }
 
@@ -240,7 +274,7 @@ fn candidate_blocks(
     robot: &Robot,
     poses: &[Pose],
     opts: &PlanOptions,
-) -> Result<CandidateSet, PlanError> {
+) -> Result<(CandidateSet, Columns), PlanError> {
     let kin = Kinematics::new(robot);
     let mut rng = sim::rng(0);
     let samples: Vec<_> = poses
@@ -270,8 +304,20 @@ fn candidate_blocks(
         }
         Ok::<_, PlanError>(())
     })?;
-    cands.scale_columns();
-    Ok(cands)
+    let scale = cands.scale_columns();
+    let coords = &setup.param.coords;
+    let cols = Columns {
+        unit: coords
+            .iter()
+            .map(|c| crate::params::names::param_info(c.components[0].0).unit)
+            .collect(),
+        to_unit: coords
+            .iter()
+            .zip(&scale)
+            .map(|(c, f)| f * c.to_file)
+            .collect(),
+    };
+    Ok((cands, cols))
 }
 
 /// Choose `opts.count` poses for calibrating `robot` with `opts.calib`.
@@ -307,7 +353,7 @@ pub fn plan(
         "drew {} distinct reachable candidate poses within the margins",
         poses.len()
     ));
-    let cands = candidate_blocks(robot, &poses, opts)?;
+    let (cands, cols) = candidate_blocks(robot, &poses, opts)?;
     let n = cands.unknowns();
     progress(&format!(
         "computed the {} x {n} Jacobian block of every candidate",
@@ -331,7 +377,7 @@ pub fn plan(
         .collect();
     let random: Vec<DesignQuality> =
         crate::parallel::map_chunks(&crate::parallel::chunks(designs.len(), 1), |r| {
-            quality(&cands, &designs[r.start])
+            quality(&cands, &cols, &designs[r.start])
         });
     let chosen: Vec<Pose> = report.design.iter().map(|&c| poses[c]).collect();
     let on_boundary = chosen
@@ -339,7 +385,7 @@ pub fn plan(
         .filter(|p| on_boundary(&kin, robot, p, 0.02))
         .count();
     Ok(Plan {
-        quality: quality(&cands, &report.design),
+        quality: quality(&cands, &cols, &report.design),
         poses: chosen,
         random,
         on_boundary,

@@ -95,6 +95,17 @@ impl NoiseModel {
         }
     }
 
+    /// The default noise model of a measurement set-up: the paper's, with
+    /// a laser tracker's accuracies for a position-only (`points`) device.
+    /// `simulate`, `plan`, `observe` and `calibrate` share it, so that
+    /// clean simulated data fit at `s^2` near 1.
+    pub fn for_device(device: crate::method::DeviceKind) -> NoiseModel {
+        match device {
+            crate::method::DeviceKind::Points => NoiseModel::with_device(Device::LaserTracker),
+            _ => NoiseModel::paper(),
+        }
+    }
+
     /// The paper's leg and encoder sensors with a device's accuracies.
     pub fn with_device(device: Device) -> NoiseModel {
         NoiseModel {

@@ -173,10 +173,51 @@ fn wrong_separators_are_named() {
         one.contains("one column") && one.contains("commas, tabs or semicolons"),
         "{one}"
     );
-    // A decimal comma with a semicolon delimiter is a number error, not a
-    // silent misreading.
-    let dec = read("x;y;z;rz;ry;rx\n1,5;2;600;3;4;5\n", &ReadOptions::default()).unwrap_err();
-    assert!(dec.contains("t.csv:2:1:") && dec.contains("'1,5'"), "{dec}");
+    // A decimal comma in a tab-delimited file is a number error naming
+    // the cell and the option, not a silent misreading.
+    let dec = read(
+        "x\ty\tz\trz\try\trx\n1,5\t2\t600\t3\t4\t5\n",
+        &ReadOptions::default(),
+    )
+    .unwrap_err();
+    assert!(
+        dec.contains("t.csv:2:1:") && dec.contains("'1,5'") && dec.contains("--decimal comma"),
+        "{dec}"
+    );
+}
+
+#[test]
+fn decimal_commas_are_read_in_semicolon_files_and_on_request() {
+    // Detected with ';' between fields (a point is read there as well);
+    // asked for with --decimal comma in a tab-delimited file.
+    let semi = parse_poses(
+        &b"x;y;z;rz;ry;rx\n1,5;2.25;600;3;4;5\n"[..],
+        "t.csv",
+        &ReadOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(semi.poses[0].p, nalgebra::Vector3::new(1.5, 2.25, 600.0));
+    let tab = parse_poses(
+        &b"x\ty\tz\trz\try\trx\n-0,125\t2\t600\t3\t4\t5\n"[..],
+        "t.csv",
+        &ReadOptions {
+            decimal: Some(hexcal::io::table::DecimalMark::Comma),
+            ..ReadOptions::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(tab.poses[0].p.x, -0.125);
+    let comma = parse_poses(
+        &b"x,y,z,rz,ry,rx\n1,2,600,3,4,5\n"[..],
+        "t.csv",
+        &ReadOptions {
+            decimal: Some(hexcal::io::table::DecimalMark::Comma),
+            ..ReadOptions::default()
+        },
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(comma.contains("comma-delimited"), "{comma}");
 }
 
 #[test]

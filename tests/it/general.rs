@@ -346,7 +346,8 @@ fn monte_carlo(
     let mut values: Vec<Vec<f64>> = vec![];
     let mut stds: Vec<Vec<f64>> = vec![];
     for rep in 0..reps {
-        let data = common::dataset(&truth, &poses, &NoiseModel::paper(), 2000 + rep);
+        let noise = o.weights.expect("weighted");
+        let data = common::dataset(&truth, &poses, &noise, 2000 + rep);
         let cal = calibrate(nominal, &data, o).unwrap();
         assert!(cal.lm.termination.converged());
         let moved: Vec<_> = cal

@@ -35,7 +35,7 @@ fn options(s: Setup) -> CalibrationOptions {
         Setup::M3 => CalibrationOptions::new(Method::M3),
         Setup::Points => {
             use JointStatus::*;
-            CalibrationOptions::for_spec(
+            let mut o = CalibrationOptions::for_spec(
                 MethodSpec {
                     name: "three reflectors".into(),
                     device: DeviceKind::Points,
@@ -43,7 +43,12 @@ fn options(s: Setup) -> CalibrationOptions {
                     builtin: None,
                 }
                 .recognised(),
-            )
+            );
+            // The catalogue's data have the paper's noise (`samples`),
+            // points at 5 um: weighted by it, not by the laser-tracker
+            // default of a points device.
+            o.weights = Some(NoiseModel::paper());
+            o
         }
     }
 }
