@@ -54,6 +54,7 @@ __all__ = [
     "calibrate",
     "plan",
     "validate",
+    "join",
     "method_toml",
     "pose_matrices",
     "__version__",
@@ -579,16 +580,51 @@ def validate(
     units: Optional[str] = None,
     angles: Optional[str] = None,
     euler: Optional[str] = None,
+    method: Optional[Union[str, os.PathLike]] = None,
 ) -> Dict[str, Any]:
     """Forward kinematics from held-out leg readings against the device's
     poses, for both robots (``hexcal validate --report``), as a dict:
     ``carried_over`` (target frames from the robots) and, with
     ``reidentify_targets``, ``targets_reidentified`` (target frames fitted
-    to this data for both robots)."""
+    to this data for both robots). With a ``points`` ``method`` (a method
+    file of reflectors), each reflector's predicted position against the
+    measured one (``hexcal validate --method``)."""
     text = _native.validate(
-        nominal._r, calibrated._r, reidentify_targets, units=units, angles=angles, euler=euler, **_columns(data)
+        nominal._r,
+        calibrated._r,
+        reidentify_targets,
+        units=units,
+        angles=angles,
+        euler=euler,
+        method=None if method is None else os.fspath(method),
+        **_columns(data),
     )
     return json.loads(text)
+
+
+def join(
+    legs: Union[str, os.PathLike],
+    points: Union[str, os.PathLike],
+    out: Optional[Union[str, os.PathLike]] = None,
+    robot: Optional[Robot] = None,
+    allow_missing: bool = False,
+    units: Optional[str] = None,
+    decimal: Optional[str] = None,
+) -> str:
+    """A controller's leg log and a tracker's long table of sightings joined
+    into one measurement file (``hexcal join``): returns its text, and
+    writes it to ``out`` when given. ``robot`` fixes the number of
+    reflectors; ``units`` is the sightings' length unit, ``decimal``
+    ``"point"`` or ``"comma"`` (default: comma in ';'-delimited files)."""
+    return _native.join(
+        os.fspath(legs),
+        os.fspath(points),
+        out=None if out is None else os.fspath(out),
+        robot=None if robot is None else robot._r,
+        allow_missing=allow_missing,
+        units=units,
+        decimal=decimal,
+    )
 
 
 def method_toml(name: str) -> str:

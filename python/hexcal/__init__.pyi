@@ -147,5 +147,15 @@ def validate(
     units: Optional[str] = None,
     angles: Optional[str] = None,
     euler: Optional[str] = None,
+    method: Optional[Union[str, os.PathLike]] = None,
 ) -> Dict[str, Any]: ...
+def join(
+    legs: Union[str, os.PathLike],
+    points: Union[str, os.PathLike],
+    out: Optional[Union[str, os.PathLike]] = None,
+    robot: Optional[Robot] = None,
+    allow_missing: bool = False,
+    units: Optional[str] = None,
+    decimal: Optional[str] = None,
+) -> str: ...
 def method_toml(name: str) -> str: ...

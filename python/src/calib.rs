@@ -414,9 +414,11 @@ pub fn plan<'py>(
     crate::kin::array(py, p.poses.iter().map(Pose::to_file_row).collect())
 }
 
-/// The validation report (`hexcal validate --report`) as JSON text.
+/// The validation report (`hexcal validate --report`) as JSON text; with
+/// a `points` method, on reflector data (`validate --method`).
 #[pyfunction]
-#[pyo3(signature = (nominal, calibrated, reidentify_targets, path = None, columns = None, units = None, angles = None, euler = None))]
+#[pyo3(signature = (nominal, calibrated, reidentify_targets, path = None, columns = None, units = None, angles = None, euler = None, method = None))]
+#[allow(clippy::too_many_arguments)]
 pub fn validate(
     py: Python<'_>,
     nominal: &PyRobot,
@@ -427,9 +429,15 @@ pub fn validate(
     units: Option<&str>,
     angles: Option<&str>,
     euler: Option<&str>,
+    method: Option<&str>,
 ) -> PyResult<String> {
     let data = load(&nominal.robot, path, columns, units, angles, euler)?;
     let (n, c) = (&nominal.robot, &calibrated.robot);
+    let spec = method.map(self::method).transpose()?;
+    if let Some(spec) = spec.filter(|s| s.device == hexcal::method::DeviceKind::Points) {
+        return py
+            .detach(|| crate::tracker::validate_points(n, c, &data, &spec, reidentify_targets));
+    }
     let weights = reidentify_targets.then_some(Some(NoiseModel::paper()));
     let (carried, reidentified) = py
         .detach(|| hexcal::validate::comparisons(n, c, &data, weights))

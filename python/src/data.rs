@@ -15,7 +15,7 @@ use std::path::PathBuf;
 pub const COLUMNS_LABEL: &str = "data (columns; line 2 is row 0)";
 
 /// Reading conventions from keyword arguments.
-fn read_options(
+pub(crate) fn read_options(
     units: Option<&str>,
     angles: Option<&str>,
     euler: Option<&str>,

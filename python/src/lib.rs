@@ -11,6 +11,7 @@ mod calib;
 mod data;
 mod kin;
 mod robot;
+mod tracker;
 
 pyo3::create_exception!(
     _native,
@@ -70,5 +71,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(calib::plan, m)?)?;
     m.add_function(wrap_pyfunction!(calib::validate, m)?)?;
     m.add_function(wrap_pyfunction!(calib::method_toml, m)?)?;
+    m.add_function(wrap_pyfunction!(tracker::join, m)?)?;
     Ok(())
 }

@@ -385,3 +385,44 @@ def test_file_errors_are_os_errors_and_hexcal_errors(tmp_path):
     assert "bad.toml:1" in str(e.value)
     with pytest.raises(FileNotFoundError):
         hexcal.calibrate(hexcal.Robot.example(), tmp_path / "none.csv", method="m1")
+
+
+def test_a_tracker_campaign_through_python(tmp_path):
+    """examples/tracker's campaign: the design file and method from the
+    command line (Python has no new-robot), then plan, join, calibrate and
+    validate in Python, each equal to the command line or within the
+    tracker's noise."""
+    ex = ROOT / "examples" / "tracker"
+    method = ex / "tracker.toml"
+    r = run_cli("new-robot", "--name", "tracker cell", "--base-radius", "155", "--platform-radius", "95",
+                "--base-half-angle", "10", "--platform-half-angle", "50", "--home-height", "520",
+                "--stroke", "430", "690", "--points", "80,0,30; -40,69.3,25; -40,-69.3,40",
+                "--out", "design.toml", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    design = hexcal.Robot.load(tmp_path / "design.toml")
+    poses = hexcal.plan(design, method, 30, seed=1)
+    r = run_cli("plan", "--robot", "design.toml", "--method", method, "--count", "30", "--seed", "1",
+                "--out", "plan.csv", "--quiet", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    rows = [l for l in (tmp_path / "plan.csv").read_text().splitlines() if not l.startswith("#")]
+    cli_poses = np.array([[float(v) for v in l.split(",")] for l in rows[1:]])
+    assert np.abs(poses - cli_poses).max() < 1e-5
+    text = hexcal.join(ex / "session-legs.csv", ex / "session-points.csv", out=tmp_path / "session.csv",
+                       robot=design)
+    r = run_cli("join", "--legs", ex / "session-legs.csv", "--points", ex / "session-points.csv",
+                "--robot", "design.toml", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert text == r.stdout == (tmp_path / "session.csv").read_text()
+    hexcal.join(ex / "held-legs.csv", ex / "held-points.csv", out=tmp_path / "held.csv", robot=design)
+    cal = hexcal.calibrate(design, tmp_path / "session.csv", method=str(method))
+    assert cal.status == "trusted"
+    assert 0.5 < cal.s2 < 2.0
+    v = hexcal.validate(design, cal.robot, tmp_path / "held.csv", reidentify_targets=False, method=method)
+    after = v["carried_over"]["stats_after"]["all_points_mm"]
+    for axis in "xyz":
+        assert 0.008 < after[axis]["rms"] < 0.04
+    assert len(v["carried_over"]["stats_after"]["iso9283"]) == 12
+    with pytest.raises(hexcal.HexcalError, match="no sighting of p2"):
+        lines = (ex / "session-points.csv").read_text().splitlines()
+        (tmp_path / "gap.csv").write_text("\n".join(l for l in lines if not l.startswith("105;p2")) + "\n")
+        hexcal.join(ex / "session-legs.csv", tmp_path / "gap.csv")

@@ -23,6 +23,7 @@ mod new_robot;
 mod outputs;
 mod real_data;
 mod residual_records;
+mod tracker;
 mod trust;
 mod uncertainty;
 mod validate_cli;
