@@ -319,3 +319,327 @@ fn held_out_near_the_noise(d: &Path) {
     assert!(b > 10.0 * a, "before {b} mm, after {a} mm");
     assert_eq!(after["iso9283"].as_array().unwrap().len(), 12);
 }
+
+/// The shipped exports of examples/tracker with `edit` applied to the
+/// sightings (one line per sighting, header first), written to `d`.
+fn edited_export(d: &Path, edit: impl Fn(Vec<String>) -> Vec<String>) {
+    let ex = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/tracker");
+    std::fs::copy(ex.join("session-legs.csv"), d.join("legs.csv")).unwrap();
+    let text = std::fs::read_to_string(ex.join("session-points.csv")).unwrap();
+    let lines: Vec<String> = text.lines().map(String::from).collect();
+    std::fs::write(d.join("points.csv"), edit(lines).join("\n") + "\n").unwrap();
+}
+
+fn join_error(d: &Path, extra: &[&str]) -> String {
+    let mut args = vec![
+        "join",
+        "--legs",
+        "legs.csv",
+        "--points",
+        "points.csv",
+        "--out",
+        "j.csv",
+    ];
+    args.extend_from_slice(extra);
+    let o = hexcal(&args, d);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(!d.join("j.csv").exists());
+    stderr(&o)
+}
+
+#[test]
+fn join_errors_name_the_file_line_configuration_and_point() {
+    let d = tmpdir("join-errors");
+    let without = |drop: &'static str| {
+        move |l: Vec<String>| -> Vec<String> {
+            l.into_iter().filter(|x| !x.starts_with(drop)).collect()
+        }
+    };
+    edited_export(&d, without("105;p2"));
+    let e = join_error(&d, &[]);
+    assert!(
+        e.contains("legs.csv:6: config 105 (pose_id 5) has no sighting of p2 in points.csv")
+            && e.contains("--allow-missing"),
+        "{e}"
+    );
+    edited_export(&d, |mut l| {
+        let again = l[5].clone();
+        l.push(again);
+        l
+    });
+    let e = join_error(&d, &[]);
+    assert!(
+        e.contains("points.csv:93: config 102, point p1 repeats line 6"),
+        "{e}"
+    );
+    edited_export(&d, |mut l| {
+        l.push("999;p1;1,0;2,0;0,3;0".into());
+        l
+    });
+    let e = join_error(&d, &[]);
+    assert!(
+        e.contains("points.csv:93: config 999 (point p1) has no row in the leg log"),
+        "{e}"
+    );
+    edited_export(&d, |mut l| {
+        l[2] = l[2].replacen(";p1;", ";p7;", 1);
+        l
+    });
+    let mut design = DESIGN.to_vec();
+    design.extend(["--out", "design.toml"]);
+    ok(&design, &d);
+    let e = join_error(&d, &["--robot", "design.toml"]);
+    assert!(
+        e.contains("points.csv:3: point 'p7': expected p1..p3 (the robot's 3 target points)"),
+        "{e}"
+    );
+    // Without the robot file, p7 makes seven points, and config 101 lacks
+    // four of them.
+    let e = join_error(&d, &[]);
+    assert!(
+        e.contains("config 101 (pose_id 1) has no sighting of p1, p4, p5, p6"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_reflector_not_seen_is_an_empty_cell_and_three_fewer_residuals() {
+    // One sighting of 90 left out: 447 residuals instead of 450 (15 per
+    // configuration), the configuration fitted from its other two
+    // reflectors and its legs; without --allow-missing, an error.
+    let d = tmpdir("missing");
+    design_method_plan(&d);
+    edited_export(&d, |l| {
+        l.into_iter().filter(|x| !x.starts_with("106;p2")).collect()
+    });
+    ok(
+        &[
+            "join",
+            "--legs",
+            "legs.csv",
+            "--points",
+            "points.csv",
+            "--robot",
+            "design.toml",
+            "--allow-missing",
+            "--out",
+            "gap.csv",
+        ],
+        &d,
+    );
+    let row = std::fs::read_to_string(d.join("gap.csv")).unwrap();
+    assert!(
+        row.lines()
+            .any(|l| l.starts_with("106,") && l.contains(",,,,")),
+        "{row}"
+    );
+    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/tracker/session-points.csv");
+    ok(
+        &[
+            "join",
+            "--legs",
+            "legs.csv",
+            "--points",
+            shipped.to_str().unwrap(),
+            "--robot",
+            "design.toml",
+            "--out",
+            "full.csv",
+        ],
+        &d,
+    );
+    let cal = |data: &str| {
+        ok(
+            &[
+                "calibrate",
+                "--robot",
+                "design.toml",
+                "--data",
+                data,
+                "--method",
+                "tracker.toml",
+                "--out",
+                "c.toml",
+                "--report",
+                "c.json",
+            ],
+            &d,
+        );
+        let r: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join("c.json")).unwrap()).unwrap();
+        r["residual_count"].as_u64().unwrap()
+    };
+    assert_eq!(cal("gap.csv"), 447);
+    assert_eq!(cal("full.csv"), 450);
+    // Only target-point cells may be empty: a leg cell is an error at its
+    // line and column.
+    let text = std::fs::read_to_string(d.join("gap.csv")).unwrap();
+    let broken: Vec<String> = text
+        .lines()
+        .map(|l| match l.strip_prefix("101,") {
+            Some(rest) => format!("101,,{}", rest.split_once(',').unwrap().1),
+            None => l.to_string(),
+        })
+        .collect();
+    std::fs::write(d.join("broken.csv"), broken.join("\n") + "\n").unwrap();
+    let o = hexcal(
+        &[
+            "calibrate",
+            "--robot",
+            "design.toml",
+            "--data",
+            "broken.csv",
+            "--method",
+            "tracker.toml",
+            "--out",
+            "b.toml",
+        ],
+        &d,
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("broken.csv:5:2: column 'L1': empty cell"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn plan_quiet_is_quiet_and_its_summary_has_units() {
+    let d = tmpdir("messages");
+    design_method_plan(&d);
+    // plan --quiet prints nothing on stderr.
+    let o = hexcal(
+        &[
+            "plan",
+            "--robot",
+            "design.toml",
+            "--method",
+            "tracker.toml",
+            "--count",
+            "30",
+            "--seed",
+            "1",
+            "--out",
+            "p2.csv",
+            "--quiet",
+        ],
+        &d,
+    );
+    assert!(o.status.success() && o.stderr.is_empty(), "{}", stderr(&o));
+    let o = hexcal(
+        &[
+            "plan",
+            "--robot",
+            "design.toml",
+            "--method",
+            "tracker.toml",
+            "--count",
+            "30",
+            "--seed",
+            "1",
+            "--out",
+            "p3.csv",
+        ],
+        &d,
+    );
+    let e = stderr(&o);
+    assert!(
+        e.contains("median std of the lengths (mm)") && e.contains("(deg)"),
+        "{e}"
+    );
+}
+
+#[test]
+fn too_few_configurations_and_zeroed_legs_are_named() {
+    let d = tmpdir("few-zeroed");
+    design_method_plan(&d);
+    let ex = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/tracker");
+    let (legs, points) = (ex.join("session-legs.csv"), ex.join("session-points.csv"));
+    let data = std::fs::read_to_string({
+        ok(
+            &[
+                "join",
+                "--legs",
+                legs.to_str().unwrap(),
+                "--points",
+                points.to_str().unwrap(),
+                "--out",
+                "s.csv",
+            ],
+            &d,
+        );
+        d.join("s.csv")
+    })
+    .unwrap();
+    // Five configurations for 45 unknowns: rank deficient (exit 4), and
+    // the fewest configurations of this set-up named.
+    let five: Vec<&str> = data.lines().take(9).collect();
+    std::fs::write(d.join("five.csv"), five.join("\n") + "\n").unwrap();
+    let o = hexcal(
+        &[
+            "calibrate",
+            "--robot",
+            "design.toml",
+            "--data",
+            "five.csv",
+            "--method",
+            "tracker.toml",
+            "--out",
+            "c5.toml",
+        ],
+        &d,
+    );
+    assert_eq!(o.status.code(), Some(4));
+    let e = stderr(&o);
+    assert!(
+        e.contains("identifies 45 unknowns from 9 configurations at the fewest")
+            && e.contains("the data has 5"),
+        "{e}"
+    );
+    // Legs zeroed at home against a file of leg lengths: the checks made.
+    std::fs::write(d.join("zeroed.csv"), zeroed(&data)).unwrap();
+    let o = hexcal(
+        &[
+            "calibrate",
+            "--robot",
+            "design.toml",
+            "--data",
+            "zeroed.csv",
+            "--method",
+            "tracker.toml",
+            "--out",
+            "cz.toml",
+        ],
+        &d,
+    );
+    assert_eq!(o.status.code(), Some(2));
+    let e = stderr(&o);
+    assert!(
+        e.contains("checks made on zeroed.csv")
+            && e.contains("[FAILED] leg readings: median near 0")
+            && e.contains("--zero home")
+            && e.contains("[ok] reflector distances"),
+        "{e}"
+    );
+}
+
+/// A joined file with each leg reading less 530 (the home leg length):
+/// sensors zeroed at home.
+fn zeroed(data: &str) -> String {
+    let rows: Vec<String> = data
+        .lines()
+        .map(|l| {
+            let c: Vec<&str> = l.split(',').collect();
+            if c[0].parse::<i64>().is_err() {
+                return l.to_string();
+            }
+            let mut c: Vec<String> = c.iter().map(|s| s.to_string()).collect();
+            for cell in &mut c[1..7] {
+                *cell = (cell.parse::<f64>().unwrap() - 530.0).to_string();
+            }
+            c.join(",")
+        })
+        .collect();
+    rows.join("\n") + "\n"
+}
