@@ -105,7 +105,10 @@ pub fn assemble(
     );
     let parameters =
         parameter_results(setup, &ident, &unc, &pv, opts.weights.is_some(), noise_free);
-    let covariance = uncertainty::named_covariance(setup, &ident.active, &unc);
+    let covariance = uncertainty::named_covariance(setup, &ident.active, &unc, unc.s2);
+    let covariance_model = opts
+        .weights
+        .and_then(|_| uncertainty::named_covariance(setup, &ident.active, &unc, 1.0));
     let count: usize = solved.residuals.iter().map(|r| r.len()).sum();
     let rms_mm = (solved
         .residuals
@@ -167,6 +170,7 @@ pub fn assemble(
         warnings: Vec::new(),
         notes: Vec::new(),
         covariance,
+        covariance_model,
     }
 }
 

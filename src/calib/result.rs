@@ -170,8 +170,12 @@ pub struct Calibration {
     /// Remarks that are no reason for distrust (large corrections on a
     /// good fit, noise-free data, unknowns the method holds).
     pub notes: Vec<Note>,
-    /// Covariance of the parameters that move (file units), when regular.
+    /// Covariance of the parameters that move (file units), when regular:
+    /// `s^2 (J^T J)^-1`.
     pub covariance: Option<uncertainty::ParamCovariance>,
+    /// The same from the noise model alone, `(J^T J)^-1` (weighted
+    /// calibrations only).
+    pub covariance_model: Option<uncertainty::ParamCovariance>,
 }
 
 impl Calibration {

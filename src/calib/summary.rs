@@ -32,7 +32,7 @@ fn option_finite_or_null<S: Serializer>(x: &Option<f64>, s: S) -> Result<S::Ok, 
 }
 
 /// Where a report's inputs came from.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Default, Serialize)]
 pub struct Provenance {
     /// Seed of the random steps.
     pub seed: u64,
@@ -366,6 +366,12 @@ pub struct CalibrationSummary<'a> {
     pub parameters: Vec<ParameterReport>,
     /// Most correlated pairs.
     pub correlations: Vec<CorrelationReport>,
+    /// Covariance of the parameters that move, `s^2 (J^T J)^-1` in file
+    /// units (`names`, `matrix` as rows); null when singular.
+    pub covariance: Option<&'a super::uncertainty::ParamCovariance>,
+    /// The same from the noise model alone, `(J^T J)^-1`; null when
+    /// singular or unweighted.
+    pub covariance_model: Option<&'a super::uncertainty::ParamCovariance>,
     /// What each row of a configuration's residuals is.
     pub residual_rows: &'a [RowInfo],
     /// Per configuration, the unweighted residuals.
@@ -440,6 +446,8 @@ impl Calibration {
                 .collect(),
             not_identifiable_at_start: not_identifiable(&self.start_dependent, labels),
             parameters: self.parameters.iter().map(parameter_report).collect(),
+            covariance: self.covariance.as_ref(),
+            covariance_model: self.covariance_model.as_ref(),
             correlations: self
                 .correlations
                 .iter()

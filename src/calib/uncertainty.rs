@@ -130,20 +130,35 @@ pub fn assess(
 }
 
 /// The covariance of the named parameters that move, in file units.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize)]
 pub struct ParamCovariance {
     /// Parameter names, in the order of the rows and columns.
     pub names: Vec<String>,
-    /// `s^2 S (J^T J)^-1 S^T`, scaled to file units (mm, deg, 1).
+    /// `k S (J^T J)^-1 S^T` (`k`: `s^2`, or 1 for the noise model alone),
+    /// scaled to file units (mm, deg, 1); rows in the report.
+    #[serde(serialize_with = "rows")]
     pub matrix: DMatrix<f64>,
 }
 
-/// The covariance of every named parameter that moves, `None` when
+/// A matrix as its rows.
+fn rows<S: serde::Serializer>(m: &DMatrix<f64>, s: S) -> Result<S::Ok, S::Error> {
+    use serde::ser::SerializeSeq;
+    let mut seq = s.serialize_seq(Some(m.nrows()))?;
+    for r in 0..m.nrows() {
+        let row: Vec<f64> = m.row(r).iter().copied().collect();
+        seq.serialize_element(&row)?;
+    }
+    seq.end()
+}
+
+/// The covariance of every named parameter that moves, times `scale`
+/// (`s^2` for the reported one, 1 for the noise model's), `None` when
 /// `(J^T J)^-1` is singular. Its diagonal gives the reported std.
 pub fn named_covariance(
     setup: &Setup,
     active: &[usize],
     unc: &Uncertainty,
+    scale: f64,
 ) -> Option<ParamCovariance> {
     let inv = unc.inverse.as_ref()?;
     let comps = components(setup, active);
@@ -161,7 +176,7 @@ pub fn named_covariance(
                     .map(move |&(q, wq)| wp * wq * inv[(p, q)])
             })
             .sum();
-        v * unc.s2 * f[a] * f[b]
+        v * scale * f[a] * f[b]
     });
     Some(ParamCovariance {
         names: idx

@@ -103,4 +103,30 @@ fn named_covariance_diagonal_is_the_reported_variance() {
     assert!(!cov.names.iter().any(|n| n == "b3.z"));
     let asym = (&cov.matrix - cov.matrix.transpose()).abs().max();
     assert!(asym <= 1e-12 * cov.matrix.abs().max(), "asymmetry {asym}");
+    // The noise model's covariance is the same matrix divided by s^2, its
+    // diagonal the reported std_model; both are in the report as rows.
+    let model = cal.covariance_model.as_ref().expect("weighted");
+    assert_eq!(model.names, cov.names);
+    let diff = (&model.matrix * cal.s2 - &cov.matrix).abs().max();
+    assert!(diff <= 1e-12 * cov.matrix.abs().max(), "{diff}");
+    for p in cal.parameters.iter().filter(|p| p.std_model.is_some()) {
+        if let Some(k) = model.names.iter().position(|n| *n == p.name) {
+            let s = model.matrix[(k, k)].sqrt();
+            assert!(
+                (s - p.std_model.unwrap()).abs() <= 1e-9 * s.max(1e-12),
+                "{}",
+                p.name
+            );
+        }
+    }
+    let summary = cal.summary(&Default::default());
+    let json: serde_json::Value =
+        serde_json::from_str(&hexcal::report::json_text(&summary)).unwrap();
+    let rows = json["covariance"]["matrix"].as_array().unwrap();
+    assert_eq!(rows.len(), cov.names.len());
+    assert_eq!(rows[3][5].as_f64().unwrap(), cov.matrix[(3, 5)]);
+    assert_eq!(
+        json["covariance_model"]["names"].as_array().unwrap().len(),
+        cov.names.len()
+    );
 }
