@@ -8,6 +8,7 @@ mod kin_cmds;
 mod method_cmd;
 mod new_robot_cmd;
 mod plan_cmd;
+mod predict_cmd;
 pub mod progress;
 mod validate_cmd;
 
@@ -54,6 +55,9 @@ enum Command {
     Observe(calib_cmds::ObserveArgs),
     /// Choose measurement poses that maximise det(J^T J) (DETMAX).
     Plan(plan_cmd::PlanArgs),
+    /// Predicted pose accuracy over the workspace of a calibration with a
+    /// method at planned poses, before measuring.
+    Predict(predict_cmd::PredictArgs),
     /// Pose accuracy by forward kinematics, before and after calibration.
     Validate(validate_cmd::ValidateArgs),
     /// Run the demonstration study on the built-in robot.
@@ -245,6 +249,7 @@ pub fn run() -> i32 {
         Command::Calibrate(a) => calib_cmds::calibrate_cmd(a),
         Command::Observe(a) => calib_cmds::observe_cmd(a),
         Command::Plan(a) => done(plan_cmd::plan_cmd(a)),
+        Command::Predict(a) => done(predict_cmd::predict_cmd(a)),
         Command::Validate(a) => done(validate_cmd::validate_cmd(a)),
         Command::Demo(a) => done(kin_cmds::demo(a)),
         Command::Method(a) => done(method_cmd::method_cmd(a)),

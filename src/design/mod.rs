@@ -7,5 +7,6 @@ pub mod detmax;
 mod gains;
 pub mod observe;
 pub mod plan;
+pub mod predict;
 
 pub use plan::{plan, Plan, PlanError, PlanOptions};

@@ -21,6 +21,7 @@ mod layers;
 mod methods;
 mod new_robot;
 mod outputs;
+mod predict;
 mod real_data;
 mod residual_records;
 mod tracker;

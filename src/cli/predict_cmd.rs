@@ -1,0 +1,213 @@
+//! `hexcal predict`: the pose accuracy a calibration will leave, before
+//! measuring (or of a calibration, from its report's covariance).
+
+use super::calib_cmds::WeightsArg;
+use super::{check_outputs, emit, load_method, load_robot, CliError};
+use clap::Args;
+use hexcal::calib::uncertainty::ParamCovariance;
+use hexcal::calib::CalibrationOptions;
+use hexcal::design::predict::{self, Frame, PlanCovariance, PosePrediction, PredictOptions};
+use nalgebra::{DMatrix, Vector3};
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+
+/// `hexcal predict`
+#[derive(Args)]
+pub struct PredictArgs {
+    /// Robot file (nominal parameters, workspace box).
+    #[arg(long)]
+    robot: PathBuf,
+    /// The calibration method (m1, m2, m2-distance, m3, or a method file).
+    #[arg(
+        long,
+        value_name = "m1|m2|m2-distance|m3|FILE",
+        required_unless_present = "calibration"
+    )]
+    method: Option<String>,
+    /// The planned poses the calibration will measure.
+    #[arg(long, value_name = "PLAN.csv", required_unless_present = "calibration")]
+    poses: Option<PathBuf>,
+    /// Use this calibration report's covariance instead of a plan's.
+    #[arg(long, value_name = "REPORT.json", conflicts_with_all = ["method", "poses"])]
+    calibration: Option<PathBuf>,
+    /// Evaluation poses (default: the workspace grid).
+    #[arg(long, value_name = "POSES.csv", conflicts_with = "grid")]
+    at: Option<PathBuf>,
+    /// Grid points per axis of the workspace box (x, y, z; rotations at
+    /// home): N^3 evaluation poses.
+    #[arg(long, value_name = "N", default_value_t = 5)]
+    grid: usize,
+    /// The frame of the prediction: base (the robot's, as its gauge fixes
+    /// it: the controller's) or device.
+    #[arg(long, value_enum, default_value = "base")]
+    frame: Frame,
+    /// The tool point whose position error is given (platform frame, mm).
+    #[arg(long, num_args = 3, allow_hyphen_values = true, value_names = ["X", "Y", "Z"], default_values_t = [0.0, 0.0, 0.0])]
+    tool: Vec<f64>,
+    /// Weighting of the residuals (as for calibrate).
+    #[arg(long, value_enum, default_value = "paper")]
+    weights: WeightsArg,
+    /// Standard deviations of the noise model.
+    #[command(flatten)]
+    sigma: super::SigmaArgs,
+    #[command(flatten)]
+    files: super::FileArgs,
+    /// JSON report (stdout gets the summary).
+    #[arg(long)]
+    report: Option<PathBuf>,
+}
+
+/// Mean, maximum and 95th percentile.
+fn summary(v: &[f64]) -> Value {
+    let s = hexcal::validate::stats::Stats::of(v);
+    let mean = v.iter().sum::<f64>() / v.len().max(1) as f64;
+    json!({"mean": mean, "max": s.max, "p95": s.p95})
+}
+
+fn block(points: &[PosePrediction]) -> Value {
+    let pos: Vec<f64> = points.iter().map(|p| p.position_mm).collect();
+    let ori: Vec<f64> = points.iter().map(|p| p.orientation_deg).collect();
+    json!({
+        "points": points,
+        "summary": {"position_mm": summary(&pos), "orientation_deg": summary(&ori)},
+    })
+}
+
+/// The covariance of a calibration report (`covariance`: names, rows).
+fn report_covariance(path: &Path) -> Result<ParamCovariance, CliError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| CliError(format!("{}: cannot read: {e}", path.display())))?;
+    let v: Value = serde_json::from_str(&text)
+        .map_err(|e| CliError(format!("{}: not a JSON report: {e}", path.display())))?;
+    let bad = |what: &str| {
+        CliError(format!(
+            "{}: key 'covariance': {what} (a calibration report of this version has names and matrix rows; null when singular)",
+            path.display()
+        ))
+    };
+    let c = &v["covariance"];
+    let names: Vec<String> = c["names"]
+        .as_array()
+        .ok_or_else(|| bad("no names"))?
+        .iter()
+        .map(|n| {
+            n.as_str()
+                .map(String::from)
+                .ok_or_else(|| bad("a name is not text"))
+        })
+        .collect::<Result<_, _>>()?;
+    let rows = c["matrix"].as_array().ok_or_else(|| bad("no matrix"))?;
+    let n = names.len();
+    let mut m = DMatrix::zeros(n, n);
+    for (a, row) in rows.iter().enumerate().take(n) {
+        for b in 0..n {
+            m[(a, b)] = row[b]
+                .as_f64()
+                .ok_or_else(|| bad("a value is not a number"))?;
+        }
+    }
+    if rows.len() != n {
+        return Err(bad("the matrix is not square with the names"));
+    }
+    Ok(ParamCovariance { names, matrix: m })
+}
+
+pub fn predict_cmd(a: PredictArgs) -> Result<(), CliError> {
+    let mut inputs = vec![("--robot", a.robot.as_path())];
+    for (flag, p) in [
+        ("--poses", &a.poses),
+        ("--at", &a.at),
+        ("--calibration", &a.calibration),
+    ] {
+        if let Some(p) = p {
+            inputs.push((flag, p.as_path()));
+        }
+    }
+    check_outputs(&[&a.report], &inputs)?;
+    let robot = load_robot(&a.robot)?;
+    let (cov, noise) = covariance(&a, &robot)?;
+    let at = match &a.at {
+        Some(p) => super::load_poses(p, &a.files.read())?.poses,
+        None => predict::grid(&robot, a.grid),
+    };
+    let opts = PredictOptions {
+        frame: a.frame,
+        tool: Vector3::new(a.tool[0], a.tool[1], a.tool[2]),
+        leg_sigma: noise,
+    };
+    let mut report = json!({"format": "hexcal-report/1", "command": "predict", "frame": a.frame, "evaluation_poses": at.len()});
+    let text = match cov {
+        PlanCovariance::Unbounded(names) => {
+            report["points"] = json!(at.iter().map(|p| json!({"pose": p.to_file_row(), "position_mm": null, "orientation_deg": null})).collect::<Vec<_>>());
+            report["unbounded"] = json!(names);
+            format!(
+                "hexcal predict: the plan cannot identify {}: the predicted error is unbounded\n",
+                names.join(", ")
+            )
+        }
+        PlanCovariance::Bounded(c) => {
+            let predict::Predictions {
+                calibration: only,
+                with_sensor_noise: with,
+                unreachable,
+            } = predict::predict(&robot, &c, &at, &opts)?;
+            if !unreachable.is_empty() {
+                super::warn(&format!(
+                    "{} evaluation poses not reachable, skipped: {:?}",
+                    unreachable.len(),
+                    unreachable.iter().map(|k| k + 1).collect::<Vec<_>>()
+                ));
+            }
+            let b = block(&only);
+            report["points"] = b["points"].clone();
+            report["summary"] = b["summary"].clone();
+            report["with_sensor_noise"] = block(&with);
+            let s = &report["summary"];
+            format!(
+                "hexcal predict: {} evaluation poses, {:?} frame: position error mean {:.4} mm, p95 {:.4}, max {:.4}; orientation mean {:.5} deg, max {:.5}\n",
+                only.len(), a.frame,
+                s["position_mm"]["mean"].as_f64().unwrap_or(f64::NAN),
+                s["position_mm"]["p95"].as_f64().unwrap_or(f64::NAN),
+                s["position_mm"]["max"].as_f64().unwrap_or(f64::NAN),
+                s["orientation_deg"]["mean"].as_f64().unwrap_or(f64::NAN),
+                s["orientation_deg"]["max"].as_f64().unwrap_or(f64::NAN),
+            )
+        }
+    };
+    if let Some(rp) = &a.report {
+        emit(
+            &Some(rp.clone()),
+            &inputs,
+            &hexcal::report::json_text(&report),
+        )?;
+    }
+    super::print(&text)
+}
+
+/// The parameters' covariance (a plan's or a calibration's) and the leg
+/// sigma at use time.
+fn covariance(
+    a: &PredictArgs,
+    robot: &hexcal::robot::Robot,
+) -> Result<(PlanCovariance, f64), CliError> {
+    if let Some(c) = &a.calibration {
+        let noise = a
+            .weights
+            .noise(&a.sigma, hexcal::method::DeviceKind::Pose)?;
+        return Ok((
+            PlanCovariance::Bounded(report_covariance(c)?),
+            noise.map_or(0.0, |n| n.leg),
+        ));
+    }
+    let spec = load_method(a.method.as_deref().expect("required by clap"))?;
+    let mut calib = CalibrationOptions::for_spec(spec);
+    let Some(noise) = a.weights.noise(&a.sigma, calib.method.device)? else {
+        return Err(CliError(
+            "--weights none: a prediction needs the noise model".into(),
+        ));
+    };
+    calib.weights = Some(noise);
+    let poses =
+        super::load_poses(a.poses.as_ref().expect("required by clap"), &a.files.read())?.poses;
+    Ok((predict::plan_covariance(robot, &calib, &poses)?, noise.leg))
+}
