@@ -55,6 +55,7 @@ __all__ = [
     "plan",
     "validate",
     "join",
+    "predict",
     "method_toml",
     "pose_matrices",
     "__version__",
@@ -598,6 +599,32 @@ def validate(
         euler=euler,
         method=None if method is None else os.fspath(method),
         **_columns(data),
+    )
+    return json.loads(text)
+
+
+def predict(
+    robot: Robot,
+    method: Union[str, os.PathLike],
+    poses: Any,
+    at: Any = None,
+    grid: int = 5,
+    frame: str = "base",
+    tool: Sequence[float] = (0.0, 0.0, 0.0),
+) -> Dict[str, Any]:
+    """The pose accuracy a calibration with ``method`` at ``poses`` (rows
+    ``x, y, z, rz, ry, rx``) leaves, before measuring (``hexcal predict
+    --report``), as a dict: over the ``at`` poses, or the workspace grid
+    of ``grid`` points per axis; ``frame`` "base" or "device"; ``tool``
+    the point (platform frame, mm) whose position error is given."""
+    text = _native.predict(
+        robot._r,
+        os.fspath(method),
+        np.ascontiguousarray(poses, dtype=float),
+        None if at is None else np.ascontiguousarray(at, dtype=float),
+        grid,
+        frame,
+        tuple(float(t) for t in tool),
     )
     return json.loads(text)
 

@@ -149,6 +149,15 @@ def validate(
     euler: Optional[str] = None,
     method: Optional[Union[str, os.PathLike]] = None,
 ) -> Dict[str, Any]: ...
+def predict(
+    robot: Robot,
+    method: Union[str, os.PathLike],
+    poses: Poses,
+    at: Optional[Poses] = None,
+    grid: int = 5,
+    frame: str = "base",
+    tool: Sequence[float] = (0.0, 0.0, 0.0),
+) -> Dict[str, Any]: ...
 def join(
     legs: Union[str, os.PathLike],
     points: Union[str, os.PathLike],

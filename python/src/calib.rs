@@ -20,7 +20,7 @@ use pyo3::prelude::*;
 use std::path::PathBuf;
 
 /// A method by name or method file, with the command line's message.
-fn method(value: &str) -> PyResult<MethodSpec> {
+pub(crate) fn method(value: &str) -> PyResult<MethodSpec> {
     method_by_name_or_file(value).map_err(|e| match e {
         MethodChoiceError::File(f) => py_file_err(f),
         e => py_err(format!("method: {e}")),
@@ -81,7 +81,7 @@ impl Sigmas {
 }
 
 /// `(N, 6)` file rows as poses.
-fn poses_of(a: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<Pose>> {
+pub(crate) fn poses_of(a: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<Pose>> {
     let rows = crate::kin::rows6(a, "poses")?;
     if let Some(k) = rows.iter().position(|r| r.iter().any(|x| !x.is_finite())) {
         return Err(py_err(format!("poses: row {k} is not finite")));

@@ -72,5 +72,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(calib::validate, m)?)?;
     m.add_function(wrap_pyfunction!(calib::method_toml, m)?)?;
     m.add_function(wrap_pyfunction!(tracker::join, m)?)?;
+    m.add_function(wrap_pyfunction!(tracker::predict, m)?)?;
     Ok(())
 }

@@ -101,3 +101,53 @@ pub fn validate_points(
     }
     Ok(hexcal::report::json_text(&report))
 }
+
+/// The predicted accuracy report (`hexcal predict --report`) as JSON:
+/// for `method` at `poses` (rows `x, y, z, rz, ry, rx`) over `at` (the
+/// workspace grid of `grid` points per axis when `None`).
+#[pyfunction]
+#[pyo3(signature = (robot, method, poses, at = None, grid = 5, frame = "base", tool = (0.0, 0.0, 0.0)))]
+#[allow(clippy::too_many_arguments)]
+pub fn predict<'py>(
+    py: Python<'py>,
+    robot: &PyRobot,
+    method: &str,
+    poses: numpy::PyReadonlyArray2<'py, f64>,
+    at: Option<numpy::PyReadonlyArray2<'py, f64>>,
+    grid: usize,
+    frame: &str,
+    tool: (f64, f64, f64),
+) -> PyResult<String> {
+    use hexcal::design::predict::{self as pr, Frame, PlanCovariance, PredictOptions};
+    let frame = match frame {
+        "base" => Frame::Base,
+        "device" => Frame::Device,
+        other => {
+            return Err(py_err(format!(
+                "frame: expected \"base\" or \"device\", found \"{other}\""
+            )))
+        }
+    };
+    let spec = crate::calib::method(method)?;
+    let calib = hexcal::calib::CalibrationOptions::for_spec(spec);
+    let noise = calib.weights.expect("weighted by default");
+    let r = &robot.robot;
+    let planned = crate::calib::poses_of(&poses)?;
+    let at = match &at {
+        Some(a) => crate::calib::poses_of(a)?,
+        None => pr::grid(r, grid),
+    };
+    let opts = PredictOptions {
+        frame,
+        tool: nalgebra::Vector3::new(tool.0, tool.1, tool.2),
+        leg_sigma: noise.leg,
+    };
+    let result = py.detach(|| -> Result<_, pr::PredictError> {
+        Ok(match pr::plan_covariance(r, &calib, &planned)? {
+            PlanCovariance::Unbounded(names) => Err(names),
+            PlanCovariance::Bounded(c) => Ok(pr::predict(r, &c, &at, &opts)?),
+        })
+    });
+    let result = result.map_err(py_err)?;
+    Ok(hexcal::report::json_text(&pr::report(frame, &at, &result)))
+}

@@ -426,3 +426,21 @@ def test_a_tracker_campaign_through_python(tmp_path):
         lines = (ex / "session-points.csv").read_text().splitlines()
         (tmp_path / "gap.csv").write_text("\n".join(l for l in lines if not l.startswith("105;p2")) + "\n")
         hexcal.join(ex / "session-legs.csv", tmp_path / "gap.csv")
+
+
+def test_predict_equals_the_cli_report(tmp_path):
+    """hexcal.predict returns the report `hexcal predict --report` writes."""
+    for args in (["example-robot", "--out", "r.toml"],
+                 ["poses", "--robot", "r.toml", "--count", "30", "--seed", "5", "--out", "p.csv"],
+                 ["predict", "--robot", "r.toml", "--method", "m1", "--poses", "p.csv", "--grid", "3",
+                  "--report", "p.json"]):
+        r = run_cli(*args, cwd=tmp_path)
+        assert r.returncode == 0, r.stderr
+    rows = [l for l in (tmp_path / "p.csv").read_text().splitlines() if not l.startswith("#")]
+    poses = np.array([[float(v) for v in l.split(",")] for l in rows[1:]])
+    got = hexcal.predict(hexcal.Robot.load(tmp_path / "r.toml"), "m1", poses, grid=3)
+    want = json.loads((tmp_path / "p.json").read_text())
+    assert len(got["points"]) == 27
+    for a, b in zip(got["points"], want["points"]):
+        assert abs(a["position_mm"] - b["position_mm"]) <= 1e-9 * b["position_mm"]
+    assert got["summary"]["position_mm"]["max"] == pytest.approx(want["summary"]["position_mm"]["max"], rel=1e-9)

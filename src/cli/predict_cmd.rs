@@ -6,9 +6,9 @@ use super::{check_outputs, emit, load_method, load_robot, CliError};
 use clap::Args;
 use hexcal::calib::uncertainty::ParamCovariance;
 use hexcal::calib::CalibrationOptions;
-use hexcal::design::predict::{self, Frame, PlanCovariance, PosePrediction, PredictOptions};
+use hexcal::design::predict::{self, Frame, PlanCovariance, PredictOptions};
 use nalgebra::{DMatrix, Vector3};
-use serde_json::{json, Value};
+use serde_json::Value;
 use std::path::{Path, PathBuf};
 
 /// `hexcal predict`
@@ -55,22 +55,6 @@ pub struct PredictArgs {
     /// JSON report (stdout gets the summary).
     #[arg(long)]
     report: Option<PathBuf>,
-}
-
-/// Mean, maximum and 95th percentile.
-fn summary(v: &[f64]) -> Value {
-    let s = hexcal::validate::stats::Stats::of(v);
-    let mean = v.iter().sum::<f64>() / v.len().max(1) as f64;
-    json!({"mean": mean, "max": s.max, "p95": s.p95})
-}
-
-fn block(points: &[PosePrediction]) -> Value {
-    let pos: Vec<f64> = points.iter().map(|p| p.position_mm).collect();
-    let ori: Vec<f64> = points.iter().map(|p| p.orientation_deg).collect();
-    json!({
-        "points": points,
-        "summary": {"position_mm": summary(&pos), "orientation_deg": summary(&ori)},
-    })
 }
 
 /// The covariance of a calibration report (`covariance`: names, rows).
@@ -135,42 +119,35 @@ pub fn predict_cmd(a: PredictArgs) -> Result<(), CliError> {
         tool: Vector3::new(a.tool[0], a.tool[1], a.tool[2]),
         leg_sigma: noise,
     };
-    let mut report = json!({"format": "hexcal-report/1", "command": "predict", "frame": a.frame, "evaluation_poses": at.len()});
-    let text = match cov {
-        PlanCovariance::Unbounded(names) => {
-            report["points"] = json!(at.iter().map(|p| json!({"pose": p.to_file_row(), "position_mm": null, "orientation_deg": null})).collect::<Vec<_>>());
-            report["unbounded"] = json!(names);
-            format!(
-                "hexcal predict: the plan cannot identify {}: the predicted error is unbounded\n",
-                names.join(", ")
-            )
-        }
-        PlanCovariance::Bounded(c) => {
-            let predict::Predictions {
-                calibration: only,
-                with_sensor_noise: with,
-                unreachable,
-            } = predict::predict(&robot, &c, &at, &opts)?;
-            if !unreachable.is_empty() {
+    let result = match cov {
+        PlanCovariance::Unbounded(names) => Err(names),
+        PlanCovariance::Bounded(c) => Ok(predict::predict(&robot, &c, &at, &opts)?),
+    };
+    let report = predict::report(a.frame, &at, &result);
+    let text = match &result {
+        Err(names) => format!(
+            "hexcal predict: the plan cannot identify {}: the predicted error is unbounded\n",
+            names.join(", ")
+        ),
+        Ok(p) => {
+            if !p.unreachable.is_empty() {
+                let list: Vec<usize> = p.unreachable.iter().map(|k| k + 1).collect();
                 super::warn(&format!(
-                    "{} evaluation poses not reachable, skipped: {:?}",
-                    unreachable.len(),
-                    unreachable.iter().map(|k| k + 1).collect::<Vec<_>>()
+                    "{} evaluation poses not reachable, skipped: {list:?}",
+                    list.len()
                 ));
             }
-            let b = block(&only);
-            report["points"] = b["points"].clone();
-            report["summary"] = b["summary"].clone();
-            report["with_sensor_noise"] = block(&with);
             let s = &report["summary"];
+            let f = |a: &str, b: &str| s[a][b].as_f64().unwrap_or(f64::NAN);
             format!(
                 "hexcal predict: {} evaluation poses, {:?} frame: position error mean {:.4} mm, p95 {:.4}, max {:.4}; orientation mean {:.5} deg, max {:.5}\n",
-                only.len(), a.frame,
-                s["position_mm"]["mean"].as_f64().unwrap_or(f64::NAN),
-                s["position_mm"]["p95"].as_f64().unwrap_or(f64::NAN),
-                s["position_mm"]["max"].as_f64().unwrap_or(f64::NAN),
-                s["orientation_deg"]["mean"].as_f64().unwrap_or(f64::NAN),
-                s["orientation_deg"]["max"].as_f64().unwrap_or(f64::NAN),
+                p.calibration.len(),
+                a.frame,
+                f("position_mm", "mean"),
+                f("position_mm", "p95"),
+                f("position_mm", "max"),
+                f("orientation_deg", "mean"),
+                f("orientation_deg", "max"),
             )
         }
     };

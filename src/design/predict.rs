@@ -324,3 +324,55 @@ pub fn grid(robot: &Robot, n: usize) -> Vec<Pose> {
     }
     out
 }
+
+/// Mean, maximum and 95th percentile of a list of errors.
+fn summary(v: &[f64]) -> serde_json::Value {
+    let s = crate::validate::stats::Stats::of(v);
+    let mean = v.iter().sum::<f64>() / v.len().max(1) as f64;
+    serde_json::json!({"mean": mean, "max": s.max, "p95": s.p95})
+}
+
+/// `points` and `summary` of a list of predictions.
+fn block(points: &[PosePrediction]) -> serde_json::Value {
+    let pos: Vec<f64> = points.iter().map(|p| p.position_mm).collect();
+    let ori: Vec<f64> = points.iter().map(|p| p.orientation_deg).collect();
+    serde_json::json!({
+        "points": points,
+        "summary": {"position_mm": summary(&pos), "orientation_deg": summary(&ori)},
+    })
+}
+
+/// The prediction report (`hexcal predict --report`, docs/formats.md):
+/// bounded, or the evaluation poses with null errors and the parameters
+/// a plan cannot identify.
+pub fn report(
+    frame: Frame,
+    at: &[Pose],
+    result: &Result<Predictions, Vec<String>>,
+) -> serde_json::Value {
+    let mut r = serde_json::json!({
+        "format": "hexcal-report/1",
+        "command": "predict",
+        "frame": frame,
+        "evaluation_poses": at.len(),
+    });
+    match result {
+        Ok(p) => {
+            let b = block(&p.calibration);
+            r["points"] = b["points"].clone();
+            r["summary"] = b["summary"].clone();
+            r["with_sensor_noise"] = block(&p.with_sensor_noise);
+            r["unreachable"] =
+                serde_json::json!(p.unreachable.iter().map(|k| k + 1).collect::<Vec<_>>());
+        }
+        Err(names) => {
+            let points: Vec<serde_json::Value> = at
+                .iter()
+                .map(|p| serde_json::json!({"pose": p.to_file_row(), "position_mm": null, "orientation_deg": null, "position_axes_mm": null}))
+                .collect();
+            r["points"] = serde_json::json!(points);
+            r["unbounded"] = serde_json::json!(names);
+        }
+    }
+    r
+}
