@@ -25,8 +25,12 @@ pub struct PredictArgs {
     )]
     method: Option<String>,
     /// The planned poses the calibration will measure.
-    #[arg(long, value_name = "PLAN.csv", required_unless_present = "calibration")]
+    #[arg(long, value_name = "PLAN.csv", required_unless_present_any = ["calibration", "counts"])]
     poses: Option<PathBuf>,
+    /// Plan each of these pose counts (as `plan` does, seed 1) and tabulate
+    /// the predicted mean and maximum error: how many poses are needed.
+    #[arg(long, value_delimiter = ',', value_name = "8,12,16,30,60", conflicts_with_all = ["poses", "calibration"])]
+    counts: Vec<usize>,
     /// Use this calibration report's covariance instead of a plan's.
     #[arg(long, value_name = "REPORT.json", conflicts_with_all = ["method", "poses"])]
     calibration: Option<PathBuf>,
@@ -109,11 +113,14 @@ pub fn predict_cmd(a: PredictArgs) -> Result<(), CliError> {
     }
     check_outputs(&[&a.report], &inputs)?;
     let robot = load_robot(&a.robot)?;
-    let (cov, noise) = covariance(&a, &robot)?;
     let at = match &a.at {
         Some(p) => super::load_poses(p, &a.files.read())?.poses,
         None => predict::grid(&robot, a.grid),
     };
+    if !a.counts.is_empty() {
+        return counts(&a, &robot, &at, &inputs);
+    }
+    let (cov, noise) = covariance(&a, &robot)?;
     let opts = PredictOptions {
         frame: a.frame,
         tool: Vector3::new(a.tool[0], a.tool[1], a.tool[2]),
@@ -187,4 +194,63 @@ fn covariance(
     let poses =
         super::load_poses(a.poses.as_ref().expect("required by clap"), &a.files.read())?.poses;
     Ok((predict::plan_covariance(robot, &calib, &poses)?, noise.leg))
+}
+
+/// `--counts`: a plan per count, and its predicted mean and maximum error.
+fn counts(
+    a: &PredictArgs,
+    robot: &hexcal::robot::Robot,
+    at: &[hexcal::robot::Pose],
+    inputs: &[(&str, &Path)],
+) -> Result<(), CliError> {
+    let spec = load_method(a.method.as_deref().expect("required by clap"))?;
+    let mut calib = CalibrationOptions::for_spec(spec);
+    let Some(noise) = a.weights.noise(&a.sigma, calib.method.device)? else {
+        return Err(CliError(
+            "--weights none: a prediction needs the noise model".into(),
+        ));
+    };
+    calib.weights = Some(noise);
+    let opts = PredictOptions {
+        frame: a.frame,
+        tool: Vector3::new(a.tool[0], a.tool[1], a.tool[2]),
+        leg_sigma: noise.leg,
+    };
+    let mut rows = Vec::new();
+    let mut text = format!(
+        "hexcal predict: {} evaluation poses, {:?} frame, by planned pose count\n{:>6} {:>14} {:>14} {:>16} {:>16}\n",
+        at.len(), a.frame, "poses", "mean mm", "max mm", "mean deg", "max deg"
+    );
+    for &count in &a.counts {
+        let plan = hexcal::design::plan::plan(
+            robot,
+            &hexcal::design::PlanOptions::new(calib.clone(), count),
+            &mut |_| {},
+        )?;
+        let result = match predict::plan_covariance(robot, &calib, &plan.poses)? {
+            PlanCovariance::Unbounded(names) => Err(names),
+            PlanCovariance::Bounded(c) => Ok(predict::predict(robot, &c, at, &opts)?),
+        };
+        let r = predict::report(a.frame, at, &result);
+        let f = |q: &str, k: &str| r["summary"][q][k].as_f64();
+        let cell =
+            |v: Option<f64>, d: usize| v.map_or("unbounded".to_string(), |x| format!("{x:.d$}"));
+        text += &format!(
+            "{count:>6} {:>14} {:>14} {:>16} {:>16}\n",
+            cell(f("position_mm", "mean"), 4),
+            cell(f("position_mm", "max"), 4),
+            cell(f("orientation_deg", "mean"), 5),
+            cell(f("orientation_deg", "max"), 5)
+        );
+        rows.push(serde_json::json!({"count": count, "summary": r["summary"], "unbounded": r["unbounded"]}));
+    }
+    if let Some(rp) = &a.report {
+        let report = serde_json::json!({"format": "hexcal-report/1", "command": "predict", "frame": a.frame, "evaluation_poses": at.len(), "counts": rows});
+        emit(
+            &Some(rp.clone()),
+            inputs,
+            &hexcal::report::json_text(&report),
+        )?;
+    }
+    super::print(&text)
 }

@@ -151,4 +151,19 @@ fn predict_reports_its_keys_and_an_unbounded_plan_names_what_it_lacks() {
     assert!(!u["unbounded"].as_array().unwrap().is_empty());
     assert!(u["points"][0]["position_mm"].is_null());
     assert!(u.get("summary").is_none());
+    // --counts plans each count: more poses, a smaller predicted error.
+    let table = ok(&[
+        "predict", "--robot", "r.toml", "--method", "m1", "--counts", "8,30", "--grid", "2",
+        "--report", "c.json",
+    ]);
+    assert!(table.contains("by planned pose count"), "{table}");
+    let c: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("c.json")).unwrap()).unwrap();
+    let mean = |k: usize| {
+        c["counts"][k]["summary"]["position_mm"]["mean"]
+            .as_f64()
+            .unwrap()
+    };
+    assert_eq!(c["counts"][1]["count"], 30);
+    assert!(mean(0) > mean(1), "{} then {}", mean(0), mean(1));
 }
