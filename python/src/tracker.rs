@@ -67,8 +67,7 @@ pub fn join(
 }
 
 /// The reflector validation report (`validate --method` with a points
-/// device) as JSON: the nominal robot's device frame fitted to the data
-/// when it has no calibration record.
+/// device) as JSON.
 pub fn validate_points(
     nominal: &hexcal::robot::Robot,
     calibrated: &hexcal::robot::Robot,
@@ -77,25 +76,16 @@ pub fn validate_points(
     reidentify: bool,
 ) -> PyResult<String> {
     let noise = Some(NoiseModel::for_device(spec.device));
-    let registered;
-    let nominal = if nominal.calibration.is_none() {
-        registered = hexcal::validate::reidentify_device_frame(nominal, data, spec, noise)
-            .map_err(py_err)?;
-        &registered
-    } else {
-        nominal
-    };
-    let weights = reidentify.then_some(noise);
-    let (carried, reidentified) =
-        hexcal::validate::point_comparisons(nominal, calibrated, data, spec, weights)
+    let pv =
+        hexcal::validate::point_comparisons(nominal, calibrated, data, spec, noise, reidentify)
             .map_err(py_err)?;
     let mut report = serde_json::json!({
         "format": "hexcal-report/1",
         "command": "validate",
         "method": spec.name,
-        "carried_over": validation::point_report(&carried, "carried over"),
+        "carried_over": validation::point_report(&pv.carried, "carried over"),
     });
-    if let Some(re) = &reidentified {
+    if let Some(re) = &pv.reidentified {
         report["targets_reidentified"] =
             serde_json::to_value(validation::point_report(re, "re-identified")).map_err(py_err)?;
     }
@@ -118,7 +108,7 @@ pub fn predict<'py>(
     frame: &str,
     tool: (f64, f64, f64),
 ) -> PyResult<String> {
-    use hexcal::design::predict::{self as pr, Frame, PlanCovariance, PredictOptions};
+    use hexcal::design::predict::{self as pr, Frame, PredictOptions};
     let frame = match frame {
         "base" => Frame::Base,
         "device" => Frame::Device,
@@ -142,12 +132,8 @@ pub fn predict<'py>(
         tool: nalgebra::Vector3::new(tool.0, tool.1, tool.2),
         leg_sigma: noise.leg,
     };
-    let result = py.detach(|| -> Result<_, pr::PredictError> {
-        Ok(match pr::plan_covariance(r, &calib, &planned)? {
-            PlanCovariance::Unbounded(names) => Err(names),
-            PlanCovariance::Bounded(c) => Ok(pr::predict(r, &c, &at, &opts)?),
-        })
-    });
-    let result = result.map_err(py_err)?;
+    let result = py
+        .detach(|| pr::predict_for(r, &pr::plan_covariance(r, &calib, &planned)?, &at, &opts))
+        .map_err(py_err)?;
     Ok(hexcal::report::json_text(&pr::report(frame, &at, &result)))
 }

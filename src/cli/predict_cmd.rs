@@ -6,7 +6,7 @@ use super::{check_outputs, emit, load_method, load_robot, CliError};
 use clap::Args;
 use hexcal::calib::uncertainty::ParamCovariance;
 use hexcal::calib::CalibrationOptions;
-use hexcal::design::predict::{self, Frame, PlanCovariance, PredictOptions};
+use hexcal::design::predict::{self, Frame, PlanCovariance, PredictOptions, Predicted};
 use nalgebra::{DMatrix, Vector3};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -121,22 +121,14 @@ pub fn predict_cmd(a: PredictArgs) -> Result<(), CliError> {
         return counts(&a, &robot, &at, &inputs);
     }
     let (cov, noise) = covariance(&a, &robot)?;
-    let opts = PredictOptions {
-        frame: a.frame,
-        tool: Vector3::new(a.tool[0], a.tool[1], a.tool[2]),
-        leg_sigma: noise,
-    };
-    let result = match cov {
-        PlanCovariance::Unbounded(names) => Err(names),
-        PlanCovariance::Bounded(c) => Ok(predict::predict(&robot, &c, &at, &opts)?),
-    };
+    let result = predict::predict_for(&robot, &cov, &at, &options(&a, noise))?;
     let report = predict::report(a.frame, &at, &result);
     let text = match &result {
-        Err(names) => format!(
+        Predicted::Unbounded(names) => format!(
             "hexcal predict: the plan cannot identify {}: the predicted error is unbounded\n",
             names.join(", ")
         ),
-        Ok(p) => {
+        Predicted::Bounded(p) => {
             if !p.unreachable.is_empty() {
                 let list: Vec<usize> = p.unreachable.iter().map(|k| k + 1).collect();
                 super::warn(&format!(
@@ -183,6 +175,15 @@ fn covariance(
             noise.map_or(0.0, |n| n.leg),
         ));
     }
+    let (calib, noise) = calibration_options(a)?;
+    let poses =
+        super::load_poses(a.poses.as_ref().expect("required by clap"), &a.files.read())?.poses;
+    Ok((predict::plan_covariance(robot, &calib, &poses)?, noise))
+}
+
+/// The calibration a plan is for (`--method`, the noise options), and
+/// the leg sigma at use time.
+fn calibration_options(a: &PredictArgs) -> Result<(CalibrationOptions, f64), CliError> {
     let spec = load_method(a.method.as_deref().expect("required by clap"))?;
     let mut calib = CalibrationOptions::for_spec(spec);
     let Some(noise) = a.weights.noise(&a.sigma, calib.method.device)? else {
@@ -191,9 +192,16 @@ fn covariance(
         ));
     };
     calib.weights = Some(noise);
-    let poses =
-        super::load_poses(a.poses.as_ref().expect("required by clap"), &a.files.read())?.poses;
-    Ok((predict::plan_covariance(robot, &calib, &poses)?, noise.leg))
+    Ok((calib, noise.leg))
+}
+
+/// The prediction's frame, tool and leg sigma.
+fn options(a: &PredictArgs, leg_sigma: f64) -> PredictOptions {
+    PredictOptions {
+        frame: a.frame,
+        tool: Vector3::new(a.tool[0], a.tool[1], a.tool[2]),
+        leg_sigma,
+    }
 }
 
 /// `--counts`: a plan per count, and its predicted mean and maximum error.
@@ -203,19 +211,8 @@ fn counts(
     at: &[hexcal::robot::Pose],
     inputs: &[(&str, &Path)],
 ) -> Result<(), CliError> {
-    let spec = load_method(a.method.as_deref().expect("required by clap"))?;
-    let mut calib = CalibrationOptions::for_spec(spec);
-    let Some(noise) = a.weights.noise(&a.sigma, calib.method.device)? else {
-        return Err(CliError(
-            "--weights none: a prediction needs the noise model".into(),
-        ));
-    };
-    calib.weights = Some(noise);
-    let opts = PredictOptions {
-        frame: a.frame,
-        tool: Vector3::new(a.tool[0], a.tool[1], a.tool[2]),
-        leg_sigma: noise.leg,
-    };
+    let (calib, noise) = calibration_options(a)?;
+    let opts = options(a, noise);
     let mut rows = Vec::new();
     let mut text = format!(
         "hexcal predict: {} evaluation poses, {:?} frame, by planned pose count\n{:>6} {:>14} {:>14} {:>16} {:>16}\n",
@@ -227,11 +224,8 @@ fn counts(
             &hexcal::design::PlanOptions::new(calib.clone(), count),
             &mut |_| {},
         )?;
-        let result = match predict::plan_covariance(robot, &calib, &plan.poses)? {
-            PlanCovariance::Unbounded(names) => Err(names),
-            PlanCovariance::Bounded(c) => Ok(predict::predict(robot, &c, at, &opts)?),
-        };
-        let r = predict::report(a.frame, at, &result);
+        let cov = predict::plan_covariance(robot, &calib, &plan.poses)?;
+        let r = predict::report(a.frame, at, &predict::predict_for(robot, &cov, at, &opts)?);
         let f = |q: &str, k: &str| r["summary"][q][k].as_f64();
         let cell =
             |v: Option<f64>, d: usize| v.map_or("unbounded".to_string(), |x| format!("{x:.d$}"));

@@ -134,10 +134,8 @@ pub fn validate_cmd(a: ValidateArgs) -> Result<(), CliError> {
     check_outputs(&[&a.report, &a.html], &inputs)?;
     let v = read_inputs(&a)?;
     match &v.method {
-        Some(m) if m.device == hexcal::method::DeviceKind::Points => {
-            return validate_points(&a, &v, m)
-        }
-        Some(m) if m.device == hexcal::method::DeviceKind::None => {
+        Some(m) if m.device == DeviceKind::Points => return validate_points(&a, &v, m, &inputs),
+        Some(m) if m.device == DeviceKind::None => {
             return Err(CliError(format!(
                 "--method {}: validate compares a device's readings with the model's; this method has no device",
                 m.name
@@ -198,37 +196,28 @@ fn validate_points(
     a: &ValidateArgs,
     v: &Inputs,
     method: &hexcal::method::MethodSpec,
+    inputs: &[(&str, &std::path::Path)],
 ) -> Result<(), CliError> {
-    let inputs = [
-        ("--robot", a.robot.as_path()),
-        ("--calibrated", a.calibrated.as_path()),
-        ("--data", a.data.as_path()),
-    ];
     if a.html.is_some() {
         return Err(CliError(
             "--html: the HTML report of reflector validation is not available; use --report".into(),
         ));
     }
-    // A design file does not know where the tracker stands: its device
-    // frame is registered on this data, as calibrate does.
-    let registered;
-    let nominal = if v.nominal.calibration.is_none() {
+    let weights = a.weights.noise(&a.sigma, method.device)?;
+    let pv = hexcal::validate::point_comparisons(
+        &v.nominal,
+        &v.calibrated,
+        &v.data,
+        method,
+        weights,
+        v.weights.is_some(),
+    )?;
+    if pv.nominal_frame_fitted {
         super::progress::info(&format!(
-            "{}: the nominal robot's device frame (a0, ra0) is fitted to this data (a design file does not know where the device stands)",
+            "{}: the nominal robot's device frame (a0, ra0) was fitted to this data (a design file does not know where the device stands)",
             a.robot.display()
         ));
-        registered = hexcal::validate::reidentify_device_frame(
-            &v.nominal,
-            &v.data,
-            method,
-            a.weights.noise(&a.sigma, DeviceKind::Points)?,
-        )?;
-        &registered
-    } else {
-        &v.nominal
-    };
-    let (carried, reidentified) =
-        hexcal::validate::point_comparisons(nominal, &v.calibrated, &v.data, method, v.weights)?;
+    }
     let mut report = json!({
         "format": "hexcal-report/1",
         "command": "validate",
@@ -237,7 +226,7 @@ fn validate_points(
         "calibrated": a.calibrated.display().to_string(),
         "data": a.data.display().to_string(),
         "calibrated_verdict": v.calibrated.calibration.as_ref().and_then(|c| c.verdict.clone()),
-        "carried_over": validation::point_report(&carried, "carried over"),
+        "carried_over": validation::point_report(&pv.carried, "carried over"),
     });
     let mut text = format!(
         "hexcal validate: {} configurations of {} with {}; each reflector predicted by forward kinematics from the leg readings against the measured one (device frame)\n",
@@ -246,10 +235,10 @@ fn validate_points(
         method.name
     );
     text += &validation::points_text(
-        &carried,
+        &pv.carried,
         "device frame CARRIED OVER from the robot files (nominal and calibrated):",
     );
-    if let Some(re) = &reidentified {
+    if let Some(re) = &pv.reidentified {
         text += "\n";
         text += &validation::points_text(
             re,
@@ -262,7 +251,7 @@ fn validate_points(
     if let Some(rp) = &a.report {
         emit(
             &Some(rp.clone()),
-            &inputs,
+            inputs,
             &hexcal::report::json_text(&report),
         )?;
     }

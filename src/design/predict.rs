@@ -328,8 +328,7 @@ pub fn grid(robot: &Robot, n: usize) -> Vec<Pose> {
 /// Mean, maximum and 95th percentile of a list of errors.
 fn summary(v: &[f64]) -> serde_json::Value {
     let s = crate::validate::stats::Stats::of(v);
-    let mean = v.iter().sum::<f64>() / v.len().max(1) as f64;
-    serde_json::json!({"mean": mean, "max": s.max, "p95": s.p95})
+    serde_json::json!({"mean": s.mean, "max": s.max, "p95": s.p95})
 }
 
 /// `points` and `summary` of a list of predictions.
@@ -342,14 +341,32 @@ fn block(points: &[PosePrediction]) -> serde_json::Value {
     })
 }
 
+/// A prediction, or why the error is unbounded.
+#[derive(Clone, Debug)]
+pub enum Predicted {
+    /// The predictions at the evaluation poses.
+    Bounded(Predictions),
+    /// The parameters the plan cannot identify.
+    Unbounded(Vec<String>),
+}
+
+/// The predictions at `at` for a plan's (or calibration's) covariance.
+pub fn predict_for(
+    robot: &Robot,
+    cov: &PlanCovariance,
+    at: &[Pose],
+    o: &PredictOptions,
+) -> Result<Predicted, PredictError> {
+    Ok(match cov {
+        PlanCovariance::Unbounded(names) => Predicted::Unbounded(names.clone()),
+        PlanCovariance::Bounded(c) => Predicted::Bounded(predict(robot, c, at, o)?),
+    })
+}
+
 /// The prediction report (`hexcal predict --report`, docs/formats.md):
 /// bounded, or the evaluation poses with null errors and the parameters
 /// a plan cannot identify.
-pub fn report(
-    frame: Frame,
-    at: &[Pose],
-    result: &Result<Predictions, Vec<String>>,
-) -> serde_json::Value {
+pub fn report(frame: Frame, at: &[Pose], result: &Predicted) -> serde_json::Value {
     let mut r = serde_json::json!({
         "format": "hexcal-report/1",
         "command": "predict",
@@ -357,7 +374,7 @@ pub fn report(
         "evaluation_poses": at.len(),
     });
     match result {
-        Ok(p) => {
+        Predicted::Bounded(p) => {
             let b = block(&p.calibration);
             r["points"] = b["points"].clone();
             r["summary"] = b["summary"].clone();
@@ -365,7 +382,7 @@ pub fn report(
             r["unreachable"] =
                 serde_json::json!(p.unreachable.iter().map(|k| k + 1).collect::<Vec<_>>());
         }
-        Err(names) => {
+        Predicted::Unbounded(names) => {
             let points: Vec<serde_json::Value> = at
                 .iter()
                 .map(|p| serde_json::json!({"pose": p.to_file_row(), "position_mm": null, "orientation_deg": null, "position_axes_mm": null}))

@@ -321,23 +321,52 @@ pub fn reidentify_device_frame(
     Ok(r)
 }
 
-/// `validate`'s comparisons on reflector data: with the robots' own
-/// device frames, and, with `reidentify = Some(weights)`, with the device
-/// frame of both robots re-identified on this data.
+/// `validate`'s comparisons on reflector data.
+#[derive(Clone, Debug)]
+pub struct PointValidation {
+    /// With the robots' own device frames.
+    pub carried: points::PointComparison,
+    /// With the device frame of both robots re-identified on this data.
+    pub reidentified: Option<points::PointComparison>,
+    /// Whether the nominal robot (a design file, without a
+    /// `[calibration]` record, which cannot know where the device
+    /// stands) had its device frame fitted to this data first.
+    pub nominal_frame_fitted: bool,
+}
+
+/// `validate` on reflector data with the points method `spec`: the
+/// nominal robot's device frame fitted to the data when it is a design
+/// file; with `reidentify`, also both robots' device frames re-identified.
+/// `weights` weight those fits.
 pub fn point_comparisons(
     nominal: &Robot,
     calibrated: &Robot,
     data: &Dataset,
     spec: &crate::method::MethodSpec,
-    reidentify: Option<Option<NoiseModel>>,
-) -> Result<(points::PointComparison, Option<points::PointComparison>), ValidateError> {
-    let carried = points::compare_points(nominal, calibrated, data)?;
-    let Some(weights) = reidentify else {
-        return Ok((carried, None));
+    weights: Option<NoiseModel>,
+    reidentify: bool,
+) -> Result<PointValidation, ValidateError> {
+    let fitted = nominal.calibration.is_none();
+    let registered;
+    let nominal = if fitted {
+        registered = reidentify_device_frame(nominal, data, spec, weights)?;
+        &registered
+    } else {
+        nominal
     };
-    let n2 = reidentify_device_frame(nominal, data, spec, weights)?;
-    let c2 = reidentify_device_frame(calibrated, data, spec, weights)?;
-    Ok((carried, Some(points::compare_points(&n2, &c2, data)?)))
+    let carried = points::compare_points(nominal, calibrated, data)?;
+    let reidentified = if reidentify {
+        let n2 = reidentify_device_frame(nominal, data, spec, weights)?;
+        let c2 = reidentify_device_frame(calibrated, data, spec, weights)?;
+        Some(points::compare_points(&n2, &c2, data)?)
+    } else {
+        None
+    };
+    Ok(PointValidation {
+        carried,
+        reidentified,
+        nominal_frame_fitted: fitted,
+    })
 }
 
 /// `validate`'s two comparisons: with the robots' own target frames, and,
