@@ -566,11 +566,31 @@ def plan(
     seed: int = 1,
     margin: float = 2.0,
     angle_margin: float = 0.5,
+    criterion: str = "d",
+    at: Any = None,
+    grid: int = 5,
+    frame: str = "base",
 ) -> np.ndarray:
-    """DETMAX-planned poses (count, 6) for ``method`` (``hexcal plan``):
-    chosen among ``candidates`` reachable poses that keep ``margin`` % of
-    each stroke and ``angle_margin`` deg from each joint limit."""
-    return _native.plan(robot._r, os.fspath(method), count, candidates, seed, margin, angle_margin)
+    """Planned poses (count, 6) for ``method`` (``hexcal plan``): chosen
+    among ``candidates`` reachable poses that keep ``margin`` % of each
+    stroke and ``angle_margin`` deg from each joint limit, by DETMAX
+    (``criterion`` "d"), then with "i" or "g" to lower the mean or the
+    maximum predicted pose variance over ``at`` (rows ``x, y, z, rz, ry,
+    rx``; default the workspace grid of ``grid`` points per axis) in
+    ``frame`` ("base" or "device")."""
+    return _native.plan(
+        robot._r,
+        os.fspath(method),
+        count,
+        candidates,
+        seed,
+        margin,
+        angle_margin,
+        criterion,
+        None if at is None else np.ascontiguousarray(at, dtype=float),
+        grid,
+        frame,
+    )
 
 
 def validate(

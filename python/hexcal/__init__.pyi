@@ -138,6 +138,10 @@ def plan(
     seed: int = 1,
     margin: float = 2.0,
     angle_margin: float = 0.5,
+    criterion: str = "d",
+    at: Optional[Poses] = None,
+    grid: int = 5,
+    frame: str = "base",
 ) -> np.ndarray: ...
 def validate(
     nominal: Robot,

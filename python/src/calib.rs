@@ -381,9 +381,12 @@ pub fn calibrate(
     })
 }
 
-/// DETMAX-planned poses `(count, 6)` for `method` (`hexcal plan`).
+/// Planned poses `(count, 6)` for `method` (`hexcal plan`): DETMAX, then
+/// with `criterion` "i" or "g" the test-pose exchange over `at` (the
+/// workspace grid of `grid` points per axis when `None`) in `frame`.
 #[pyfunction]
-#[pyo3(signature = (robot, method, count, candidates = 10000, seed = 1, margin = 2.0, angle_margin = 0.5))]
+#[pyo3(signature = (robot, method, count, candidates = 10000, seed = 1, margin = 2.0, angle_margin = 0.5, criterion = "d", at = None, grid = 5, frame = "base"))]
+#[allow(clippy::too_many_arguments)]
 pub fn plan<'py>(
     py: Python<'py>,
     robot: &PyRobot,
@@ -393,7 +396,12 @@ pub fn plan<'py>(
     seed: u64,
     margin: f64,
     angle_margin: f64,
+    criterion: &str,
+    at: Option<numpy::PyReadonlyArray2<'py, f64>>,
+    grid: usize,
+    frame: &str,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    use hexcal::design::criteria::Criterion;
     for (name, v) in [("margin", margin), ("angle_margin", angle_margin)] {
         if !(v.is_finite() && v >= 0.0) {
             return Err(py_err(format!(
@@ -408,6 +416,21 @@ pub fn plan<'py>(
     o.stroke_margin = margin / 100.0;
     o.angle_margin = angle_margin.to_radians();
     let r = &robot.robot;
+    o.criterion = match criterion {
+        "d" => Criterion::D,
+        "i" => Criterion::I,
+        "g" => Criterion::G,
+        other => {
+            return Err(py_err(format!(
+                "criterion: expected \"d\", \"i\" or \"g\", found \"{other}\""
+            )))
+        }
+    };
+    o.frame = crate::tracker::frame_of(frame)?;
+    o.at = match &at {
+        Some(a) => poses_of(a)?,
+        None => hexcal::design::predict::grid(r, grid),
+    };
     let p = py
         .detach(|| hexcal::design::plan::plan(r, &o, &mut |_| {}))
         .map_err(py_err)?;

@@ -108,16 +108,8 @@ pub fn predict<'py>(
     frame: &str,
     tool: (f64, f64, f64),
 ) -> PyResult<String> {
-    use hexcal::design::predict::{self as pr, Frame, PredictOptions};
-    let frame = match frame {
-        "base" => Frame::Base,
-        "device" => Frame::Device,
-        other => {
-            return Err(py_err(format!(
-                "frame: expected \"base\" or \"device\", found \"{other}\""
-            )))
-        }
-    };
+    use hexcal::design::predict::{self as pr, PredictOptions};
+    let frame = frame_of(frame)?;
     let spec = crate::calib::method(method)?;
     let calib = hexcal::calib::CalibrationOptions::for_spec(spec);
     let noise = calib.weights.expect("weighted by default");
@@ -136,4 +128,16 @@ pub fn predict<'py>(
         .detach(|| pr::predict_for(r, &pr::plan_covariance(r, &calib, &planned)?, &at, &opts))
         .map_err(py_err)?;
     Ok(hexcal::report::json_text(&pr::report(frame, &at, &result)))
+}
+
+/// A frame named `"base"` or `"device"`.
+pub fn frame_of(frame: &str) -> PyResult<hexcal::design::predict::Frame> {
+    use hexcal::design::predict::Frame;
+    match frame {
+        "base" => Ok(Frame::Base),
+        "device" => Ok(Frame::Device),
+        other => Err(py_err(format!(
+            "frame: expected \"base\" or \"device\", found \"{other}\""
+        ))),
+    }
 }

@@ -230,6 +230,16 @@ def test_plan_returns_reachable_distinct_poses():
     assert np.isfinite(r.ik(p)).all()
 
 
+def test_plan_criterion_i_lowers_the_predicted_mean_error():
+    r = hexcal.Robot.example()
+    d = hexcal.plan(r, "m1", 20, candidates=2000)
+    i = hexcal.plan(r, "m1", 20, candidates=2000, criterion="i", grid=3)
+    mean = lambda p: hexcal.predict(r, "m1", p, grid=3)["summary"]["position_mm"]["mean"]
+    assert mean(i) < 0.9 * mean(d)
+    with pytest.raises(hexcal.HexcalError, match=r'criterion: expected "d", "i" or "g", found "x"'):
+        hexcal.plan(r, "m1", 20, candidates=500, criterion="x")
+
+
 # --- errors: the CLI's one-line messages, as exceptions ---------------------------------
 
 

@@ -4,6 +4,8 @@ use super::calib_cmds::WeightsArg;
 use super::{check_outputs, emit, load_method, load_robot, CliError};
 use clap::Args;
 use hexcal::calib::CalibrationOptions;
+use hexcal::design::criteria::Criterion;
+use hexcal::design::predict::{self, Frame};
 use hexcal::design::{plan, PlanOptions};
 use hexcal::io::table;
 use std::path::PathBuf;
@@ -43,6 +45,24 @@ pub struct PlanArgs {
     /// spherical-joint limit.
     #[arg(long, value_name = "DEG", default_value_t = 0.5)]
     angle_margin: f64,
+    /// What the plan optimises: d (D-optimal, det(J^T J)), i (the mean over
+    /// the evaluation poses of position_mm^2 + (rho orientation_rad)^2,
+    /// rho the platform radius) or g (its maximum).
+    #[arg(long, value_enum, default_value = "d")]
+    criterion: Criterion,
+    /// Evaluation poses of --criterion i|g (default: the workspace grid).
+    #[arg(long, value_name = "POSES.csv", conflicts_with = "grid")]
+    at: Option<PathBuf>,
+    /// Grid points per axis of the workspace box for --criterion i|g (x, y,
+    /// z; rotations at home): N^3 evaluation poses.
+    #[arg(long, value_name = "N", default_value_t = 5)]
+    grid: usize,
+    /// The frame of --criterion i|g: base (the controller's) or device.
+    #[arg(long, value_enum, default_value = "base")]
+    frame: Frame,
+    /// The tool point of --criterion i|g (platform frame, mm).
+    #[arg(long, num_args = 3, allow_hyphen_values = true, value_names = ["X", "Y", "Z"], default_values_t = [0.0, 0.0, 0.0])]
+    tool: Vec<f64>,
     #[command(flatten)]
     write: super::WriteArgs,
     /// Output pose file.
@@ -51,9 +71,18 @@ pub struct PlanArgs {
 }
 
 pub fn plan_cmd(a: PlanArgs) -> Result<(), CliError> {
-    let inputs = [("--robot", a.robot.as_path())];
+    let mut inputs = vec![("--robot", a.robot.as_path())];
+    if let Some(at) = &a.at {
+        inputs.push(("--at", at.as_path()));
+    }
     check_outputs(&[&a.out], &inputs)?;
     let robot = load_robot(&a.robot)?;
+    if a.at.is_some() && a.criterion == Criterion::D {
+        return Err(CliError(
+            "--at: the evaluation poses are those of --criterion i or g; the D criterion has none"
+                .into(),
+        ));
+    }
     let mut calib = CalibrationOptions::for_spec(load_method(&a.method)?);
     calib.ujoint_defects = !a.no_ujoint_defects;
     calib.weights = a.weights.noise(&a.sigma, calib.method.device)?;
@@ -67,6 +96,15 @@ pub fn plan_cmd(a: PlanArgs) -> Result<(), CliError> {
             )));
         }
     }
+    if a.criterion != Criterion::D {
+        o.criterion = a.criterion;
+        o.at = match &a.at {
+            Some(p) => super::load_poses(p, &super::FileArgs::default().read())?.poses,
+            None => predict::grid(&robot, a.grid),
+        };
+        o.frame = a.frame;
+        o.tool = nalgebra::Vector3::new(a.tool[0], a.tool[1], a.tool[2]);
+    }
     o.stroke_margin = a.margin / 100.0;
     o.angle_margin = a.angle_margin.to_radians();
     let mut progress = super::progress::Progress::new("plan");
@@ -76,17 +114,41 @@ pub fn plan_cmd(a: PlanArgs) -> Result<(), CliError> {
     if !super::progress::quiet() {
         print_summary(&a, &o, &p);
     }
+    if let Some(t) = &p.test_poses {
+        if !t.unreachable.is_empty() {
+            let list: Vec<String> = t.unreachable.iter().map(|k| (k + 1).to_string()).collect();
+            super::warn(&format!(
+                "evaluation poses {} are out of reach and left out of --criterion {}",
+                list.join(", "),
+                criterion_name(a.criterion)
+            ));
+        }
+    }
     let text = format!(
-        "# hexcal plan --method {} --count {} --candidates {} --seed {}: log det {:.6} (random median {:.6})\n{}",
+        "# hexcal plan --method {} --count {} --candidates {} --seed {} --criterion {}: log det {:.6} (random median {:.6}){}\n{}",
         a.method,
         a.count,
         a.candidates,
         a.seed,
+        criterion_name(a.criterion),
         p.quality.log_det,
         rl,
+        p.test_poses.as_ref().map_or(String::new(), |t| format!(
+            "; criterion {:.6e} mm^2 (DETMAX start {:.6e})",
+            t.value, t.start
+        )),
         table::poses_text(&p.poses, &a.write.format())
     );
     emit(&a.out, &inputs, &text)
+}
+
+/// The criterion as written on the command line.
+fn criterion_name(c: Criterion) -> &'static str {
+    match c {
+        Criterion::D => "d",
+        Criterion::I => "i",
+        Criterion::G => "g",
+    }
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -100,7 +162,7 @@ fn print_summary(a: &PlanArgs, o: &PlanOptions, p: &hexcal::design::plan::Plan) 
         median(p.random.iter().map(f).collect())
     };
     let name = &o.calib.method.name;
-    eprintln!("hexcal plan: {} poses for {name} ({} unknowns) chosen from {} candidates by DETMAX ({} exchanges{})", a.count, p.unknowns, p.candidates, p.exchanges, if p.converged { ", converged" } else { ", exchange limit reached" });
+    eprintln!("hexcal plan: {} poses for {name} ({} unknowns) chosen from {} candidates by DETMAX ({} exchanges{}){}", a.count, p.unknowns, p.candidates, p.exchanges, if p.converged { ", converged" } else { ", exchange limit reached" }, if p.test_poses.is_some() { format!(", then by the {} criterion", criterion_name(a.criterion)) } else { String::new() });
     eprintln!(
         "{:<34} {:>14} {:>20}",
         "",
@@ -137,6 +199,24 @@ fn print_summary(a: &PlanArgs, o: &PlanOptions, p: &hexcal::design::plan::Plan) 
         "median standard deviation (column-scaled, all unknowns) divided by {:.2} relative to random poses",
         of(|q| q.median_std) / p.quality.median_std
     );
+    if let Some(t) = &p.test_poses {
+        let what = if t.criterion == Criterion::G {
+            "maximum"
+        } else {
+            "mean"
+        };
+        eprintln!(
+            "--criterion {}: the {what} over {} evaluation poses of position^2 + (rho orientation)^2 (rho = {:.1} mm) is {:.4e} mm^2 (sqrt {:.4} mm), from {:.4e} at the DETMAX design ({} exchanges{})",
+            criterion_name(t.criterion),
+            t.evaluation_poses,
+            t.rho_mm,
+            t.value,
+            t.value.sqrt(),
+            t.start,
+            t.exchanges,
+            if t.converged { ", converged" } else { ", exchange limit reached" }
+        );
+    }
     eprintln!(
         "{} of {} chosen poses lie within 2 % of a workspace or joint limit; every one keeps {} % of the stroke and {} deg from the joint limits (--margin, --angle-margin)",
         p.on_boundary,

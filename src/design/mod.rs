@@ -3,6 +3,7 @@
 //! an exchange algorithm ([`detmax`]) maximising `det(J^T J)`.
 
 pub mod candidates;
+pub mod criteria;
 pub mod detmax;
 mod gains;
 pub mod observe;

@@ -4,7 +4,9 @@
 //! with random designs of the same size.
 
 use super::candidates::CandidateSet;
+use super::criteria::{self, Criterion};
 use super::detmax::{detmax, log_det};
+use super::predict::{Frame, PredictOptions};
 use crate::calib::analysis;
 use crate::calib::blocks::ConfigWork;
 use crate::calib::forms::EvalError;
@@ -42,6 +44,14 @@ pub struct PlanOptions {
     /// Candidates keep this angle (rad) from every U-joint and spherical
     /// joint limit.
     pub angle_margin: f64,
+    /// What the plan optimises.
+    pub criterion: Criterion,
+    /// The evaluation poses of the `i` and `g` criteria.
+    pub at: Vec<Pose>,
+    /// The frame and tool point of the `i` and `g` criteria.
+    pub frame: Frame,
+    /// The tool point (platform frame, mm).
+    pub tool: nalgebra::Vector3<f64>,
 }
 
 impl PlanOptions {
@@ -57,6 +67,10 @@ impl PlanOptions {
             boundary_share: 0.8,
             stroke_margin: 0.02,
             angle_margin: 0.5f64.to_radians(),
+            criterion: Criterion::D,
+            at: Vec::new(),
+            frame: Frame::Base,
+            tool: nalgebra::Vector3::zeros(),
         }
     }
 }
@@ -90,6 +104,9 @@ pub enum PlanError {
         /// Unknowns of the identification.
         unknowns: usize,
     },
+    /// No evaluation pose of the `i` or `g` criterion is reachable.
+    #[error("none of the {0} evaluation poses of the criterion is reachable")]
+    NoEvaluation(usize),
     /// Planning is not defined for constrained joints.
     #[error("plan chooses free poses; method '{0}' constrains joints, whose experiments must stay on their locks: simulate or measure its poses in experiments instead")]
     Constrained(String),
@@ -131,6 +148,10 @@ pub struct DesignQuality {
 struct Columns {
     unit: Vec<crate::params::Unit>,
     to_unit: Vec<f64>,
+    /// Each unknown's parameter components (index, weight).
+    components: Vec<Vec<(usize, f64)>>,
+    /// Each column's scale factor.
+    scale: Vec<f64>,
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -163,6 +184,31 @@ pub struct Plan {
     pub unknowns: usize,
     /// Candidates drawn.
     pub candidates: usize,
+    /// The test-pose criterion's result (`i`, `g`), else `None`.
+    pub test_poses: Option<TestPoseResult>,
+}
+
+/// What the `i` or `g` exchange did, in the criterion's units: the mean
+/// or maximum over the evaluation poses of `position_mm^2 + (rho *
+/// orientation_rad)^2` (mm^2; from the noise model when weighted).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct TestPoseResult {
+    /// The criterion.
+    pub criterion: Criterion,
+    /// Its value at the DETMAX design the exchange started from.
+    pub start: f64,
+    /// Its value at the chosen design.
+    pub value: f64,
+    /// Exchanges made.
+    pub exchanges: usize,
+    /// Whether the exchange converged.
+    pub converged: bool,
+    /// Evaluation poses used.
+    pub evaluation_poses: usize,
+    /// Evaluation poses (0-based) out of reach, left out.
+    pub unreachable: Vec<usize>,
+    /// The platform radius `rho` (mm).
+    pub rho_mm: f64,
 }
 
 fn quality(cands: &CandidateSet, cols: &Columns, design: &[usize]) -> DesignQuality {
@@ -316,6 +362,8 @@ fn candidate_blocks(
             .zip(&scale)
             .map(|(c, f)| f * c.to_file)
             .collect(),
+        components: coords.iter().map(|c| c.components.clone()).collect(),
+        scale,
     };
     Ok((cands, cols))
 }
@@ -379,13 +427,24 @@ pub fn plan(
         crate::parallel::map_chunks(&crate::parallel::chunks(designs.len(), 1), |r| {
             quality(&cands, &cols, &designs[r.start])
         });
-    let chosen: Vec<Pose> = report.design.iter().map(|&c| poses[c]).collect();
+    let (design, test_poses) = match opts.criterion {
+        Criterion::D => (report.design, None),
+        c => {
+            let (design, r) = test_pose_exchange(robot, opts, &cands, &cols, c, report.design)?;
+            progress(&format!(
+                "{c:?} exchange: {} exchanges, criterion {:.4e} -> {:.4e}",
+                r.exchanges, r.start, r.value
+            ));
+            (design, Some(r))
+        }
+    };
+    let chosen: Vec<Pose> = design.iter().map(|&c| poses[c]).collect();
     let on_boundary = chosen
         .iter()
         .filter(|p| on_boundary(&kin, robot, p, 0.02))
         .count();
     Ok(Plan {
-        quality: quality(&cands, &cols, &report.design),
+        quality: quality(&cands, &cols, &design),
         poses: chosen,
         random,
         on_boundary,
@@ -394,5 +453,41 @@ pub fn plan(
         converged: report.converged,
         unknowns: n,
         candidates: poses.len(),
+        test_poses,
     })
+}
+
+/// The `i` or `g` exchange from the DETMAX design `start`.
+fn test_pose_exchange(
+    robot: &Robot,
+    opts: &PlanOptions,
+    cands: &CandidateSet,
+    cols: &Columns,
+    criterion: Criterion,
+    start: Vec<usize>,
+) -> Result<(Vec<usize>, TestPoseResult), PlanError> {
+    let o = PredictOptions {
+        frame: opts.frame,
+        tool: opts.tool,
+        leg_sigma: 0.0,
+    };
+    let (eval, unreachable) =
+        criteria::evaluation(robot, &cols.components, &cols.scale, &opts.at, &o);
+    if eval.maps.is_empty() {
+        return Err(PlanError::NoEvaluation(opts.at.len()));
+    }
+    let r = crate::parallel::with_waiting_threads(|| {
+        criteria::exchange(cands, &eval, criterion, start, opts.max_exchanges)
+    });
+    let result = TestPoseResult {
+        criterion,
+        start: r.history[0],
+        value: *r.history.last().expect("start value"),
+        exchanges: r.exchanges,
+        converged: r.converged,
+        evaluation_poses: eval.maps.len(),
+        unreachable,
+        rho_mm: criteria::platform_radius(robot),
+    };
+    Ok((r.design, result))
 }

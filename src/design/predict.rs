@@ -130,9 +130,11 @@ pub struct PosePrediction {
 /// The derivatives of the tool position and rotation (6 rows) with
 /// respect to the parameters (internal units) and the leg readings at
 /// one pose.
-struct Sensitivity {
-    params: DMatrix<f64>,
-    legs: DMatrix<f64>,
+pub(crate) struct Sensitivity {
+    /// With respect to the parameters (6 x parameters).
+    pub params: DMatrix<f64>,
+    /// With respect to the leg readings (6 x 6).
+    pub legs: DMatrix<f64>,
 }
 
 /// Central-difference steps: parameters (internal units: mm, rad, gain)
@@ -217,6 +219,27 @@ fn sensitivity(
     Some(Sensitivity { params, legs: dl })
 }
 
+/// The sensitivities at every pose of `at` with respect to the parameters
+/// `index` (internal units) and the leg readings, on the threads; `None`
+/// where a pose is out of reach or FK fails there.
+pub(crate) fn sensitivities(
+    robot: &Robot,
+    index: &[usize],
+    at: &[Pose],
+    o: &PredictOptions,
+) -> Vec<Option<Sensitivity>> {
+    let kin = Kinematics::new(robot);
+    let moved = perturbed(robot, index);
+    let chunks = crate::parallel::chunks(at.len(), 16);
+    crate::parallel::map_chunks(&chunks, |r| {
+        r.map(|k| sensitivity(&kin, &moved, &at[k], o))
+            .collect::<Vec<_>>()
+    })
+    .into_iter()
+    .flatten()
+    .collect()
+}
+
 fn of_covariance(pose: &Pose, s: &DMatrix<f64>) -> PosePrediction {
     let axes = [s[(0, 0)], s[(1, 1)], s[(2, 2)]].map(|v| v.max(0.0).sqrt());
     PosePrediction {
@@ -258,25 +281,20 @@ pub fn predict(
     let c = DMatrix::from_fn(index.len(), index.len(), |a, b| {
         cov.matrix[(a, b)] / (f[a] * f[b])
     });
-    let kin = Kinematics::new(robot);
-    let moved = perturbed(robot, &index);
     // Leg readings: independent, `leg_sigma` in reading units.
     let legs_var = DMatrix::from_diagonal_element(6, 6, o.leg_sigma * o.leg_sigma);
-    let one = |k: usize| {
-        let s = sensitivity(&kin, &moved, &at[k], o)?;
-        let sp = &s.params * &c * s.params.transpose();
-        let sl = &s.legs * &legs_var * s.legs.transpose();
-        Some((
-            of_covariance(&at[k], &sp),
-            of_covariance(&at[k], &(sp + sl)),
-        ))
-    };
-    let chunks = crate::parallel::chunks(at.len(), 16);
-    let results: Vec<Option<(PosePrediction, PosePrediction)>> =
-        crate::parallel::map_chunks(&chunks, |r| r.map(one).collect::<Vec<_>>())
-            .into_iter()
-            .flatten()
-            .collect();
+    let results = sensitivities(robot, &index, at, o)
+        .into_iter()
+        .enumerate()
+        .map(|(k, s)| {
+            let s = s?;
+            let sp = &s.params * &c * s.params.transpose();
+            let sl = &s.legs * &legs_var * s.legs.transpose();
+            Some((
+                of_covariance(&at[k], &sp),
+                of_covariance(&at[k], &(sp + sl)),
+            ))
+        });
     let (mut only, mut with, mut unreachable) = (Vec::new(), Vec::new(), Vec::new());
     for (k, r) in results.into_iter().enumerate() {
         match r {

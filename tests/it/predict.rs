@@ -1,32 +1,34 @@
 //! Predicted pose accuracy against a Monte-Carlo of calibrations: the
 //! prediction (noise-model covariance at the robot file's parameters,
 //! propagated through FK's derivative) agrees with the RMS pose error that
-//! 400 simulated M-I calibrations leave, pose by pose.
+//! 400 simulated calibrations leave, pose by pose: M-I, M-III and three
+//! reflectors, on the example robot and on the tracker cell.
 
 use crate::common;
 use hexcal::calib::{calibrate, CalibrationOptions, Method};
 use hexcal::design::predict::{
-    grid, plan_covariance, predict, Frame, PlanCovariance, PredictOptions,
+    grid, plan_covariance, predict, Frame, PlanCovariance, PosePrediction, PredictOptions,
 };
 use hexcal::kinematics::fk::{newton, NewtonOptions};
 use hexcal::kinematics::Kinematics;
-use hexcal::robot::Robot;
-use hexcal::sensors::NoiseModel;
+use hexcal::robot::{Pose, Robot};
 use nalgebra::Vector3;
 
 /// Campaigns of the Monte-Carlo.
 const RUNS: usize = 400;
 
-/// Per evaluation pose, the RMS over `RUNS` calibrations (30 poses, the
-/// paper's noise, truth = the robot file) of the platform position error:
-/// FK of the calibrated robot from the true leg readings against the pose,
-/// in the base frame the gauge fixes and in the device frame.
+/// Per evaluation pose, the RMS over `RUNS` calibrations at `poses` (the
+/// noise of `o`'s weights, truth = the robot file) of the platform
+/// position error: FK of the calibrated robot from the true leg readings
+/// against the pose, in the base frame the gauge fixes and in the device
+/// frame.
 fn monte_carlo(
     nominal: &Robot,
     o: &CalibrationOptions,
-    at: &[hexcal::robot::Pose],
+    poses: &[Pose],
+    at: &[Pose],
 ) -> (Vec<f64>, Vec<f64>) {
-    let poses = common::poses(nominal, 30, 5);
+    let noise = o.weights.expect("weighted");
     let kin = Kinematics::new(nominal);
     let legs: Vec<[f64; 6]> = at
         .iter()
@@ -34,7 +36,7 @@ fn monte_carlo(
         .collect();
     let (mut base, mut device) = (vec![0.0; at.len()], vec![0.0; at.len()]);
     for run in 0..RUNS {
-        let data = common::dataset(nominal, &poses, &NoiseModel::paper(), 9000 + run as u64);
+        let data = common::dataset(nominal, poses, &noise, 9000 + run as u64);
         let cal = calibrate(nominal, &data, o).unwrap();
         let kc = Kinematics::new(&cal.robot);
         for (k, x) in at.iter().enumerate() {
@@ -51,55 +53,135 @@ fn monte_carlo(
     (rms(base), rms(device))
 }
 
-#[test]
-fn m1_predicted_position_error_matches_400_calibrations() {
-    // The sampling standard deviation of an RMS over 400 runs is at most
-    // 1/sqrt(2 * 400) = 3.5 % of it (one axis dominating); the prediction
-    // must agree within 3.5 of those at every pose.
-    let nominal = hexcal::robot::example_robot();
-    let o = CalibrationOptions::new(Method::M1);
-    let poses = common::poses(&nominal, 30, 5);
-    let PlanCovariance::Bounded(cov) = plan_covariance(&nominal, &o, &poses).unwrap() else {
-        panic!("M-I identifies its unknowns on 30 poses");
+/// The predicted position error at the 8 grid poses (base frame, then
+/// device frame), checked against `RUNS` calibrations: the sampling
+/// standard deviation of an RMS over 400 runs is at most 1/sqrt(2 * 400)
+/// = 3.5 % of it (one axis dominating), and the prediction must agree
+/// within 3.5 of those at every pose. Returns the two predictions.
+fn predicted_matches_monte_carlo(
+    what: &str,
+    nominal: &Robot,
+    o: &CalibrationOptions,
+    poses: &[Pose],
+) -> (Vec<PosePrediction>, Vec<PosePrediction>) {
+    let PlanCovariance::Bounded(cov) = plan_covariance(nominal, o, poses).unwrap() else {
+        panic!("{what}: the plan identifies its unknowns");
     };
-    let at = grid(&nominal, 2);
+    let at = grid(nominal, 2);
     let opts = PredictOptions {
         frame: Frame::Base,
         tool: Vector3::zeros(),
         leg_sigma: 0.004,
     };
-    let p = predict(&nominal, &cov, &at, &opts).unwrap();
-    let (pred, with_noise, unreachable) = (p.calibration, p.with_sensor_noise, p.unreachable);
-    assert!(unreachable.is_empty(), "{unreachable:?}");
+    let p = predict(nominal, &cov, &at, &opts).unwrap();
+    assert!(p.unreachable.is_empty(), "{what}: {:?}", p.unreachable);
     let device = PredictOptions {
         frame: Frame::Device,
         ..opts
     };
-    let pred_dev = predict(&nominal, &cov, &at, &device).unwrap().calibration;
-    let (mc, mc_dev) = monte_carlo(&nominal, &o, &at);
+    let pred_dev = predict(nominal, &cov, &at, &device).unwrap().calibration;
+    let (mc, mc_dev) = monte_carlo(nominal, o, poses, &at);
     let tol = 3.5 / (2.0 * RUNS as f64).sqrt();
-    // The base frame as the gauge fixes it (A1..A3) moves by millimetres
-    // between calibrations; the device's frame sees micrometres.
-    for (frame, pred, mc) in [("base", &pred, &mc), ("device", &pred_dev, &mc_dev)] {
+    for (frame, pred, mc) in [
+        ("base", &p.calibration, &mc),
+        ("device", &pred_dev, &mc_dev),
+    ] {
         for (k, (p, m)) in pred.iter().zip(mc).enumerate() {
             let ratio = p.position_mm / m;
             eprintln!(
-                "{frame} pose {k}: predicted {:.5} mm, Monte-Carlo {m:.5} mm, ratio {ratio:.3}",
+                "{what}, {frame} pose {k}: predicted {:.5} mm, Monte-Carlo {m:.5} mm, ratio {ratio:.3}",
                 p.position_mm
             );
             assert!(
                 (ratio - 1.0).abs() < tol,
-                "{frame} pose {k}: {} against {m}",
+                "{what}, {frame} pose {k}: {} against {m}",
                 p.position_mm
             );
         }
     }
-    for k in 0..at.len() {
-        assert!(with_noise[k].position_mm > pred[k].position_mm);
+    for (a, b) in p.calibration.iter().zip(&p.with_sensor_noise) {
+        assert!(
+            b.position_mm > a.position_mm,
+            "{what}: the legs' noise adds"
+        );
+    }
+    (p.calibration, pred_dev)
+}
+
+/// A second robot: the tracker cell of examples/tracker (base joints on a
+/// 155 mm radius, platform on 95 mm, home 520 mm), with the example
+/// robot's target frames and three reflectors.
+fn tracker_cell() -> Robot {
+    let mut d = hexcal::generate::example_design();
+    d.name = "tracker cell".into();
+    d.base_radius = 155.0;
+    d.platform_radius = 95.0;
+    d.home_height = 520.0;
+    d.stroke = [430.0, 690.0];
+    d.xyz = [[-15.0, 15.0], [-15.0, 15.0], [-20.0, 20.0]];
+    d.rotations = [[-8.0, 8.0]; 3];
+    d.target.points = vec![
+        Vector3::new(80.0, 0.0, 30.0),
+        Vector3::new(-40.0, 69.3, 25.0),
+        Vector3::new(-40.0, -69.3, 40.0),
+    ];
+    hexcal::generate::robot(&d).unwrap()
+}
+
+/// The three-reflector method of examples/tracker (legs measured, U-joint
+/// angles free).
+fn three_reflectors() -> CalibrationOptions {
+    use hexcal::method::{DeviceKind, JointStatus::*, MethodSpec};
+    CalibrationOptions::for_spec(
+        MethodSpec {
+            name: "three reflectors".into(),
+            device: DeviceKind::Points,
+            joints: [[Free, Free, Measured]; 6],
+            builtin: None,
+        }
+        .recognised(),
+    )
+}
+
+#[test]
+fn m1_predicted_position_error_matches_400_calibrations() {
+    let nominal = hexcal::robot::example_robot();
+    let o = CalibrationOptions::new(Method::M1);
+    let poses = common::poses(&nominal, 30, 5);
+    let (pred, pred_dev) = predicted_matches_monte_carlo("m1", &nominal, &o, &poses);
+    for k in 0..pred.len() {
         // In the device frame the platform origin is known to its frame's
         // own uncertainty (0.40 mm, the same at every pose); in the base
         // frame the gauge adds millimetres (3.9 to 4.9 mm).
         assert!(pred[k].position_mm > 5.0 * pred_dev[k].position_mm);
+    }
+}
+
+#[test]
+fn m3_predicted_position_error_matches_400_calibrations() {
+    let nominal = hexcal::robot::example_robot();
+    let poses = common::poses(&nominal, 30, 5);
+    predicted_matches_monte_carlo("m3", &nominal, &CalibrationOptions::new(Method::M3), &poses);
+}
+
+#[test]
+fn three_reflector_predicted_position_error_matches_400_calibrations() {
+    let mut nominal = hexcal::robot::example_robot();
+    nominal.geometry.target.points = tracker_cell().geometry.target.points;
+    let poses = common::poses(&nominal, 30, 5);
+    predicted_matches_monte_carlo("three reflectors", &nominal, &three_reflectors(), &poses);
+}
+
+#[test]
+fn predictions_on_the_tracker_cell_match_400_calibrations_per_method() {
+    let nominal = tracker_cell();
+    let poses = common::poses(&nominal, 30, 6);
+    for (what, o) in [
+        ("tracker cell, m1", CalibrationOptions::new(Method::M1)),
+        ("tracker cell, m3", CalibrationOptions::new(Method::M3)),
+        ("tracker cell, three reflectors", three_reflectors()),
+    ] {
+        predicted_matches_monte_carlo(what, &nominal, &o, &poses);
     }
 }
 
@@ -166,4 +248,126 @@ fn predict_reports_its_keys_and_an_unbounded_plan_names_what_it_lacks() {
     };
     assert_eq!(c["counts"][1]["count"], 30);
     assert!(mean(0) > mean(1), "{} then {}", mean(0), mean(1));
+}
+
+/// The mean over `at` of `position_mm^2 + (rho * orientation_rad)^2`
+/// predicted for a plan (the `i` criterion, mm^2), and the mean and
+/// maximum position error (mm).
+fn criterion_of(robot: &Robot, o: &CalibrationOptions, poses: &[Pose], at: &[Pose]) -> [f64; 3] {
+    let PlanCovariance::Bounded(cov) = plan_covariance(robot, o, poses).unwrap() else {
+        panic!("the plan identifies its unknowns");
+    };
+    let opts = PredictOptions {
+        frame: Frame::Base,
+        tool: Vector3::zeros(),
+        leg_sigma: 0.0,
+    };
+    let p = predict(robot, &cov, at, &opts).unwrap().calibration;
+    let rho = hexcal::design::criteria::platform_radius(robot);
+    let n = p.len() as f64;
+    let i = p
+        .iter()
+        .map(|x| x.position_mm.powi(2) + (rho * x.orientation_deg.to_radians()).powi(2))
+        .sum::<f64>()
+        / n;
+    let mean = p.iter().map(|x| x.position_mm).sum::<f64>() / n;
+    let max = p.iter().map(|x| x.position_mm).fold(0.0, f64::max);
+    [i, mean, max]
+}
+
+#[test]
+fn criterion_i_plans_lower_the_predicted_and_monte_carlo_error_of_d() {
+    use hexcal::design::criteria::Criterion;
+    use hexcal::design::{plan, PlanOptions};
+    let robot = hexcal::robot::example_robot();
+    let o = CalibrationOptions::new(Method::M1);
+    let at = grid(&robot, 3);
+    let plan_by = |c: Criterion| {
+        let mut p = PlanOptions::new(o.clone(), 30);
+        p.criterion = c;
+        p.at = at.clone();
+        plan(&robot, &p, &mut |_| {}).unwrap()
+    };
+    let (d, i, g) = (
+        plan_by(Criterion::D),
+        plan_by(Criterion::I),
+        plan_by(Criterion::G),
+    );
+    let [di, dmean, dmax] = criterion_of(&robot, &o, &d.poses, &at);
+    let [ii, imean, _] = criterion_of(&robot, &o, &i.poses, &at);
+    let [_, _, gmax] = criterion_of(&robot, &o, &g.poses, &at);
+    // The planner's criterion (candidate blocks at the file's parameters)
+    // is the one the calibration's covariance predicts.
+    let t = i.test_poses.as_ref().unwrap();
+    assert!(
+        (t.value / ii - 1.0).abs() < 1e-3,
+        "{} against {ii}",
+        t.value
+    );
+    assert!(
+        (t.start / di - 1.0).abs() < 1e-3,
+        "{} against {di}",
+        t.start
+    );
+    assert!(g.test_poses.as_ref().unwrap().criterion == Criterion::G);
+    // Measured: mean 1.43 -> 0.97 mm (grid of 5, examples/plan_criteria).
+    assert!(imean < 0.8 * dmean, "i {imean} against d {dmean}");
+    assert!(gmax < 0.8 * dmax, "g {gmax} against d {dmax}");
+    // And the calibrations agree: the Monte-Carlo means over the grid,
+    // each within 3.5 % sampling error.
+    let mc = |poses: &[Pose]| {
+        let (base, _) = monte_carlo(&robot, &o, poses, &at);
+        base.iter().sum::<f64>() / base.len() as f64
+    };
+    let (mc_d, mc_i) = (mc(&d.poses), mc(&i.poses));
+    eprintln!("predicted d {dmean:.4} i {imean:.4}; Monte-Carlo d {mc_d:.4} i {mc_i:.4} mm");
+    assert!(mc_i < 0.8 * mc_d, "Monte-Carlo i {mc_i} against d {mc_d}");
+}
+
+#[test]
+fn plan_criterion_flags() {
+    use crate::common::run::{hexcal, stderr, tmpdir};
+    let d = tmpdir("plan-criterion");
+    let run = |args: &[&str]| hexcal(args, &d);
+    assert_eq!(
+        run(&["example-robot", "--out", "r.toml"]).status.code(),
+        Some(0)
+    );
+    let o = run(&[
+        "plan",
+        "--robot",
+        "r.toml",
+        "--method",
+        "m1",
+        "--count",
+        "20",
+        "--criterion",
+        "i",
+        "--grid",
+        "3",
+        "--candidates",
+        "2000",
+        "--out",
+        "p.csv",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("--criterion i: the mean over 27 evaluation poses"),
+        "{err}"
+    );
+    let head = std::fs::read_to_string(d.join("p.csv")).unwrap();
+    assert!(
+        head.starts_with(
+            "# hexcal plan --method m1 --count 20 --candidates 2000 --seed 1 --criterion i:"
+        ),
+        "{head}"
+    );
+    // --at belongs to i and g.
+    let o = run(&[
+        "plan", "--robot", "r.toml", "--method", "m1", "--count", "20", "--at", "p.csv", "--out",
+        "q.csv",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--at: the evaluation poses are those of --criterion i or g"));
 }
