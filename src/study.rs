@@ -133,6 +133,10 @@ pub struct Run {
     pub calibration_mean: (f64, f64),
     /// FK errors on the validation poses, before and after.
     pub comparison: Comparison,
+    /// The RMS over the validation poses of the position (mm) and
+    /// orientation (deg) error its covariance predicts, with the
+    /// validation legs' noise, base frame (`None`: singular).
+    pub predicted: Option<(f64, f64)>,
 }
 
 /// A row of the Table II analogue.
@@ -501,6 +505,7 @@ fn accuracy(
     let (name, method, ci, cal) = run;
     let kin = Kinematics::new(&cal.robot);
     let val_truth = truth.of(&validation.poses);
+    let predicted = predicted_rms(&cal, &val_truth);
     let after_val = truth_errors(&kin, &validation.samples, &val_truth)?;
     let c = &campaigns[ci];
     let cal_truth = truth.of(&c.poses);
@@ -527,7 +532,28 @@ fn accuracy(
             poses: before_val.iter().copied().zip(after_val).collect(),
             pose_ids: None,
         },
+        predicted,
     })
+}
+
+/// The RMS over `poses` of the position (mm) and orientation (deg)
+/// error that `cal`'s covariance predicts with the validation legs'
+/// noise (the paper's), base frame; `None` when the covariance is
+/// singular.
+fn predicted_rms(cal: &Calibration, poses: &[Pose]) -> Option<(f64, f64)> {
+    use crate::design::predict::{predict, Frame, PredictOptions};
+    let o = PredictOptions {
+        frame: Frame::Base,
+        tool: nalgebra::Vector3::zeros(),
+        leg_sigma: NoiseModel::paper().leg,
+    };
+    let p = predict(&cal.robot, cal.covariance.as_ref()?, poses, &o)
+        .ok()?
+        .with_sensor_noise;
+    let rms = |f: fn(&crate::design::predict::PosePrediction) -> f64| {
+        (p.iter().map(|x| f(x).powi(2)).sum::<f64>() / p.len().max(1) as f64).sqrt()
+    };
+    Some((rms(|x| x.position_mm), rms(|x| x.orientation_deg)))
 }
 
 /// Run the whole study; `progress` hears of every step.

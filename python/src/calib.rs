@@ -287,8 +287,13 @@ impl PyCalibration {
     }
 
     /// The JSON report (`hexcal calibrate --report`) as text.
-    fn report_json(&self) -> String {
-        hexcal::report::calibration_json(&self.cal.summary(&self.provenance))
+    fn report_json(&self) -> PyResult<String> {
+        let accuracy = hexcal::design::accuracy::calibration_accuracy(&self.nominal, &self.cal)
+            .map_err(py_err)?;
+        Ok(hexcal::report::calibration_json(
+            &self.cal.summary(&self.provenance),
+            Some(&accuracy),
+        ))
     }
 
     /// The terminal table (`hexcal calibrate`'s output).
@@ -331,12 +336,15 @@ impl PyCalibration {
     /// Write the HTML report (`hexcal calibrate --html`).
     fn to_html(&self, path: PathBuf) -> PyResult<()> {
         let summary = self.cal.summary(&self.provenance);
+        let accuracy = hexcal::design::accuracy::calibration_accuracy(&self.nominal, &self.cal)
+            .map_err(py_err)?;
         let page = html::calibration_page(
             &self.nominal,
             &self.cal.robot,
             &self.cal.method.name,
             &self.provenance.data,
             &summary,
+            Some(&accuracy),
         );
         hexcal::io::atomic::write_atomic(&path, page.as_bytes()).map_err(py_file_err)
     }

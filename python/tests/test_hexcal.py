@@ -125,6 +125,10 @@ def test_noise_free_m1_equals_the_cli(cell):
     # robot itself is in another gauge, so its parameters differ).
     assert np.abs(cal.residuals).max() < 1e-9
     assert cal.report()["rms_residual_mm"] == cli["rms_residual_mm"]
+    # The predicted accuracy and the home pose, as the command reports them.
+    ours, theirs = cal.report()["predicted_accuracy"], cli["predicted_accuracy"]
+    assert ours["home"]["calibrated_pose"] == pytest.approx(theirs["home"]["calibrated_pose"], abs=1e-9)
+    assert [f["frame"] for f in ours["frames"]] == ["base", "device"]
 
 
 def test_dataframe_and_dict_paths_give_the_file_result(cell):

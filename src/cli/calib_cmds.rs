@@ -256,6 +256,7 @@ pub fn calibrate_cmd(a: CalibrateArgs) -> Result<Outcome, CliError> {
         robot: p.robot.display().to_string(),
         data: a.data.display().to_string(),
     });
+    let accuracy = hexcal::design::accuracy::calibration_accuracy(&robot, &cal)?;
     let text = format!(
         "# hexcal calibrate --method {} --data {} (termination {:?}, rank {})\n{}",
         p.method,
@@ -272,7 +273,13 @@ pub fn calibrate_cmd(a: CalibrateArgs) -> Result<Outcome, CliError> {
     if let Some(rp) = &a.report {
         atomic::check_not_input(rp, &inputs)?;
         staged.push(atomic::stage_streamed(rp, |w| {
-            report::write_json(w, &summary)
+            report::write_json(
+                w,
+                &report::CalibrationReport {
+                    summary: &summary,
+                    predicted_accuracy: Some(&accuracy),
+                },
+            )
         })?);
     }
     if let Some(hp) = &a.html {
@@ -282,6 +289,7 @@ pub fn calibrate_cmd(a: CalibrateArgs) -> Result<Outcome, CliError> {
             &cal.method.name,
             &a.data.display().to_string(),
             &summary,
+            Some(&accuracy),
         );
         atomic::check_not_input(hp, &inputs)?;
         staged.push(atomic::stage(hp, page.as_bytes())?);
@@ -292,6 +300,7 @@ pub fn calibrate_cmd(a: CalibrateArgs) -> Result<Outcome, CliError> {
         s.commit()?;
     }
     super::print(&terminal::calibration(&summary))?;
+    super::print(&terminal::accuracy(&accuracy))?;
     super::warn_gates(&cal.warnings);
     if cal.verdict() == hexcal::calib::Verdict::RankDeficient {
         fewest_configurations(&robot, &o, data.len(), cal.observability.rank);

@@ -49,7 +49,12 @@ fn write_files(s: &Study, out: &Path) -> Result<(), CliError> {
         write(
             out,
             &format!("report-{stem}.json"),
-            &report::calibration_json(&summary),
+            &report::calibration_json(
+                &summary,
+                hexcal::design::accuracy::calibration_accuracy(&s.nominal, &run.cal)
+                    .ok()
+                    .as_ref(),
+            ),
         )?;
     }
     for t in &s.trackers {
@@ -79,7 +84,12 @@ fn write_files(s: &Study, out: &Path) -> Result<(), CliError> {
         write(
             out,
             &format!("report-tracker-{k}.json"),
-            &report::calibration_json(&summary),
+            &report::calibration_json(
+                &summary,
+                hexcal::design::accuracy::calibration_accuracy(&t.nominal, &t.cal)
+                    .ok()
+                    .as_ref(),
+            ),
         )?;
     }
     write(out, "report.html", &render::page(s))

@@ -2,6 +2,7 @@
 //! the joint workspace, their per-pose identification-Jacobian blocks, and
 //! an exchange algorithm ([`detmax`]) maximising `det(J^T J)`.
 
+pub mod accuracy;
 pub mod candidates;
 pub mod criteria;
 pub mod detmax;

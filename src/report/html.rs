@@ -384,13 +384,70 @@ pub fn calibration_page(
     name: &str,
     data: &str,
     summary: &CalibrationSummary,
+    accuracy: Option<&crate::design::accuracy::CalibrationAccuracy>,
 ) -> String {
     let mut page = Page::new(&format!("hexcal calibration: {name} on {data}"));
     robot_section(&mut page, start, "Start robot");
     calibration_section(&mut page, name, summary);
+    if let Some(a) = accuracy {
+        accuracy_section(&mut page, a);
+    }
     cost_plot(&mut page, &[(name.to_string(), summary.cost_history)]);
     top_view(&mut page, start, calibrated, name);
     page.finish()
+}
+
+/// The predicted accuracy of a calibration: per frame over the workspace
+/// grid, and where the calibrated robot puts the home pose.
+pub fn accuracy_section(page: &mut Page, a: &crate::design::accuracy::CalibrationAccuracy) {
+    page.h(3, "Predicted accuracy");
+    if a.frames.is_empty() {
+        page.p("Not available: the covariance is singular.");
+    } else {
+        page.p(&format!(
+            "From the covariance s^2 (J^T J)^-1, propagated through forward kinematics at {} poses of the workspace grid ({} per axis of x, y, z; rotations at home).",
+            a.evaluation_poses, a.grid
+        ));
+        let rows: Vec<Vec<Cell>> = a
+            .frames
+            .iter()
+            .map(|f| {
+                Cell::row(&[
+                    format!("{:?}", f.frame).to_lowercase(),
+                    format!("{:.4}", f.position_mm.mean),
+                    format!("{:.4}", f.position_mm.p95),
+                    format!("{:.4}", f.position_mm.max),
+                    format!("{:.5}", f.orientation_deg.mean),
+                    format!("{:.5}", f.orientation_deg.max),
+                ])
+            })
+            .collect();
+        page.table(
+            &[
+                "frame",
+                "position mean (mm)",
+                "p95",
+                "max",
+                "orientation mean (deg)",
+                "max",
+            ],
+            &rows,
+        );
+    }
+    if let Some(h) = &a.home {
+        page.p(&format!(
+            "Home: from the start file's home leg readings the calibrated robot reaches {:.4} mm (dx {:+.4}, dy {:+.4}, dz {:+.4} mm) and {:.5} deg from the file's home{}.",
+            h.distance_mm,
+            h.offset_mm[0],
+            h.offset_mm[1],
+            h.offset_mm[2],
+            h.rotation_deg,
+            h.predicted.as_ref().map_or(String::new(), |p| format!(
+                ", with a predicted error of {:.4} mm and {:.5} deg",
+                p.position_mm, p.orientation_deg
+            ))
+        ));
+    }
 }
 
 /// Cost histories of several calibrations on one plot.

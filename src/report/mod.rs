@@ -45,7 +45,24 @@ pub struct ObserveReport<'a> {
     pub observability: ObservabilityReport,
 }
 
-/// The JSON of a calibration summary.
-pub fn calibration_json(summary: &CalibrationSummary) -> String {
-    json_text(summary)
+/// A calibration's report: its summary and, beside the parameter table,
+/// the pose accuracy it predicts (docs/formats.md).
+#[derive(Serialize)]
+pub struct CalibrationReport<'a> {
+    /// The summary's keys.
+    #[serde(flatten)]
+    pub summary: &'a CalibrationSummary<'a>,
+    /// Over the workspace grid and at home; `null` when not computed.
+    pub predicted_accuracy: Option<&'a crate::design::accuracy::CalibrationAccuracy>,
+}
+
+/// The JSON of a calibration summary with its predicted accuracy.
+pub fn calibration_json(
+    summary: &CalibrationSummary,
+    accuracy: Option<&crate::design::accuracy::CalibrationAccuracy>,
+) -> String {
+    json_text(&CalibrationReport {
+        summary,
+        predicted_accuracy: accuracy,
+    })
 }

@@ -186,6 +186,7 @@ fn accuracy(study: &Study, s: &mut String) {
         let _ = writeln!(s);
     }
     let _ = writeln!(s);
+    predicted_rows(s, study);
     let _ = writeln!(
         s,
         "For comparison, M-I on 16 random poses instead of planned ones: mean validation improvement {:.2} % in position (condition number {:.3e} against {:.3e} planned).",
@@ -193,6 +194,39 @@ fn accuracy(study: &Study, s: &mut String) {
         study.random_m1.observability.condition_number,
         study.runs[0].cal.observability.condition_number
     );
+}
+
+/// The RMS pose error after calibration on the validation poses: the
+/// covariance's prediction (with the validation legs' noise) against the
+/// simulation's, both in the base frame the gauge fixes.
+pub fn simulated_rms(run: &crate::study::Run) -> (f64, f64) {
+    let n = run.comparison.poses.len().max(1) as f64;
+    let (mut p, mut o) = (0.0, 0.0);
+    for (_, after) in &run.comparison.poses {
+        p += after.position.norm_squared();
+        o += after.rotation.norm_squared();
+    }
+    ((p / n).sqrt(), (o / n).sqrt().to_degrees())
+}
+
+fn predicted_rows(s: &mut String, study: &Study) {
+    let _ = writeln!(s, "Predicted against simulated: RMS pose error after calibration on the validation poses, position mm / orientation deg (base frame; predicted from each calibration's covariance with the legs' noise)");
+    for (label, of) in [("predicted", true), ("simulated", false)] {
+        let _ = write!(s, "{label:<20}");
+        for run in &study.runs {
+            let cell = match (of, run.predicted) {
+                (true, Some((p, o))) => format!("{p:.4} / {o:.5}"),
+                (true, None) => "singular".to_string(),
+                (false, _) => {
+                    let (p, o) = simulated_rms(run);
+                    format!("{p:.4} / {o:.5}")
+                }
+            };
+            let _ = write!(s, " {cell:>27}");
+        }
+        let _ = writeln!(s);
+    }
+    let _ = writeln!(s);
 }
 
 /// The laser-tracker rows beside M-I: unknowns, rank, mean improvement

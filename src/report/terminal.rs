@@ -227,3 +227,47 @@ fn verdict(c: &CalibrationSummary, s: &mut String) {
         c.run_id
     );
 }
+
+/// The predicted accuracy of a calibration, in millimetres and degrees:
+/// over the workspace grid per frame, and at home.
+pub fn accuracy(a: &crate::design::accuracy::CalibrationAccuracy) -> String {
+    let mut s = String::new();
+    if a.frames.is_empty() {
+        let _ = writeln!(
+            s,
+            "predicted accuracy: not available (the covariance is singular)"
+        );
+    } else {
+        let _ = writeln!(
+            s,
+            "predicted accuracy (covariance s^2 (J^T J)^-1, workspace grid of {} per axis, {} poses):",
+            a.grid, a.evaluation_poses
+        );
+    }
+    for f in &a.frames {
+        let _ = writeln!(
+            s,
+            "  {:<6} frame: position mean {:.4} mm, p95 {:.4}, max {:.4}; orientation mean {:.5} deg, max {:.5}",
+            format!("{:?}", f.frame).to_lowercase(),
+            f.position_mm.mean,
+            f.position_mm.p95,
+            f.position_mm.max,
+            f.orientation_deg.mean,
+            f.orientation_deg.max
+        );
+    }
+    if let Some(h) = &a.home {
+        let predicted = h.predicted.as_ref().map_or(String::new(), |p| {
+            format!(
+                " (predicted error {:.4} mm, {:.5} deg)",
+                p.position_mm, p.orientation_deg
+            )
+        });
+        let _ = writeln!(
+            s,
+            "home: from the start file's home leg readings the calibrated robot reaches {:.4} mm (dx {:+.4}, dy {:+.4}, dz {:+.4}) and {:.5} deg from the file's home{predicted}",
+            h.distance_mm, h.offset_mm[0], h.offset_mm[1], h.offset_mm[2], h.rotation_deg
+        );
+    }
+    s
+}

@@ -371,3 +371,140 @@ fn plan_criterion_flags() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("--at: the evaluation poses are those of --criterion i or g"));
 }
+
+#[test]
+fn calibration_report_predicts_its_accuracy_and_where_home_lands() {
+    use crate::common::run::{hexcal, stderr, tmpdir};
+    let d = tmpdir("predict-calibration");
+    let ok = |args: &[&str]| {
+        let o = hexcal(args, &d);
+        assert_eq!(o.status.code(), Some(0), "{args:?}: {}", stderr(&o));
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    let json = |f: &str| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(d.join(f)).unwrap()).unwrap()
+    };
+    ok(&["example-robot", "--out", "n.toml"]);
+    ok(&[
+        "perturb", "--robot", "n.toml", "--seed", "1", "--keep", "d*", "beta*", "--out", "a.toml",
+    ]);
+    ok(&[
+        "poses", "--robot", "a.toml", "--count", "30", "--seed", "2", "--out", "p.csv",
+    ]);
+    for (truth, data, noise) in [("a.toml", "da.csv", "paper"), ("n.toml", "dn.csv", "none")] {
+        ok(&[
+            "simulate", "--robot", truth, "--poses", "p.csv", "--method", "m1", "--noise", noise,
+            "--seed", "3", "--out", data,
+        ]);
+    }
+    let text = ok(&[
+        "calibrate",
+        "--robot",
+        "n.toml",
+        "--data",
+        "da.csv",
+        "--method",
+        "m1",
+        "--out",
+        "c.toml",
+        "--report",
+        "c.json",
+        "--html",
+        "c.html",
+    ]);
+    assert!(
+        text.contains("predicted accuracy (covariance s^2"),
+        "{text}"
+    );
+    let r = json("c.json");
+    let acc = &r["predicted_accuracy"];
+    assert_eq!(acc["evaluation_poses"], 125);
+    assert_eq!(acc["frames"][0]["frame"], "base");
+    assert_eq!(acc["frames"][1]["frame"], "device");
+    // The same figure as `predict --calibration` on the report's covariance
+    // (read back from the JSON text).
+    ok(&[
+        "predict",
+        "--robot",
+        "c.toml",
+        "--calibration",
+        "c.json",
+        "--report",
+        "pc.json",
+    ]);
+    let mean = acc["frames"][0]["position_mm"]["mean"].as_f64().unwrap();
+    let again = json("pc.json")["summary"]["position_mm"]["mean"]
+        .as_f64()
+        .unwrap();
+    assert!((mean / again - 1.0).abs() < 1e-9, "{mean} against {again}");
+    // Home: the legs are the nominal file's IK at its home, and `fk` of the
+    // calibrated robot from them is the reported pose.
+    let home = &acc["home"];
+    let legs: Vec<f64> = (0..6).map(|i| home["legs"][i].as_f64().unwrap()).collect();
+    let kin = Kinematics::new(&hexcal::robot::example_robot());
+    let want = kin
+        .readings(
+            &kin.inverse(&hexcal::robot::example_robot().workspace.home())
+                .unwrap(),
+        )
+        .legs;
+    for i in 0..6 {
+        assert!(
+            (legs[i] - want[i]).abs() < 1e-9,
+            "leg {i}: {} against {}",
+            legs[i],
+            want[i]
+        );
+    }
+    let row: Vec<String> = legs.iter().map(|l| format!("{l:.12}")).collect();
+    std::fs::write(
+        d.join("home.csv"),
+        format!("L1,L2,L3,L4,L5,L6\n{}\n", row.join(",")),
+    )
+    .unwrap();
+    ok(&[
+        "fk", "--robot", "c.toml", "--data", "home.csv", "--out", "fk.csv",
+    ]);
+    let fk = std::fs::read_to_string(d.join("fk.csv")).unwrap();
+    let last: Vec<f64> = fk
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .filter_map(|v| v.trim().parse().ok())
+        .collect();
+    let pose: Vec<f64> = (0..6)
+        .map(|i| home["calibrated_pose"][i].as_f64().unwrap())
+        .collect();
+    for k in 0..3 {
+        assert!(
+            (last[k] - pose[k]).abs() < 1e-6,
+            "axis {k}: fk {} against {}",
+            last[k],
+            pose[k]
+        );
+    }
+    // The perturbed robot's home lands millimetres away; the calibration
+    // of exact data from the file itself lands on the file's home.
+    assert!(home["distance_mm"].as_f64().unwrap() > 0.5, "{home}");
+    let html = std::fs::read_to_string(d.join("c.html")).unwrap();
+    assert!(html.contains("Predicted accuracy") && html.contains("Home: from the start file"));
+    ok(&[
+        "calibrate",
+        "--robot",
+        "n.toml",
+        "--data",
+        "dn.csv",
+        "--method",
+        "m1",
+        "--out",
+        "cn.toml",
+        "--report",
+        "cn.json",
+    ]);
+    let exact = json("cn.json");
+    let dist = exact["predicted_accuracy"]["home"]["distance_mm"]
+        .as_f64()
+        .unwrap();
+    assert!(dist < 1e-6, "{dist}");
+}
