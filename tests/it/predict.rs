@@ -437,9 +437,44 @@ fn calibration_report_predicts_its_accuracy_and_where_home_lands() {
         .as_f64()
         .unwrap();
     assert!((mean / again - 1.0).abs() < 1e-9, "{mean} against {again}");
+    let home = &acc["home"];
+    home_is_fk_of_the_file_home_legs(&d, home);
+    // The perturbed robot's home lands millimetres away; the calibration
+    // of exact data from the file itself lands on the file's home.
+    assert!(home["distance_mm"].as_f64().unwrap() > 0.5, "{home}");
+    let html = std::fs::read_to_string(d.join("c.html")).unwrap();
+    assert!(html.contains("Predicted accuracy") && html.contains("Home: from the start file"));
+    ok(&[
+        "calibrate",
+        "--robot",
+        "n.toml",
+        "--data",
+        "dn.csv",
+        "--method",
+        "m1",
+        "--out",
+        "cn.toml",
+        "--report",
+        "cn.json",
+    ]);
+    let exact = json("cn.json");
+    let dist = exact["predicted_accuracy"]["home"]["distance_mm"]
+        .as_f64()
+        .unwrap();
+    assert!(dist < 1e-6, "{dist}");
+}
+
+/// The report's home: its legs are the nominal file's IK at its home, and
+/// `fk` of the calibrated robot (`c.toml` in `d`) from them is the
+/// reported pose.
+fn home_is_fk_of_the_file_home_legs(d: &std::path::Path, home: &serde_json::Value) {
+    use crate::common::run::{hexcal, stderr};
+    let ok = |args: &[&str]| {
+        let o = hexcal(args, d);
+        assert_eq!(o.status.code(), Some(0), "{args:?}: {}", stderr(&o));
+    };
     // Home: the legs are the nominal file's IK at its home, and `fk` of the
     // calibrated robot from them is the reported pose.
-    let home = &acc["home"];
     let legs: Vec<f64> = (0..6).map(|i| home["legs"][i].as_f64().unwrap()).collect();
     let kin = Kinematics::new(&hexcal::robot::example_robot());
     let want = kin
@@ -484,27 +519,4 @@ fn calibration_report_predicts_its_accuracy_and_where_home_lands() {
             pose[k]
         );
     }
-    // The perturbed robot's home lands millimetres away; the calibration
-    // of exact data from the file itself lands on the file's home.
-    assert!(home["distance_mm"].as_f64().unwrap() > 0.5, "{home}");
-    let html = std::fs::read_to_string(d.join("c.html")).unwrap();
-    assert!(html.contains("Predicted accuracy") && html.contains("Home: from the start file"));
-    ok(&[
-        "calibrate",
-        "--robot",
-        "n.toml",
-        "--data",
-        "dn.csv",
-        "--method",
-        "m1",
-        "--out",
-        "cn.toml",
-        "--report",
-        "cn.json",
-    ]);
-    let exact = json("cn.json");
-    let dist = exact["predicted_accuracy"]["home"]["distance_mm"]
-        .as_f64()
-        .unwrap();
-    assert!(dist < 1e-6, "{dist}");
 }
