@@ -59,6 +59,10 @@ pub struct PredictArgs {
     /// JSON report (stdout gets the summary).
     #[arg(long)]
     report: Option<PathBuf>,
+    /// HTML page: three slices of the workspace through home coloured by
+    /// the predicted position error, with the planned poses marked.
+    #[arg(long, value_name = "p.html", conflicts_with = "counts")]
+    html: Option<PathBuf>,
 }
 
 /// The covariance of a calibration report (`covariance`: names, rows).
@@ -111,7 +115,12 @@ pub fn predict_cmd(a: PredictArgs) -> Result<(), CliError> {
             inputs.push((flag, p.as_path()));
         }
     }
-    check_outputs(&[&a.report], &inputs)?;
+    check_outputs(&[&a.report, &a.html], &inputs)?;
+    if a.html.is_some() && a.html == a.report {
+        return Err(CliError(
+            "--report and --html must name different files".into(),
+        ));
+    }
     let robot = load_robot(&a.robot)?;
     let at = match &a.at {
         Some(p) => super::load_poses(p, &a.files.read())?.poses,
@@ -120,7 +129,7 @@ pub fn predict_cmd(a: PredictArgs) -> Result<(), CliError> {
     if !a.counts.is_empty() {
         return counts(&a, &robot, &at, &inputs);
     }
-    let (cov, noise) = covariance(&a, &robot)?;
+    let (cov, noise, planned) = covariance(&a, &robot)?;
     let result = predict::predict_for(&robot, &cov, &at, &options(&a, noise))?;
     let report = predict::report(a.frame, &at, &result);
     let text = match &result {
@@ -157,15 +166,62 @@ pub fn predict_cmd(a: PredictArgs) -> Result<(), CliError> {
             &hexcal::report::json_text(&report),
         )?;
     }
+    if let Some(hp) = &a.html {
+        let page = html_page(&a, &robot, &cov, &options(&a, noise), &planned, &text)?;
+        emit(&Some(hp.clone()), &inputs, &page)?;
+    }
     super::print(&text)
 }
 
+/// Grid points per axis of the HTML page's slices.
+const SLICE_POINTS: usize = 15;
+
+/// The HTML page: the summary, and the three slices through home
+/// coloured by the predicted position error, planned poses marked.
+fn html_page(
+    a: &PredictArgs,
+    robot: &hexcal::robot::Robot,
+    cov: &PlanCovariance,
+    o: &PredictOptions,
+    planned: &[hexcal::robot::Pose],
+    summary: &str,
+) -> Result<String, CliError> {
+    use hexcal::report::html::{self, Page};
+    let mut page = Page::new(&format!("hexcal predict: {}", a.robot.display()));
+    page.p(summary.trim());
+    let PlanCovariance::Bounded(c) = cov else {
+        return Ok(page.finish());
+    };
+    const AXES: [&str; 3] = ["x", "y", "z"];
+    let mut slices = Vec::new();
+    for sl in predict::slices(robot, SLICE_POINTS) {
+        let p = predict::predict(robot, c, &sl.poses, o)?;
+        let reached = (0..sl.poses.len()).filter(|k| !p.unreachable.contains(k));
+        let cells = reached
+            .zip(&p.calibration)
+            .map(|(k, e)| {
+                let x = &sl.poses[k].p;
+                (x[sl.axes.0], x[sl.axes.1], e.position_mm)
+            })
+            .collect();
+        let marks = planned
+            .iter()
+            .map(|q| (q.p[sl.axes.0], q.p[sl.axes.1]))
+            .collect();
+        let (u, v) = (AXES[sl.axes.0], AXES[sl.axes.1]);
+        let title = format!("{u}-{v} slice through home ({:?} frame)", a.frame).to_lowercase();
+        slices.push((title, (u, v), sl.step, cells, marks));
+    }
+    html::prediction_slices(&mut page, &slices);
+    Ok(page.finish())
+}
+
 /// The parameters' covariance (a plan's or a calibration's) and the leg
-/// sigma at use time.
+/// sigma at use time, with the planned poses (none for a calibration).
 fn covariance(
     a: &PredictArgs,
     robot: &hexcal::robot::Robot,
-) -> Result<(PlanCovariance, f64), CliError> {
+) -> Result<(PlanCovariance, f64, Vec<hexcal::robot::Pose>), CliError> {
     if let Some(c) = &a.calibration {
         let noise = a
             .weights
@@ -173,12 +229,17 @@ fn covariance(
         return Ok((
             PlanCovariance::Bounded(report_covariance(c)?),
             noise.map_or(0.0, |n| n.leg),
+            Vec::new(),
         ));
     }
     let (calib, noise) = calibration_options(a)?;
     let poses =
         super::load_poses(a.poses.as_ref().expect("required by clap"), &a.files.read())?.poses;
-    Ok((predict::plan_covariance(robot, &calib, &poses)?, noise))
+    Ok((
+        predict::plan_covariance(robot, &calib, &poses)?,
+        noise,
+        poses,
+    ))
 }
 
 /// The calibration a plan is for (`--method`, the noise options), and

@@ -343,6 +343,45 @@ pub fn grid(robot: &Robot, n: usize) -> Vec<Pose> {
     out
 }
 
+/// A plane of the workspace box through home: two of `x, y, z` over `n`
+/// points each, the third and the rotations at their home values.
+#[derive(Clone, Debug)]
+pub struct Slice {
+    /// The two axes varied (0 = x, 1 = y, 2 = z).
+    pub axes: (usize, usize),
+    /// The poses, the first axis varying slowest.
+    pub poses: Vec<Pose>,
+    /// The spacing of the grid along the two axes (mm).
+    pub step: (f64, f64),
+}
+
+/// The three slices through home (x-y, x-z, y-z) of `n x n` poses each.
+pub fn slices(robot: &Robot, n: usize) -> Vec<Slice> {
+    let ws = &robot.workspace;
+    let n = n.max(2);
+    let at = |r: [f64; 2], k: usize| r[0] + (r[1] - r[0]) * k as f64 / (n - 1) as f64;
+    [(0, 1), (0, 2), (1, 2)]
+        .into_iter()
+        .map(|(a, b)| {
+            let mut poses = Vec::with_capacity(n * n);
+            for i in 0..n {
+                for j in 0..n {
+                    let mut o = [0.0; 6];
+                    o[a] = at(ws.xyz[a], i);
+                    o[b] = at(ws.xyz[b], j);
+                    poses.push(ws.pose_at(&o));
+                }
+            }
+            let step = |k: usize| (ws.xyz[k][1] - ws.xyz[k][0]) / (n - 1) as f64;
+            Slice {
+                axes: (a, b),
+                poses,
+                step: (step(a), step(b)),
+            }
+        })
+        .collect()
+}
+
 /// Mean, maximum and 95th percentile of a list of errors.
 fn summary(v: &[f64]) -> serde_json::Value {
     let s = crate::validate::stats::Stats::of(v);

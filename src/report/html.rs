@@ -450,6 +450,31 @@ pub fn accuracy_section(page: &mut Page, a: &crate::design::accuracy::Calibratio
     }
 }
 
+/// Slices of the workspace coloured by the predicted position error:
+/// per slice its title, axis names, grid step and `(a, b, error)` cells,
+/// with the planned poses projected onto each (one colour scale).
+pub fn prediction_slices(
+    page: &mut Page,
+    slices: &[(
+        String,
+        (&str, &str),
+        (f64, f64),
+        Vec<(f64, f64, f64)>,
+        Vec<(f64, f64)>,
+    )],
+) {
+    let all = slices.iter().flat_map(|s| s.3.iter().map(|c| c.2));
+    let range = all.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+        (a.min(v), b.max(v))
+    });
+    for (title, axes, step, cells, marks) in slices {
+        page.plot(
+            &plots::slice_map(title, *axes, cells, *step, range, marks),
+            &format!("{title}: predicted position error (blue: smallest, red: largest, one scale for every slice); crosses: the planned poses projected onto the slice."),
+        );
+    }
+}
+
 /// Cost histories of several calibrations on one plot.
 pub fn cost_plot(page: &mut Page, runs: &[(String, &[f64])]) {
     let series: Vec<(String, Vec<f64>)> =

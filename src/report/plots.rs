@@ -24,6 +24,7 @@ enum Mark {
     Dot,
     Ring,
     Bar,
+    Cross,
 }
 
 /// A legend column outside the data: one marker and name per entry.
@@ -35,6 +36,7 @@ fn legend(area: &DrawingArea<SVGBackend<'_>, Shift>, items: &[(String, RGBColor,
             Mark::Dot => area.draw(&Circle::new((18, y), 4, c.filled())),
             Mark::Ring => area.draw(&Circle::new((18, y), 4, c.stroke_width(2))),
             Mark::Bar => area.draw(&Rectangle::new([(10, y - 6), (26, y + 6)], c.filled())),
+            Mark::Cross => area.draw(&Cross::new((18, y), 5, c.stroke_width(2))),
         };
         let _ = area.draw(&Text::new(
             name.clone(),
@@ -411,6 +413,85 @@ pub fn error_map(title: &str, points: &[(f64, f64, f64)], unit: &str) -> String 
                 )
             })
             .collect();
+        legend(&side, &items);
+        let _ = root.present();
+    }
+    finish(s)
+}
+
+/// A slice of the workspace coloured by an error: one square per grid
+/// cell `(a, b, error)` on the axes `axes`, spaced `step` (mm), with the
+/// colour scale `range` shared between slices and the `marks` (planned
+/// poses, projected onto the slice) as black crosses.
+pub fn slice_map(
+    title: &str,
+    axes: (&str, &str),
+    cells: &[(f64, f64, f64)],
+    step: (f64, f64),
+    range: (f64, f64),
+    marks: &[(f64, f64)],
+) -> String {
+    let mut s = String::new();
+    {
+        let root = SVGBackend::with_string(&mut s, (W, H + 100)).into_drawing_area();
+        let _ = root.fill(&WHITE);
+        let (data, side) = areas(&root);
+        let span = |f: fn(&(f64, f64, f64)) -> f64, h: f64| {
+            let (a, b) = cells
+                .iter()
+                .map(f)
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                    (a.min(v), b.max(v))
+                });
+            if a.is_finite() {
+                (a - h)..(b + h)
+            } else {
+                -1.0..1.0
+            }
+        };
+        let (xr, yr) = (span(|c| c.0, 0.5 * step.0), span(|c| c.1, 0.5 * step.1));
+        let Ok(mut chart) = ChartBuilder::on(&data)
+            .caption(title, ("sans-serif", CAPTION))
+            .margin(10)
+            .x_label_area_size(45)
+            .y_label_area_size(70)
+            .build_cartesian_2d(xr, yr)
+        else {
+            return String::new();
+        };
+        let _ = chart
+            .configure_mesh()
+            .x_desc(format!("{} (mm)", axes.0))
+            .y_desc(format!("{} (mm)", axes.1))
+            .label_style(("sans-serif", TICK))
+            .axis_desc_style(("sans-serif", DESC))
+            .draw();
+        let width = (range.1 - range.0).max(1e-300);
+        let _ = chart.draw_series(cells.iter().map(|c| {
+            let (h0, h1) = (0.5 * step.0, 0.5 * step.1);
+            Rectangle::new(
+                [(c.0 - h0, c.1 - h1), (c.0 + h0, c.1 + h1)],
+                heat((c.2 - range.0) / width).filled(),
+            )
+        }));
+        let _ = chart.draw_series(
+            marks
+                .iter()
+                .map(|m| Cross::new((m.0, m.1), 5, BLACK.stroke_width(2))),
+        );
+        let mut items: Vec<(String, RGBColor, Mark)> = (0..5)
+            .map(|k| {
+                let t = k as f64 / 4.0;
+                (
+                    format!("{:.4} mm", range.0 + t * (range.1 - range.0)),
+                    heat(t),
+                    Mark::Bar,
+                )
+            })
+            .collect();
+        if !marks.is_empty() {
+            items.push(("planned pose".into(), BLACK, Mark::Cross));
+        }
         legend(&side, &items);
         let _ = root.present();
     }

@@ -222,6 +222,20 @@ fn predict_reports_its_keys_and_an_unbounded_plan_names_what_it_lacks() {
                 > 0.0
         );
     }
+    // The HTML: three slices of 15 x 15 cells through home, one colour
+    // scale, whose two ends (the smallest and the largest cell) appear
+    // once beyond the three legends each.
+    ok(&[
+        "predict", "--robot", "r.toml", "--method", "m1", "--poses", "p.csv", "--html", "p.html",
+    ]);
+    let page = std::fs::read_to_string(d.join("p.html")).unwrap();
+    assert_eq!(page.matches("class=\"plot\"").count(), 3);
+    for slice in ["x-y slice", "x-z slice", "y-z slice"] {
+        assert!(page.contains(slice), "{slice}");
+    }
+    assert!(page.matches("<rect").count() >= 3 * 225);
+    assert!(page.matches("#D73027").count() >= 4 && page.matches("#3182BD").count() >= 4);
+    assert!(page.contains("planned pose"));
     // One pose cannot identify M-I's unknowns: no finite number, and the
     // unidentifiable parameters named.
     ok(&[
