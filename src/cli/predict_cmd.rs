@@ -210,7 +210,13 @@ fn html_page(
             .collect();
         let (u, v) = (AXES[sl.axes.0], AXES[sl.axes.1]);
         let title = format!("{u}-{v} slice through home ({:?} frame)", a.frame).to_lowercase();
-        slices.push((title, (u, v), sl.step, cells, marks));
+        slices.push(html::SliceMap {
+            title,
+            axes: (u, v),
+            step: sl.step,
+            cells,
+            marks,
+        });
     }
     html::prediction_slices(&mut page, &slices);
     Ok(page.finish())

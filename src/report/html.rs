@@ -450,27 +450,31 @@ pub fn accuracy_section(page: &mut Page, a: &crate::design::accuracy::Calibratio
     }
 }
 
-/// Slices of the workspace coloured by the predicted position error:
-/// per slice its title, axis names, grid step and `(a, b, error)` cells,
-/// with the planned poses projected onto each (one colour scale).
-pub fn prediction_slices(
-    page: &mut Page,
-    slices: &[(
-        String,
-        (&str, &str),
-        (f64, f64),
-        Vec<(f64, f64, f64)>,
-        Vec<(f64, f64)>,
-    )],
-) {
-    let all = slices.iter().flat_map(|s| s.3.iter().map(|c| c.2));
+/// One slice of the workspace for [`prediction_slices`].
+pub struct SliceMap {
+    /// Its title.
+    pub title: String,
+    /// The names of its two axes.
+    pub axes: (&'static str, &'static str),
+    /// The grid spacing along them (mm).
+    pub step: (f64, f64),
+    /// `(a, b, error)` per cell.
+    pub cells: Vec<(f64, f64, f64)>,
+    /// The planned poses projected onto the slice.
+    pub marks: Vec<(f64, f64)>,
+}
+
+/// Slices of the workspace coloured by the predicted position error, on
+/// one colour scale.
+pub fn prediction_slices(page: &mut Page, slices: &[SliceMap]) {
+    let all = slices.iter().flat_map(|s| s.cells.iter().map(|c| c.2));
     let range = all.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
         (a.min(v), b.max(v))
     });
-    for (title, axes, step, cells, marks) in slices {
+    for s in slices {
         page.plot(
-            &plots::slice_map(title, *axes, cells, *step, range, marks),
-            &format!("{title}: predicted position error (blue: smallest, red: largest, one scale for every slice); crosses: the planned poses projected onto the slice."),
+            &plots::slice_map(&s.title, s.axes, &s.cells, s.step, range, &s.marks),
+            &format!("{}: predicted position error (blue: smallest, red: largest, one scale for every slice); crosses: the planned poses projected onto the slice.", s.title),
         );
     }
 }
