@@ -63,6 +63,36 @@ echo "$rms"
 carried="$(echo "$rms" | sed -n 1p | awk '{print $(NF-2)}')"
 reidentified="$(echo "$rms" | sed -n 2p | awk '{print $(NF-2)}')"
 echo "held-out leg RMS after calibration: ${carried} mm with the target frames carried over, ${reidentified} mm re-identified"
+# Predicted against measured: the calibration's covariance propagated to
+# the held-out poses (forward kinematics of the calibrated robot from their
+# leg readings), the measured target in the device's frame, with the legs'
+# own noise at use time (the noise model's 0.004 revolutions).
+"$HEXCAL" fk --robot "$out/calibrated.toml" --data "$out/heldout_60.csv" \
+  --out "$out/heldout-poses.csv" --quiet
+"$HEXCAL" predict --robot "$out/calibrated.toml" --calibration "$out/calibration.json" \
+  --at "$out/heldout-poses.csv" --frame target --report "$out/prediction.json" > /dev/null
+command -v python3 >/dev/null || { echo "run.sh: reading prediction.json needs python3" >&2; exit 2; }
+predicted="$(python3 - "$out/prediction.json" <<'PY'
+import json, math, sys
+points = json.load(open(sys.argv[1]))["with_sensor_noise"]["points"]
+rms = lambda k: math.sqrt(sum(p[k] ** 2 for p in points) / len(points))
+print(f"{rms('position_mm'):.4f} {rms('leg_rms_mm'):.4f}")
+PY
+)"
+read -r pred_pos pred_leg <<<"$predicted"
+meas_pos="$(grep 'position norm' "$out/validation.txt" | sed -n 2p | awk '{print $(NF-2)}')"
+echo "predicted (covariance and leg noise): position RMS ${pred_pos} mm, leg RMS ${pred_leg} mm"
+echo "measured (validate, target frames re-identified): position RMS ${meas_pos} mm, leg RMS ${reidentified} mm"
+awk -v p="$pred_leg" -v m="$reidentified" 'BEGIN {
+  r = m * m - p * p
+  printf "beyond the prediction (the mocap noise and unmodelled error): %.4f mm RMS per leg\n", (r > 0 ? sqrt(r) : 0)
+}'
+# The measured figure holds what the prediction does plus the motion
+# capture's noise and any unmodelled error: it cannot be the smaller.
+awk -v p="$pred_leg" -v m="$reidentified" 'BEGIN { exit !(p <= m) }' || {
+  echo "run.sh: the predicted leg RMS ${pred_leg} mm exceeds the measured ${reidentified} mm" >&2
+  exit 1
+}
 awk -v r="$reidentified" 'BEGIN { exit !(r < 0.35) }' || {
   echo "run.sh: the held-out leg RMS with re-identified targets is ${reidentified} mm, not below 0.35 mm" >&2
   exit 1

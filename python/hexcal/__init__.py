@@ -577,7 +577,7 @@ def plan(
     (``criterion`` "d"), then with "i" or "g" to lower the mean or the
     maximum predicted pose variance over ``at`` (rows ``x, y, z, rz, ry,
     rx``; default the workspace grid of ``grid`` points per axis) in
-    ``frame`` ("base" or "device")."""
+    ``frame`` ("base", "device" or "target")."""
     return _native.plan(
         robot._r,
         os.fspath(method),
@@ -635,7 +635,7 @@ def predict(
     """The pose accuracy a calibration with ``method`` at ``poses`` (rows
     ``x, y, z, rz, ry, rx``) leaves, before measuring (``hexcal predict
     --report``), as a dict: over the ``at`` poses, or the workspace grid
-    of ``grid`` points per axis; ``frame`` "base" or "device"; ``tool``
+    of ``grid`` points per axis; ``frame`` "base", "device" or "target"; ``tool``
     the point (platform frame, mm) whose position error is given."""
     text = _native.predict(
         robot._r,

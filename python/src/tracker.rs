@@ -130,14 +130,15 @@ pub fn predict<'py>(
     Ok(hexcal::report::json_text(&pr::report(frame, &at, &result)))
 }
 
-/// A frame named `"base"` or `"device"`.
+/// A frame named `"base"`, `"device"` or `"target"`.
 pub fn frame_of(frame: &str) -> PyResult<hexcal::design::predict::Frame> {
     use hexcal::design::predict::Frame;
     match frame {
         "base" => Ok(Frame::Base),
         "device" => Ok(Frame::Device),
+        "target" => Ok(Frame::Target),
         other => Err(py_err(format!(
-            "frame: expected \"base\" or \"device\", found \"{other}\""
+            "frame: expected \"base\", \"device\" or \"target\", found \"{other}\""
         ))),
     }
 }

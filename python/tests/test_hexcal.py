@@ -128,7 +128,7 @@ def test_noise_free_m1_equals_the_cli(cell):
     # The predicted accuracy and the home pose, as the command reports them.
     ours, theirs = cal.report()["predicted_accuracy"], cli["predicted_accuracy"]
     assert ours["home"]["calibrated_pose"] == pytest.approx(theirs["home"]["calibrated_pose"], abs=1e-9)
-    assert [f["frame"] for f in ours["frames"]] == ["base", "device"]
+    assert [f["frame"] for f in ours["frames"]] == [f["frame"] for f in theirs["frames"]] == ["base", "device", "target"]
 
 
 def test_dataframe_and_dict_paths_give_the_file_result(cell):

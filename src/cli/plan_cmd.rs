@@ -57,7 +57,8 @@ pub struct PlanArgs {
     /// z; rotations at home): N^3 evaluation poses.
     #[arg(long, value_name = "N", default_value_t = 5)]
     grid: usize,
-    /// The frame of --criterion i|g: base (the controller's) or device.
+    /// The frame of --criterion i|g: base (the controller's), device or
+    /// target (as for predict).
     #[arg(long, value_enum, default_value = "base")]
     frame: Frame,
     /// The tool point of --criterion i|g (platform frame, mm).

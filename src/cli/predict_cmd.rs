@@ -42,7 +42,9 @@ pub struct PredictArgs {
     #[arg(long, value_name = "N", default_value_t = 5)]
     grid: usize,
     /// The frame of the prediction: base (the robot's, as its gauge fixes
-    /// it: the controller's) or device.
+    /// it: the controller's), device (the platform in the device's frame)
+    /// or target (the measured target in the device's frame: what a pose
+    /// device sees and validate compares).
     #[arg(long, value_enum, default_value = "base")]
     frame: Frame,
     /// The tool point whose position error is given (platform frame, mm).

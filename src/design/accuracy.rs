@@ -76,8 +76,8 @@ pub struct CalibrationAccuracy {
     pub grid: usize,
     /// Evaluation poses reached.
     pub evaluation_poses: usize,
-    /// Per frame (base, and device when the method measures one); empty
-    /// when the covariance is singular.
+    /// Per frame (base; device when the method has a device; target when
+    /// it measures poses); empty when the covariance is singular.
     pub frames: Vec<FrameAccuracy>,
     /// The home pose.
     pub home: Option<HomeReport>,
@@ -96,6 +96,9 @@ pub fn calibration_accuracy(
     let mut frame_list = vec![Frame::Base];
     if cal.method.device != crate::method::DeviceKind::None {
         frame_list.push(Frame::Device);
+    }
+    if cal.method.device == crate::method::DeviceKind::Pose {
+        frame_list.push(Frame::Target);
     }
     if let Some(cov) = &cal.covariance {
         for frame in frame_list {

@@ -25,6 +25,10 @@ pub enum Frame {
     Base,
     /// The measuring device's frame `a0`.
     Device,
+    /// The measurement target's frame (`b0` on the platform) in the
+    /// device's frame: the pose a pose device measures and `validate`
+    /// compares (the tool point in the target's frame).
+    Target,
 }
 
 /// Why no prediction could be made.
@@ -125,6 +129,10 @@ pub struct PosePrediction {
     pub orientation_deg: f64,
     /// Standard deviations along the frame's x, y, z (mm).
     pub position_axes_mm: [f64; 3],
+    /// RMS over the six legs of the standard deviation of the leg reading
+    /// the model needs at the pose, times the gain (mm): what `validate`'s
+    /// leg residuals show, without the device's own noise.
+    pub leg_rms_mm: f64,
 }
 
 /// The derivatives of the tool position and rotation (6 rows) with
@@ -135,6 +143,10 @@ pub(crate) struct Sensitivity {
     pub params: DMatrix<f64>,
     /// With respect to the leg readings (6 x 6).
     pub legs: DMatrix<f64>,
+    /// The leg readings the model needs at the pose (fixed in the
+    /// prediction's frame), times the gains, with respect to the
+    /// parameters (6 x parameters, mm).
+    pub lengths: DMatrix<f64>,
 }
 
 /// Central-difference steps: parameters (internal units: mm, rad, gain)
@@ -160,6 +172,10 @@ fn output(
             kin.a0.r.transpose() * (tool - kin.a0.p),
             kin.a0.r.transpose() * x.r,
         ),
+        Frame::Target => {
+            let y = kin.a0.inverse().compose(&x).compose(&kin.b0);
+            (y.p + y.r * o.tool, y.r)
+        }
     })
 }
 
@@ -216,7 +232,39 @@ fn sensitivity(
         );
         dl.set_column(i, &nalgebra::DVector::from_row_slice(&col));
     }
-    Some(Sensitivity { params, legs: dl })
+    let mut lengths = DMatrix::zeros(6, moved.len());
+    for (j, (p, m)) in moved.iter().enumerate() {
+        let (up, down) = (leg_lengths(kin, p, pose, o)?, leg_lengths(kin, m, pose, o)?);
+        for i in 0..6 {
+            lengths[(i, j)] = (up[i] - down[i]) / (2.0 * STEP);
+        }
+    }
+    Some(Sensitivity {
+        params,
+        legs: dl,
+        lengths,
+    })
+}
+
+/// The leg readings robot `moved` needs at `pose` of robot `kin`, in mm
+/// (times `kin`'s gains: `validate`'s leg residuals), the pose held in the
+/// prediction's frame: the same base-frame pose, or the same pose of the
+/// measurement target in the device's frame.
+fn leg_lengths(
+    kin: &Kinematics,
+    moved: &Kinematics,
+    pose: &Pose,
+    o: &PredictOptions,
+) -> Option<[f64; 6]> {
+    let x = match o.frame {
+        Frame::Base => *pose,
+        Frame::Device | Frame::Target => {
+            let seen = kin.a0.inverse().compose(pose).compose(&kin.b0);
+            moved.a0.compose(&seen).compose(&moved.b0.inverse())
+        }
+    };
+    let readings = moved.readings(&moved.inverse(&x).ok()?).legs;
+    Some(std::array::from_fn(|i| kin.legs[i].gain * readings[i]))
 }
 
 /// The sensitivities at every pose of `at` with respect to the parameters
@@ -240,9 +288,12 @@ pub(crate) fn sensitivities(
     .collect()
 }
 
-fn of_covariance(pose: &Pose, s: &DMatrix<f64>) -> PosePrediction {
+/// A pose's prediction from its pose covariance `s` and the variances of
+/// its six leg lengths.
+fn of_covariance(pose: &Pose, s: &DMatrix<f64>, legs: &[f64; 6]) -> PosePrediction {
     let axes = [s[(0, 0)], s[(1, 1)], s[(2, 2)]].map(|v| v.max(0.0).sqrt());
     PosePrediction {
+        leg_rms_mm: (legs.iter().sum::<f64>() / 6.0).max(0.0).sqrt(),
         pose: pose.to_file_row(),
         position_mm: (s[(0, 0)] + s[(1, 1)] + s[(2, 2)]).max(0.0).sqrt(),
         orientation_deg: (s[(3, 3)] + s[(4, 4)] + s[(5, 5)])
@@ -283,6 +334,8 @@ pub fn predict(
     });
     // Leg readings: independent, `leg_sigma` in reading units.
     let legs_var = DMatrix::from_diagonal_element(6, 6, o.leg_sigma * o.leg_sigma);
+    // The leg sensors' noise in mm: the reading's sigma times the gain.
+    let gains: [f64; 6] = std::array::from_fn(|i| robot.geometry.legs[i].gain);
     let results = sensitivities(robot, &index, at, o)
         .into_iter()
         .enumerate()
@@ -290,9 +343,12 @@ pub fn predict(
             let s = s?;
             let sp = &s.params * &c * s.params.transpose();
             let sl = &s.legs * &legs_var * s.legs.transpose();
+            let lp = &s.lengths * &c * s.lengths.transpose();
+            let lv: [f64; 6] = std::array::from_fn(|i| lp[(i, i)]);
+            let lw: [f64; 6] = std::array::from_fn(|i| lv[i] + (o.leg_sigma * gains[i]).powi(2));
             Some((
-                of_covariance(&at[k], &sp),
-                of_covariance(&at[k], &(sp + sl)),
+                of_covariance(&at[k], &sp, &lv),
+                of_covariance(&at[k], &(sp + sl), &lw),
             ))
         });
     let (mut only, mut with, mut unreachable) = (Vec::new(), Vec::new(), Vec::new());
@@ -392,9 +448,14 @@ fn summary(v: &[f64]) -> serde_json::Value {
 fn block(points: &[PosePrediction]) -> serde_json::Value {
     let pos: Vec<f64> = points.iter().map(|p| p.position_mm).collect();
     let ori: Vec<f64> = points.iter().map(|p| p.orientation_deg).collect();
+    let legs: Vec<f64> = points.iter().map(|p| p.leg_rms_mm).collect();
     serde_json::json!({
         "points": points,
-        "summary": {"position_mm": summary(&pos), "orientation_deg": summary(&ori)},
+        "summary": {
+            "position_mm": summary(&pos),
+            "orientation_deg": summary(&ori),
+            "leg_rms_mm": summary(&legs),
+        },
     })
 }
 
@@ -442,7 +503,7 @@ pub fn report(frame: Frame, at: &[Pose], result: &Predicted) -> serde_json::Valu
         Predicted::Unbounded(names) => {
             let points: Vec<serde_json::Value> = at
                 .iter()
-                .map(|p| serde_json::json!({"pose": p.to_file_row(), "position_mm": null, "orientation_deg": null, "position_axes_mm": null}))
+                .map(|p| serde_json::json!({"pose": p.to_file_row(), "position_mm": null, "orientation_deg": null, "position_axes_mm": null, "leg_rms_mm": null}))
                 .collect();
             r["points"] = serde_json::json!(points);
             r["unbounded"] = serde_json::json!(names);

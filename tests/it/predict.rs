@@ -28,13 +28,46 @@ fn monte_carlo(
     poses: &[Pose],
     at: &[Pose],
 ) -> (Vec<f64>, Vec<f64>) {
+    let mc = monte_carlo_with_legs(nominal, o, poses, at);
+    (mc.base, mc.device)
+}
+
+/// Per evaluation pose, RMS errors over the Monte-Carlo's calibrations.
+struct MonteCarlo {
+    /// Platform position, base frame (mm).
+    base: Vec<f64>,
+    /// Platform position, device frame (mm).
+    device: Vec<f64>,
+    /// The measurement target's position in the device frame (mm).
+    target: Vec<f64>,
+    /// The leg readings (times the gains) the calibrated robot needs at
+    /// the pose against the true ones, RMS over the legs: base-frame pose,
+    /// then device-frame target pose (mm).
+    legs: (Vec<f64>, Vec<f64>),
+}
+
+/// The readings robot `k` needs at `x`, times `gains` (mm).
+fn lengths(k: &Kinematics, x: &Pose, gains: &Kinematics) -> [f64; 6] {
+    let r = k.readings(&k.inverse(x).unwrap()).legs;
+    std::array::from_fn(|i| gains.legs[i].gain * r[i])
+}
+
+/// [`monte_carlo`] with the leg lengths.
+fn monte_carlo_with_legs(
+    nominal: &Robot,
+    o: &CalibrationOptions,
+    poses: &[Pose],
+    at: &[Pose],
+) -> MonteCarlo {
     let noise = o.weights.expect("weighted");
     let kin = Kinematics::new(nominal);
     let legs: Vec<[f64; 6]> = at
         .iter()
         .map(|x| kin.readings(&kin.inverse(x).unwrap()).legs)
         .collect();
-    let (mut base, mut device) = (vec![0.0; at.len()], vec![0.0; at.len()]);
+    let n = at.len();
+    let (mut base, mut device) = (vec![0.0; n], vec![0.0; n]);
+    let (mut lb, mut ld, mut tg) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     for run in 0..RUNS {
         let data = common::dataset(nominal, poses, &noise, 9000 + run as u64);
         let cal = calibrate(nominal, &data, o).unwrap();
@@ -47,10 +80,23 @@ fn monte_carlo(
             let seen = kc.a0.inverse().compose(&fk).p;
             let truth = kin.a0.inverse().compose(x).p;
             device[k] += (seen - truth).norm_squared();
+            let truth_legs = lengths(&kin, x, &kin);
+            let target = kin.a0.inverse().compose(x).compose(&kin.b0);
+            tg[k] += (kc.a0.inverse().compose(&fk).compose(&kc.b0).p - target.p).norm_squared();
+            let xd = kc.a0.compose(&target).compose(&kc.b0.inverse());
+            for (sum, y) in [(&mut lb[k], *x), (&mut ld[k], xd)] {
+                let l = lengths(&kc, &y, &kin);
+                *sum += (0..6).map(|i| (l[i] - truth_legs[i]).powi(2)).sum::<f64>() / 6.0;
+            }
         }
     }
     let rms = |v: Vec<f64>| v.iter().map(|s| (s / RUNS as f64).sqrt()).collect();
-    (rms(base), rms(device))
+    MonteCarlo {
+        base: rms(base),
+        device: rms(device),
+        target: rms(tg),
+        legs: (rms(lb), rms(ld)),
+    }
 }
 
 /// The predicted position error at the 8 grid poses (base frame, then
@@ -80,22 +126,36 @@ fn predicted_matches_monte_carlo(
         ..opts
     };
     let pred_dev = predict(nominal, &cov, &at, &device).unwrap().calibration;
-    let (mc, mc_dev) = monte_carlo(nominal, o, poses, &at);
+    let target = PredictOptions {
+        frame: Frame::Target,
+        ..opts
+    };
+    let pred_target = predict(nominal, &cov, &at, &target).unwrap().calibration;
+    let mc = monte_carlo_with_legs(nominal, o, poses, &at);
     let tol = 3.5 / (2.0 * RUNS as f64).sqrt();
-    for (frame, pred, mc) in [
-        ("base", &p.calibration, &mc),
-        ("device", &pred_dev, &mc_dev),
+    for (frame, pred, mc, legs) in [
+        ("base", &p.calibration, &mc.base, &mc.legs.0),
+        ("device", &pred_dev, &mc.device, &mc.legs.1),
+        ("target", &pred_target, &mc.target, &mc.legs.1),
     ] {
-        for (k, (p, m)) in pred.iter().zip(mc).enumerate() {
-            let ratio = p.position_mm / m;
+        for (k, p) in pred.iter().enumerate() {
+            let (m, l) = (mc[k], legs[k]);
+            let (ratio, leg_ratio) = (p.position_mm / m, p.leg_rms_mm / l);
             eprintln!(
-                "{what}, {frame} pose {k}: predicted {:.5} mm, Monte-Carlo {m:.5} mm, ratio {ratio:.3}",
-                p.position_mm
+                "{what}, {frame} pose {k}: predicted {:.5} mm, Monte-Carlo {m:.5} mm, ratio {ratio:.3}; legs {:.5} against {l:.5} mm, ratio {leg_ratio:.3}",
+                p.position_mm, p.leg_rms_mm
             );
             assert!(
                 (ratio - 1.0).abs() < tol,
                 "{what}, {frame} pose {k}: {} against {m}",
                 p.position_mm
+            );
+            // Six legs, each with its own error: at least as many degrees
+            // of freedom as one dominating axis.
+            assert!(
+                (leg_ratio - 1.0).abs() < tol,
+                "{what}, {frame} pose {k}: legs {} against {l}",
+                p.leg_rms_mm
             );
         }
     }
@@ -435,6 +495,7 @@ fn calibration_report_predicts_its_accuracy_and_where_home_lands() {
     assert_eq!(acc["evaluation_poses"], 125);
     assert_eq!(acc["frames"][0]["frame"], "base");
     assert_eq!(acc["frames"][1]["frame"], "device");
+    assert_eq!(acc["frames"][2]["frame"], "target");
     // The same figure as `predict --calibration` on the report's covariance
     // (read back from the JSON text).
     ok(&[
