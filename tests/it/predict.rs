@@ -296,6 +296,29 @@ fn predict_reports_its_keys_and_an_unbounded_plan_names_what_it_lacks() {
     assert!(page.matches("<rect").count() >= 3 * 225);
     assert!(page.matches("#D73027").count() >= 4 && page.matches("#3182BD").count() >= 4);
     assert!(page.contains("planned pose"));
+    // An --at pose out of reach is named (1-based) and left out.
+    std::fs::write(
+        d.join("at.csv"),
+        "x,y,z,rz,ry,rx\n0,0,600,0,0,0\n0,0,5000,0,0,0\n10,0,610,0,0,0\n",
+    )
+    .unwrap();
+    let o = crate::common::run::hexcal(
+        &[
+            "predict", "--robot", "r.toml", "--method", "m1", "--poses", "p.csv", "--at", "at.csv",
+            "--report", "at.json",
+        ],
+        &d,
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("1 evaluation poses not reachable, skipped: [2]"),
+        "{}",
+        stderr(&o)
+    );
+    let at: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("at.json")).unwrap()).unwrap();
+    assert_eq!(at["unreachable"], serde_json::json!([2]));
+    assert_eq!(at["points"].as_array().unwrap().len(), 2);
     // One pose cannot identify M-I's unknowns: no finite number, and the
     // unidentifiable parameters named.
     ok(&[
