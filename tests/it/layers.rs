@@ -125,3 +125,56 @@ fn the_calibration_stages_have_no_import_cycle() {
         }
     }
 }
+
+/// Each top-level module of the library (`src/X.rs` or `src/X/`) with the
+/// top-level modules its code names through `crate::X` outside comments
+/// and test modules.
+fn crate_graph() -> BTreeMap<String, BTreeSet<String>> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut g: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+    for e in std::fs::read_dir(&root).unwrap().flatten() {
+        let p = e.path();
+        let name = p.file_stem().unwrap().to_string_lossy().into_owned();
+        // The library's root and the command (which calls everything).
+        if ["lib", "main", "cli"].contains(&name.as_str()) {
+            continue;
+        }
+        let deps = g.entry(name).or_default();
+        for t in texts(&p) {
+            let text = code(&t);
+            for (i, _) in text.match_indices("crate::") {
+                let m: String = text[i + 7..]
+                    .chars()
+                    .take_while(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || *c == '_')
+                    .collect();
+                deps.insert(m);
+            }
+        }
+    }
+    let names: BTreeSet<String> = g.keys().cloned().collect();
+    for (k, v) in g.iter_mut() {
+        v.retain(|d| names.contains(d) && d != k);
+    }
+    g
+}
+
+#[test]
+fn the_library_layers_have_no_import_cycle() {
+    let g = crate_graph();
+    assert!(g.len() >= 18, "{} modules found", g.len());
+    assert!(g["calib"].contains("kinematics") && g["report"].contains("calib"));
+    let mut state = BTreeMap::new();
+    for u in g.keys() {
+        if !state.contains_key(u) {
+            let c = cycle(&g, u, &mut state, &mut Vec::new());
+            assert!(c.is_none(), "import cycle: {}", c.unwrap().join(" -> "));
+        }
+    }
+    // The model knows no stage above it: parameters, rotations and the
+    // robot use nothing of kinematics, calibration, files or reports.
+    for low in ["params", "rotation", "robot"] {
+        for high in ["kinematics", "calib", "io", "report", "design", "sim"] {
+            assert!(!g[low].contains(high), "{low} uses {high}");
+        }
+    }
+}
