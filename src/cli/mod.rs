@@ -134,6 +134,47 @@ impl FileArgs {
     }
 }
 
+/// Where predicted errors are evaluated (`predict`, `plan --criterion
+/// i|g`): the poses, the frame and the tool point.
+#[derive(clap::Args)]
+pub struct EvaluationArgs {
+    /// Evaluation poses (default: the workspace grid).
+    #[arg(long, value_name = "POSES.csv", conflicts_with = "grid")]
+    pub at: Option<PathBuf>,
+    /// Grid points per axis of the workspace box (x, y, z; rotations at
+    /// home): N^3 evaluation poses.
+    #[arg(long, value_name = "N", default_value_t = 5)]
+    pub grid: usize,
+    /// The frame: base (the robot's, as its gauge fixes it: the
+    /// controller's), device (the platform in the device's frame) or
+    /// target (the measured target in the device's frame: what a pose
+    /// device sees and validate compares).
+    #[arg(long, value_enum, default_value = "base")]
+    pub frame: hexcal::design::predict::Frame,
+    /// The tool point whose position error counts (platform frame, mm).
+    #[arg(long, num_args = 3, allow_hyphen_values = true, value_names = ["X", "Y", "Z"], default_values_t = [0.0, 0.0, 0.0])]
+    pub tool: Vec<f64>,
+}
+
+impl EvaluationArgs {
+    /// The `--at` poses, else the workspace grid of `--grid`.
+    pub fn poses(
+        &self,
+        robot: &hexcal::robot::Robot,
+        read: &hexcal::io::table::ReadOptions,
+    ) -> Result<Vec<hexcal::robot::Pose>, CliError> {
+        Ok(match &self.at {
+            Some(p) => load_poses(p, read)?.poses,
+            None => hexcal::design::predict::grid(robot, self.grid),
+        })
+    }
+
+    /// The tool point.
+    pub fn tool(&self) -> nalgebra::Vector3<f64> {
+        nalgebra::Vector3::new(self.tool[0], self.tool[1], self.tool[2])
+    }
+}
+
 /// The conventions of the pose files a command writes (and reads none).
 #[derive(clap::Args, Clone, Default)]
 pub struct WriteArgs {

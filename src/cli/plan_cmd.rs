@@ -5,7 +5,6 @@ use super::{check_outputs, emit, load_method, load_robot, CliError};
 use clap::Args;
 use hexcal::calib::CalibrationOptions;
 use hexcal::design::criteria::Criterion;
-use hexcal::design::predict::{self, Frame};
 use hexcal::design::{plan, PlanOptions};
 use hexcal::io::table;
 use std::path::PathBuf;
@@ -47,23 +46,13 @@ pub struct PlanArgs {
     angle_margin: f64,
     /// What the plan optimises: d (D-optimal, det(J^T J)), i (the mean over
     /// the evaluation poses of position_mm^2 + (rho orientation_rad)^2,
-    /// rho the platform radius) or g (its maximum).
+    /// rho the platform radius) or g (its maximum); i and g evaluate at
+    /// --at or --grid poses, in --frame, at --tool.
     #[arg(long, value_enum, default_value = "d")]
     criterion: Criterion,
-    /// Evaluation poses of --criterion i|g (default: the workspace grid).
-    #[arg(long, value_name = "POSES.csv", conflicts_with = "grid")]
-    at: Option<PathBuf>,
-    /// Grid points per axis of the workspace box for --criterion i|g (x, y,
-    /// z; rotations at home): N^3 evaluation poses.
-    #[arg(long, value_name = "N", default_value_t = 5)]
-    grid: usize,
-    /// The frame of --criterion i|g: base (the controller's), device or
-    /// target (as for predict).
-    #[arg(long, value_enum, default_value = "base")]
-    frame: Frame,
-    /// The tool point of --criterion i|g (platform frame, mm).
-    #[arg(long, num_args = 3, allow_hyphen_values = true, value_names = ["X", "Y", "Z"], default_values_t = [0.0, 0.0, 0.0])]
-    tool: Vec<f64>,
+    /// The evaluation poses, frame and tool point of --criterion i|g.
+    #[command(flatten)]
+    eval: super::EvaluationArgs,
     #[command(flatten)]
     write: super::WriteArgs,
     /// Output pose file.
@@ -73,12 +62,12 @@ pub struct PlanArgs {
 
 pub fn plan_cmd(a: PlanArgs) -> Result<(), CliError> {
     let mut inputs = vec![("--robot", a.robot.as_path())];
-    if let Some(at) = &a.at {
+    if let Some(at) = &a.eval.at {
         inputs.push(("--at", at.as_path()));
     }
     check_outputs(&[&a.out], &inputs)?;
     let robot = load_robot(&a.robot)?;
-    if a.at.is_some() && a.criterion == Criterion::D {
+    if a.eval.at.is_some() && a.criterion == Criterion::D {
         return Err(CliError(
             "--at: the evaluation poses are those of --criterion i or g; the D criterion has none"
                 .into(),
@@ -99,12 +88,9 @@ pub fn plan_cmd(a: PlanArgs) -> Result<(), CliError> {
     }
     if a.criterion != Criterion::D {
         o.criterion = a.criterion;
-        o.at = match &a.at {
-            Some(p) => super::load_poses(p, &super::FileArgs::default().read())?.poses,
-            None => predict::grid(&robot, a.grid),
-        };
-        o.frame = a.frame;
-        o.tool = nalgebra::Vector3::new(a.tool[0], a.tool[1], a.tool[2]);
+        o.at = a.eval.poses(&robot, &super::FileArgs::default().read())?;
+        o.frame = a.eval.frame;
+        o.tool = a.eval.tool();
     }
     o.stroke_margin = a.margin / 100.0;
     o.angle_margin = a.angle_margin.to_radians();
@@ -144,12 +130,10 @@ pub fn plan_cmd(a: PlanArgs) -> Result<(), CliError> {
 }
 
 /// The criterion as written on the command line.
-fn criterion_name(c: Criterion) -> &'static str {
-    match c {
-        Criterion::D => "d",
-        Criterion::I => "i",
-        Criterion::G => "g",
-    }
+fn criterion_name(c: Criterion) -> String {
+    use clap::ValueEnum;
+    c.to_possible_value()
+        .map_or_else(String::new, |v| v.get_name().to_string())
 }
 
 fn median(mut v: Vec<f64>) -> f64 {

@@ -6,8 +6,8 @@ use super::{check_outputs, emit, load_method, load_robot, CliError};
 use clap::Args;
 use hexcal::calib::uncertainty::ParamCovariance;
 use hexcal::calib::CalibrationOptions;
-use hexcal::design::predict::{self, Frame, PlanCovariance, PredictOptions, Predicted};
-use nalgebra::{DMatrix, Vector3};
+use hexcal::design::predict::{self, PlanCovariance, PredictOptions, Predicted};
+use nalgebra::DMatrix;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
@@ -34,22 +34,8 @@ pub struct PredictArgs {
     /// Use this calibration report's covariance instead of a plan's.
     #[arg(long, value_name = "REPORT.json", conflicts_with_all = ["method", "poses"])]
     calibration: Option<PathBuf>,
-    /// Evaluation poses (default: the workspace grid).
-    #[arg(long, value_name = "POSES.csv", conflicts_with = "grid")]
-    at: Option<PathBuf>,
-    /// Grid points per axis of the workspace box (x, y, z; rotations at
-    /// home): N^3 evaluation poses.
-    #[arg(long, value_name = "N", default_value_t = 5)]
-    grid: usize,
-    /// The frame of the prediction: base (the robot's, as its gauge fixes
-    /// it: the controller's), device (the platform in the device's frame)
-    /// or target (the measured target in the device's frame: what a pose
-    /// device sees and validate compares).
-    #[arg(long, value_enum, default_value = "base")]
-    frame: Frame,
-    /// The tool point whose position error is given (platform frame, mm).
-    #[arg(long, num_args = 3, allow_hyphen_values = true, value_names = ["X", "Y", "Z"], default_values_t = [0.0, 0.0, 0.0])]
-    tool: Vec<f64>,
+    #[command(flatten)]
+    eval: super::EvaluationArgs,
     /// Weighting of the residuals (as for calibrate).
     #[arg(long, value_enum, default_value = "paper")]
     weights: WeightsArg,
@@ -110,7 +96,7 @@ pub fn predict_cmd(a: PredictArgs) -> Result<(), CliError> {
     let mut inputs = vec![("--robot", a.robot.as_path())];
     for (flag, p) in [
         ("--poses", &a.poses),
-        ("--at", &a.at),
+        ("--at", &a.eval.at),
         ("--calibration", &a.calibration),
     ] {
         if let Some(p) = p {
@@ -124,16 +110,13 @@ pub fn predict_cmd(a: PredictArgs) -> Result<(), CliError> {
         ));
     }
     let robot = load_robot(&a.robot)?;
-    let at = match &a.at {
-        Some(p) => super::load_poses(p, &a.files.read())?.poses,
-        None => predict::grid(&robot, a.grid),
-    };
+    let at = a.eval.poses(&robot, &a.files.read())?;
     if !a.counts.is_empty() {
         return counts(&a, &robot, &at, &inputs);
     }
     let (cov, noise, planned) = covariance(&a, &robot)?;
     let result = predict::predict_for(&robot, &cov, &at, &options(&a, noise))?;
-    let report = predict::report(a.frame, &at, &result);
+    let report = predict::report(a.eval.frame, &at, &result);
     let text = match &result {
         Predicted::Unbounded(names) => format!(
             "hexcal predict: the plan cannot identify {}: the predicted error is unbounded\n",
@@ -152,7 +135,7 @@ pub fn predict_cmd(a: PredictArgs) -> Result<(), CliError> {
             format!(
                 "hexcal predict: {} evaluation poses, {:?} frame: position error mean {:.4} mm, p95 {:.4}, max {:.4}; orientation mean {:.5} deg, max {:.5}\n",
                 p.calibration.len(),
-                a.frame,
+                a.eval.frame,
                 f("position_mm", "mean"),
                 f("position_mm", "p95"),
                 f("position_mm", "max"),
@@ -211,7 +194,7 @@ fn html_page(
             .map(|q| (q.p[sl.axes.0], q.p[sl.axes.1]))
             .collect();
         let (u, v) = (AXES[sl.axes.0], AXES[sl.axes.1]);
-        let title = format!("{u}-{v} slice through home ({:?} frame)", a.frame).to_lowercase();
+        let title = format!("{u}-{v} slice through home ({:?} frame)", a.eval.frame).to_lowercase();
         slices.push(html::SliceMap {
             title,
             axes: (u, v),
@@ -267,8 +250,8 @@ fn calibration_options(a: &PredictArgs) -> Result<(CalibrationOptions, f64), Cli
 /// The prediction's frame, tool and leg sigma.
 fn options(a: &PredictArgs, leg_sigma: f64) -> PredictOptions {
     PredictOptions {
-        frame: a.frame,
-        tool: Vector3::new(a.tool[0], a.tool[1], a.tool[2]),
+        frame: a.eval.frame,
+        tool: a.eval.tool(),
         leg_sigma,
     }
 }
@@ -285,7 +268,7 @@ fn counts(
     let mut rows = Vec::new();
     let mut text = format!(
         "hexcal predict: {} evaluation poses, {:?} frame, by planned pose count\n{:>6} {:>14} {:>14} {:>16} {:>16}\n",
-        at.len(), a.frame, "poses", "mean mm", "max mm", "mean deg", "max deg"
+        at.len(), a.eval.frame, "poses", "mean mm", "max mm", "mean deg", "max deg"
     );
     for &count in &a.counts {
         let plan = hexcal::design::plan::plan(
@@ -294,7 +277,11 @@ fn counts(
             &mut |_| {},
         )?;
         let cov = predict::plan_covariance(robot, &calib, &plan.poses)?;
-        let r = predict::report(a.frame, at, &predict::predict_for(robot, &cov, at, &opts)?);
+        let r = predict::report(
+            a.eval.frame,
+            at,
+            &predict::predict_for(robot, &cov, at, &opts)?,
+        );
         let f = |q: &str, k: &str| r["summary"][q][k].as_f64();
         let cell =
             |v: Option<f64>, d: usize| v.map_or("unbounded".to_string(), |x| format!("{x:.d$}"));
@@ -308,7 +295,7 @@ fn counts(
         rows.push(serde_json::json!({"count": count, "summary": r["summary"], "unbounded": r["unbounded"]}));
     }
     if let Some(rp) = &a.report {
-        let report = serde_json::json!({"format": "hexcal-report/1", "command": "predict", "frame": a.frame, "evaluation_poses": at.len(), "counts": rows});
+        let report = serde_json::json!({"format": "hexcal-report/1", "command": "predict", "frame": a.eval.frame, "evaluation_poses": at.len(), "counts": rows});
         emit(
             &Some(rp.clone()),
             inputs,

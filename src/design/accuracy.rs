@@ -4,7 +4,7 @@
 //! (forward kinematics of the calibrated robot from the leg readings the
 //! start robot file gives at its home, against that home).
 
-use super::predict::{grid, predict, Frame, PosePrediction, PredictError, PredictOptions};
+use super::predict::{grid, predict, Frame, PosePrediction, PredictError, PredictOptions, Spread};
 use crate::calib::Calibration;
 use crate::kinematics::fk::{newton, NewtonOptions};
 use crate::kinematics::Kinematics;
@@ -14,28 +14,6 @@ use nalgebra::Vector3;
 
 /// Grid points per axis of the report's workspace prediction.
 pub const GRID: usize = 5;
-
-/// Mean, maximum and 95th percentile of a list of errors.
-#[derive(Clone, Copy, Debug, serde::Serialize)]
-pub struct Spread {
-    /// Mean.
-    pub mean: f64,
-    /// Maximum.
-    pub max: f64,
-    /// 95th percentile.
-    pub p95: f64,
-}
-
-impl Spread {
-    fn of(v: &[f64]) -> Spread {
-        let s = crate::validate::stats::Stats::of(v);
-        Spread {
-            mean: s.mean,
-            max: s.max,
-            p95: s.p95,
-        }
-    }
-}
 
 /// The predicted error over the grid in one frame.
 #[derive(Clone, Debug, serde::Serialize)]

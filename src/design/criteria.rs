@@ -203,8 +203,12 @@ fn updated(g: &DMatrix<f64>, b: &DMatrix<f64>, sign: f64) -> Option<DMatrix<f64>
     Some(g - u * x * sign)
 }
 
-/// The best swap with `c` joining: the design pose (or `c` itself) whose
-/// leaving gives the lowest criterion, with that value.
+/// The best swap with `c` joining: the design pose whose leaving gives
+/// the lowest criterion, with that value. With `G1` the inverse once `c`
+/// has joined and `H_e = E_e G1`, removing `B` gives `G2 = G1 + U S^-1
+/// U^T` (`U = G1 B^T`, `S = I - B G1 B^T`), so each variance rises by
+/// `tr(T S^-1 T^T)` with `T = H_e B^T` (6 x m): no `n x n` work per
+/// design pose beyond `U`.
 fn best_removal(
     cands: &CandidateSet,
     eval: &Evaluation,
@@ -214,14 +218,30 @@ fn best_removal(
     design: &[usize],
 ) -> Option<(f64, usize)> {
     let g1 = updated(g, &cands.block(c), 1.0)?;
+    let h: Vec<DMatrix<f64>> = eval.maps.iter().map(|e| e * &g1).collect();
+    let v1: Vec<f64> = h
+        .iter()
+        .zip(&eval.maps)
+        .map(|(he, e)| he.component_mul(e).sum())
+        .collect();
     let mut best: Option<(f64, usize)> = None;
+    let mut v2 = vec![0.0; v1.len()];
     for &d in design {
-        let Some(g2) = updated(&g1, &cands.block(d), -1.0) else {
-            continue;
+        let b = cands.block(d);
+        let mut s = -(&b * &g1 * b.transpose());
+        for i in 0..s.nrows() {
+            s[(i, i)] += 1.0;
+        }
+        let Some(ch) = s.cholesky() else {
+            continue; // removing it leaves the design singular
         };
-        let v = criterion.value(&eval.variances(&g2));
-        if best.is_none_or(|(b, _)| v < b) {
-            best = Some((v, d));
+        for ((out, he), v) in v2.iter_mut().zip(&h).zip(&v1) {
+            let tt = &b * he.transpose(); // T^T, m x 6
+            *out = v + ch.solve(&tt).component_mul(&tt).sum();
+        }
+        let value = criterion.value(&v2);
+        if best.is_none_or(|(bv, _)| value < bv) {
+            best = Some((value, d));
         }
     }
     best
@@ -340,6 +360,32 @@ mod tests {
             assert!((scores[cand] - fall).abs() < 1e-9 * fall.abs(), "{cand}");
         }
         assert_eq!(scores[3], f64::NEG_INFINITY);
+    }
+
+    #[test]
+    fn best_removal_is_the_best_swap_by_recomputation() {
+        let (c, e) = fixture(60, 3, 8, 7);
+        let design: Vec<usize> = (0..9).collect();
+        let g = inverse(&c, &design).unwrap();
+        for crit in [Criterion::I, Criterion::G] {
+            let (v, d) = best_removal(&c, &e, crit, &g, 40, &design).unwrap();
+            let swapped = |out: usize| {
+                let mut s: Vec<usize> = design.iter().copied().filter(|&x| x != out).collect();
+                s.push(40);
+                crit.value(&e.variances(&inverse(&c, &s).unwrap()))
+            };
+            assert!(
+                (v - swapped(d)).abs() < 1e-10 * v,
+                "{crit:?}: {v} against {}",
+                swapped(d)
+            );
+            for &other in &design {
+                assert!(
+                    swapped(other) >= v - 1e-10 * v,
+                    "{crit:?}: {other} is better"
+                );
+            }
+        }
     }
 
     #[test]

@@ -439,9 +439,31 @@ pub fn slices(robot: &Robot, n: usize) -> Vec<Slice> {
 }
 
 /// Mean, maximum and 95th percentile of a list of errors.
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct Spread {
+    /// Mean.
+    pub mean: f64,
+    /// Maximum.
+    pub max: f64,
+    /// 95th percentile.
+    pub p95: f64,
+}
+
+impl Spread {
+    /// Of the errors `v`.
+    pub fn of(v: &[f64]) -> Spread {
+        let s = crate::validate::stats::Stats::of(v);
+        Spread {
+            mean: s.mean,
+            max: s.max,
+            p95: s.p95,
+        }
+    }
+}
+
+/// The JSON of a [`Spread`].
 fn summary(v: &[f64]) -> serde_json::Value {
-    let s = crate::validate::stats::Stats::of(v);
-    serde_json::json!({"mean": s.mean, "max": s.max, "p95": s.p95})
+    serde_json::to_value(Spread::of(v)).expect("numbers serialise")
 }
 
 /// `points` and `summary` of a list of predictions.

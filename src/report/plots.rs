@@ -355,6 +355,48 @@ fn heat(t: f64) -> RGBColor {
     RGBColor(lerp(49.0, 215.0), lerp(130.0, 48.0), lerp(189.0, 39.0))
 }
 
+/// A chart over `xr` x `yr` (mm) with its mesh and axis names, for the
+/// maps of an error over the workspace; `None` when plotters refuses the
+/// ranges.
+fn map_chart<'a, 'b>(
+    data: &'a Area<'b>,
+    title: &str,
+    (xr, yr): (std::ops::Range<f64>, std::ops::Range<f64>),
+    (x_desc, y_desc): (&str, &str),
+) -> Option<
+    ChartContext<
+        'a,
+        SVGBackend<'b>,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+> {
+    let mut chart = ChartBuilder::on(data)
+        .caption(title, ("sans-serif", CAPTION))
+        .margin(10)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(xr, yr)
+        .ok()?;
+    let _ = chart
+        .configure_mesh()
+        .x_desc(format!("{x_desc} (mm)"))
+        .y_desc(format!("{y_desc} (mm)"))
+        .label_style(("sans-serif", TICK))
+        .axis_desc_style(("sans-serif", DESC))
+        .draw();
+    Some(chart)
+}
+
+/// The legend of a heat scale from `e0` to `e1`: five steps.
+fn heat_legend(e0: f64, e1: f64, unit: &str, mark: Mark) -> Vec<(String, RGBColor, Mark)> {
+    (0..5)
+        .map(|k| {
+            let t = k as f64 / 4.0;
+            (format!("{:.4} {unit}", e0 + t * (e1 - e0)), heat(t), mark)
+        })
+        .collect()
+}
+
 /// A map of an error over the workspace: each pose at its measured
 /// (x, y), coloured by its error (blue: smallest, red: largest).
 pub fn error_map(title: &str, points: &[(f64, f64, f64)], unit: &str) -> String {
@@ -381,39 +423,16 @@ pub fn error_map(title: &str, points: &[(f64, f64, f64)], unit: &str) -> String 
         } else {
             (pad(x0, x1), pad(y0, y1))
         };
-        let Ok(mut chart) = ChartBuilder::on(&data)
-            .caption(title, ("sans-serif", CAPTION))
-            .margin(10)
-            .x_label_area_size(45)
-            .y_label_area_size(70)
-            .build_cartesian_2d(xr, yr)
-        else {
+        let Some(mut chart) = map_chart(&data, title, (xr, yr), ("x", "y")) else {
             return String::new();
         };
-        let _ = chart
-            .configure_mesh()
-            .x_desc("x (mm)")
-            .y_desc("y (mm)")
-            .label_style(("sans-serif", TICK))
-            .axis_desc_style(("sans-serif", DESC))
-            .draw();
         let span = (e1 - e0).max(1e-300);
         let _ = chart.draw_series(
             points
                 .iter()
                 .map(|p| Circle::new((p.0, p.1), 5, heat((p.2 - e0) / span).filled())),
         );
-        let items: Vec<(String, RGBColor, Mark)> = (0..5)
-            .map(|k| {
-                let t = k as f64 / 4.0;
-                (
-                    format!("{:.4} {unit}", e0 + t * (e1 - e0)),
-                    heat(t),
-                    Mark::Dot,
-                )
-            })
-            .collect();
-        legend(&side, &items);
+        legend(&side, &heat_legend(e0, e1, unit, Mark::Dot));
         let _ = root.present();
     }
     finish(s)
@@ -450,22 +469,9 @@ pub fn slice_map(
             }
         };
         let (xr, yr) = (span(|c| c.0, 0.5 * step.0), span(|c| c.1, 0.5 * step.1));
-        let Ok(mut chart) = ChartBuilder::on(&data)
-            .caption(title, ("sans-serif", CAPTION))
-            .margin(10)
-            .x_label_area_size(45)
-            .y_label_area_size(70)
-            .build_cartesian_2d(xr, yr)
-        else {
+        let Some(mut chart) = map_chart(&data, title, (xr, yr), axes) else {
             return String::new();
         };
-        let _ = chart
-            .configure_mesh()
-            .x_desc(format!("{} (mm)", axes.0))
-            .y_desc(format!("{} (mm)", axes.1))
-            .label_style(("sans-serif", TICK))
-            .axis_desc_style(("sans-serif", DESC))
-            .draw();
         let width = (range.1 - range.0).max(1e-300);
         let _ = chart.draw_series(cells.iter().map(|c| {
             let (h0, h1) = (0.5 * step.0, 0.5 * step.1);
@@ -479,16 +485,7 @@ pub fn slice_map(
                 .iter()
                 .map(|m| Cross::new((m.0, m.1), 5, BLACK.stroke_width(2))),
         );
-        let mut items: Vec<(String, RGBColor, Mark)> = (0..5)
-            .map(|k| {
-                let t = k as f64 / 4.0;
-                (
-                    format!("{:.4} mm", range.0 + t * (range.1 - range.0)),
-                    heat(t),
-                    Mark::Bar,
-                )
-            })
-            .collect();
+        let mut items = heat_legend(range.0, range.1, "mm", Mark::Bar);
         if !marks.is_empty() {
             items.push(("planned pose".into(), BLACK, Mark::Cross));
         }

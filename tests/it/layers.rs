@@ -14,10 +14,10 @@ fn code(text: &str) -> String {
         .join("\n")
 }
 
-/// The calib modules a text names.
-fn named(text: &str) -> BTreeSet<String> {
+/// The module names a text reaches through any of `prefixes`.
+fn named(text: &str, prefixes: &[&str]) -> BTreeSet<String> {
     let mut out = BTreeSet::new();
-    for prefix in ["super::", "crate::calib::"] {
+    for prefix in prefixes {
         for (i, _) in text.match_indices(prefix) {
             let rest = &text[i + prefix.len()..];
             let name: String = rest
@@ -46,19 +46,21 @@ fn texts(path: &Path) -> Vec<String> {
     }
 }
 
-/// Each calib module with the calib modules it uses.
-fn graph() -> BTreeMap<String, BTreeSet<String>> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("src/calib");
+/// Each module directly under `dir` (a file `X.rs` or a folder `X/`, but
+/// none of `skip`) with the modules among them its code reaches through
+/// `prefixes` (outside comments and test modules).
+fn graph_of(dir: &str, skip: &[&str], prefixes: &[&str]) -> BTreeMap<String, BTreeSet<String>> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join(dir);
     let mut g: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
     for e in std::fs::read_dir(&root).unwrap().flatten() {
         let p = e.path();
         let name = p.file_stem().unwrap().to_string_lossy().into_owned();
-        if name == "mod" {
+        if skip.contains(&name.as_str()) {
             continue;
         }
         let deps = g.entry(name).or_default();
         for t in texts(&p) {
-            deps.extend(named(&code(&t)));
+            deps.extend(named(&code(&t), prefixes));
         }
     }
     let names: BTreeSet<String> = g.keys().cloned().collect();
@@ -66,6 +68,18 @@ fn graph() -> BTreeMap<String, BTreeSet<String>> {
         v.retain(|d| names.contains(d) && d != k);
     }
     g
+}
+
+/// Each calib module with the calib modules it uses.
+fn graph() -> BTreeMap<String, BTreeSet<String>> {
+    graph_of("src/calib", &["mod"], &["super::", "crate::calib::"])
+}
+
+/// Each top-level module of the library with the top-level modules it
+/// names through `crate::X` (the library's root and the command, which
+/// calls everything, left out).
+fn crate_graph() -> BTreeMap<String, BTreeSet<String>> {
+    graph_of("src", &["lib", "main", "cli"], &["crate::"])
 }
 
 /// A cycle through `u`, if any (depth-first search).
@@ -98,18 +112,23 @@ fn cycle(
     None
 }
 
+/// Fail with the first import cycle of `g`, if any.
+fn assert_acyclic(g: &BTreeMap<String, BTreeSet<String>>) {
+    let mut state = BTreeMap::new();
+    for u in g.keys() {
+        if !state.contains_key(u) {
+            let c = cycle(g, u, &mut state, &mut Vec::new());
+            assert!(c.is_none(), "import cycle: {}", c.unwrap().join(" -> "));
+        }
+    }
+}
+
 #[test]
 fn the_calibration_stages_have_no_import_cycle() {
     let g = graph();
     assert!(g.len() >= 25, "{} modules found", g.len());
     assert!(g["calibrate"].contains("solve") && g["gates"].contains("signatures"));
-    let mut state = BTreeMap::new();
-    for u in g.keys() {
-        if !state.contains_key(u) {
-            let c = cycle(&g, u, &mut state, &mut Vec::new());
-            assert!(c.is_none(), "import cycle: {}", c.unwrap().join(" -> "));
-        }
-    }
+    assert_acyclic(&g);
     // The vocabulary below every stage uses none of them.
     for low in ["options", "error", "result", "verdict"] {
         for stage in [
@@ -126,50 +145,12 @@ fn the_calibration_stages_have_no_import_cycle() {
     }
 }
 
-/// Each top-level module of the library (`src/X.rs` or `src/X/`) with the
-/// top-level modules its code names through `crate::X` outside comments
-/// and test modules.
-fn crate_graph() -> BTreeMap<String, BTreeSet<String>> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
-    let mut g: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
-    for e in std::fs::read_dir(&root).unwrap().flatten() {
-        let p = e.path();
-        let name = p.file_stem().unwrap().to_string_lossy().into_owned();
-        // The library's root and the command (which calls everything).
-        if ["lib", "main", "cli"].contains(&name.as_str()) {
-            continue;
-        }
-        let deps = g.entry(name).or_default();
-        for t in texts(&p) {
-            let text = code(&t);
-            for (i, _) in text.match_indices("crate::") {
-                let m: String = text[i + 7..]
-                    .chars()
-                    .take_while(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || *c == '_')
-                    .collect();
-                deps.insert(m);
-            }
-        }
-    }
-    let names: BTreeSet<String> = g.keys().cloned().collect();
-    for (k, v) in g.iter_mut() {
-        v.retain(|d| names.contains(d) && d != k);
-    }
-    g
-}
-
 #[test]
 fn the_library_layers_have_no_import_cycle() {
     let g = crate_graph();
     assert!(g.len() >= 18, "{} modules found", g.len());
     assert!(g["calib"].contains("kinematics") && g["report"].contains("calib"));
-    let mut state = BTreeMap::new();
-    for u in g.keys() {
-        if !state.contains_key(u) {
-            let c = cycle(&g, u, &mut state, &mut Vec::new());
-            assert!(c.is_none(), "import cycle: {}", c.unwrap().join(" -> "));
-        }
-    }
+    assert_acyclic(&g);
     // The model knows no stage above it: parameters, rotations and the
     // robot use nothing of kinematics, calibration, files or reports.
     for low in ["params", "rotation", "robot"] {

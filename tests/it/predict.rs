@@ -191,16 +191,11 @@ fn tracker_cell() -> Robot {
 /// The three-reflector method of examples/tracker (legs measured, U-joint
 /// angles free).
 fn three_reflectors() -> CalibrationOptions {
-    use hexcal::method::{DeviceKind, JointStatus::*, MethodSpec};
-    CalibrationOptions::for_spec(
-        MethodSpec {
-            name: "three reflectors".into(),
-            device: DeviceKind::Points,
-            joints: [[Free, Free, Measured]; 6],
-            builtin: None,
-        }
-        .recognised(),
-    )
+    use hexcal::method::{DeviceKind, JointStatus::*};
+    CalibrationOptions::for_spec(crate::general::table(
+        DeviceKind::Points,
+        [Free, Free, Measured],
+    ))
 }
 
 #[test]
@@ -247,13 +242,9 @@ fn predictions_on_the_tracker_cell_match_400_calibrations_per_method() {
 
 #[test]
 fn predict_reports_its_keys_and_an_unbounded_plan_names_what_it_lacks() {
-    use crate::common::run::{hexcal, stderr, tmpdir};
+    use crate::common::run::{stderr, tmpdir};
     let d = tmpdir("predict-cli");
-    let ok = |args: &[&str]| {
-        let o = hexcal(args, &d);
-        assert_eq!(o.status.code(), Some(0), "{args:?}: {}", stderr(&o));
-        String::from_utf8_lossy(&o.stdout).into_owned()
-    };
+    let ok = |args: &[&str]| crate::common::run::ok(args, &d);
     ok(&["example-robot", "--out", "r.toml"]);
     ok(&[
         "poses", "--robot", "r.toml", "--count", "30", "--seed", "5", "--out", "p.csv",
@@ -471,13 +462,9 @@ fn plan_criterion_flags() {
 
 #[test]
 fn calibration_report_predicts_its_accuracy_and_where_home_lands() {
-    use crate::common::run::{hexcal, stderr, tmpdir};
+    use crate::common::run::tmpdir;
     let d = tmpdir("predict-calibration");
-    let ok = |args: &[&str]| {
-        let o = hexcal(args, &d);
-        assert_eq!(o.status.code(), Some(0), "{args:?}: {}", stderr(&o));
-        String::from_utf8_lossy(&o.stdout).into_owned()
-    };
+    let ok = |args: &[&str]| crate::common::run::ok(args, &d);
     let json = |f: &str| -> serde_json::Value {
         serde_json::from_str(&std::fs::read_to_string(d.join(f)).unwrap()).unwrap()
     };
@@ -566,11 +553,7 @@ fn calibration_report_predicts_its_accuracy_and_where_home_lands() {
 /// `fk` of the calibrated robot (`c.toml` in `d`) from them is the
 /// reported pose.
 fn home_is_fk_of_the_file_home_legs(d: &std::path::Path, home: &serde_json::Value) {
-    use crate::common::run::{hexcal, stderr};
-    let ok = |args: &[&str]| {
-        let o = hexcal(args, d);
-        assert_eq!(o.status.code(), Some(0), "{args:?}: {}", stderr(&o));
-    };
+    let ok = |args: &[&str]| crate::common::run::ok(args, d);
     // Home: the legs are the nominal file's IK at its home, and `fk` of the
     // calibrated robot from them is the reported pose.
     let legs: Vec<f64> = (0..6).map(|i| home["legs"][i].as_f64().unwrap()).collect();

@@ -12,7 +12,7 @@
 //! `HEXCAL_TRACKER_EXAMPLE=DIR` it also writes the exports it made to DIR
 //! (how `examples/tracker/` got its data).
 
-use crate::common::run::{hexcal, stderr, tmpdir};
+use crate::common::run::{hexcal, ok, stderr, tmpdir};
 use hexcal::io::robot_file::read_robot;
 use hexcal::kinematics::fk::{newton, NewtonOptions};
 use hexcal::kinematics::Kinematics;
@@ -42,12 +42,6 @@ const DESIGN: &[&str] = &[
 ];
 
 const METHOD: &str = "format = \"hexcal-method/1\"\nname = \"three reflectors\"\n[device]\nkind = \"points\"\n[joints]\nq1 = \"free\"\nq2 = \"free\"\nq3 = \"measured\"\n";
-
-fn ok(args: &[&str], d: &Path) -> String {
-    let o = hexcal(args, d);
-    assert_eq!(o.status.code(), Some(0), "hexcal {args:?}: {}", stderr(&o));
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
 
 /// The tracker software's long table and the controller's leg log from a
 /// simulated wide measurement file: positions in metres with decimal
@@ -508,41 +502,27 @@ fn a_reflector_not_seen_is_an_empty_cell_and_three_fewer_residuals() {
 fn plan_quiet_is_quiet_and_its_summary_has_units() {
     let d = tmpdir("messages");
     design_method_plan(&d);
+    let plan = |out: &str, quiet: &[&str]| {
+        let mut args = vec![
+            "plan",
+            "--robot",
+            "design.toml",
+            "--method",
+            "tracker.toml",
+            "--count",
+            "30",
+            "--seed",
+            "1",
+            "--out",
+            out,
+        ];
+        args.extend(quiet);
+        hexcal(&args, &d)
+    };
     // plan --quiet prints nothing on stderr.
-    let o = hexcal(
-        &[
-            "plan",
-            "--robot",
-            "design.toml",
-            "--method",
-            "tracker.toml",
-            "--count",
-            "30",
-            "--seed",
-            "1",
-            "--out",
-            "p2.csv",
-            "--quiet",
-        ],
-        &d,
-    );
+    let o = plan("p2.csv", &["--quiet"]);
     assert!(o.status.success() && o.stderr.is_empty(), "{}", stderr(&o));
-    let o = hexcal(
-        &[
-            "plan",
-            "--robot",
-            "design.toml",
-            "--method",
-            "tracker.toml",
-            "--count",
-            "30",
-            "--seed",
-            "1",
-            "--out",
-            "p3.csv",
-        ],
-        &d,
-    );
+    let o = plan("p3.csv", &[]);
     let e = stderr(&o);
     assert!(
         e.contains("median std of the lengths (mm)") && e.contains("(deg)"),

@@ -29,3 +29,10 @@ pub fn tmpdir(name: &str) -> PathBuf {
 pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
+
+/// Run `hexcal args` in `dir`, require exit status 0, and return stdout.
+pub fn ok(args: &[&str], dir: &Path) -> String {
+    let o = hexcal(args, dir);
+    assert_eq!(o.status.code(), Some(0), "hexcal {args:?}: {}", stderr(&o));
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
