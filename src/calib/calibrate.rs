@@ -68,24 +68,11 @@ pub fn calibrate_observed(
         Some(warm) => warm,
         None => (ident.start_point(&setup), ident.start()),
     };
-    let mut solved = solve_from(problem, x0, start, opts, norm, observer);
-    if opts.method.device != crate::method::DeviceKind::None {
-        for _ in 0..FRAME_ROUNDS {
-            if solved.report.termination.converged() {
-                break;
-            }
-            solved = frames_again(
-                &setup,
-                &ident,
-                solved,
-                opts,
-                &registered,
-                data,
-                norm,
-                observer,
-            )?;
-        }
-    }
+    let solved = if opts.method.device == crate::method::DeviceKind::None {
+        solve_from(problem, x0, start, opts, norm, observer)
+    } else {
+        device_solve(&setup, &ident, problem, (x0, start), opts, norm, observer)?
+    };
     let unc = uncertainty::assess(&setup, &ident, &solved)?;
     let restarts = super::restarts::restarts(&setup, &ident, &solved, &unc, opts)?;
     let stages = Stages {
@@ -106,37 +93,72 @@ pub fn calibrate_observed(
     Ok(cal)
 }
 
-/// Rounds of [`frames_again`] at most.
-const FRAME_ROUNDS: usize = 3;
+/// Trials of a device calibration's first solve before it continues in
+/// the device's gauge ([`gauge_again`]): clean runs converge within 20.
+const GAUGE_SWITCH_TRIES: usize = 30;
 
-/// A solve with a device that stopped unconverged: its frames fitted anew
-/// to the solved geometry in closed form (a jump along the curved valley
-/// of a device far from the robot, where the frame's rotation and its
-/// origin trade off), and solved again from there; the better of the two.
-#[allow(clippy::too_many_arguments)]
-fn frames_again(
+/// The solve of a calibration with a device: in the documented gauge for
+/// at most [`GAUGE_SWITCH_TRIES`] trials; where that has not converged,
+/// in the device's gauge and polished in the documented one
+/// ([`gauge_again`]), or resumed with the whole budget where that does not
+/// apply.
+fn device_solve(
+    setup: &Setup,
+    ident: &Identifiability,
+    problem: super::normal::Problem,
+    (x0, start): (Vec<f64>, super::normal::NormalEquations),
+    opts: &CalibrationOptions,
+    norm: Normalisation,
+    observer: &mut dyn Observer,
+) -> Result<solve::Solved, CalibError> {
+    let mut first = opts.clone();
+    first.lm.max_iterations = opts.lm.max_iterations.min(GAUGE_SWITCH_TRIES);
+    let solved = solve_from(problem, x0, start, &first, norm, observer);
+    if solved.report.termination.converged() {
+        return Ok(solved);
+    }
+    let solved = gauge_again(setup, ident, solved, opts, norm, observer)?;
+    if solved.report.termination.converged() || opts.lm.max_iterations <= GAUGE_SWITCH_TRIES {
+        return Ok(solved);
+    }
+    let problem = setup.problem(ident.active.clone())?;
+    let x = solved.report.x.as_slice().to_vec();
+    let Ok(start) = problem.normal(&x, super::blocks::Eval::WithJacobian) else {
+        return Ok(solved);
+    };
+    let mut resumed = solve_from(problem, x, start, opts, norm, observer);
+    resumed.report.iterations += solved.report.iterations;
+    Ok(resumed)
+}
+
+/// A solve with a device that stopped unconverged, solved again with the
+/// device frame held instead of the gauge points
+/// ([`regauge`](super::regauge)), then polished in the documented gauge;
+/// the better of the two.
+fn gauge_again(
     setup: &Setup,
     ident: &Identifiability,
     solved: solve::Solved,
     opts: &CalibrationOptions,
-    registered: &Robot,
-    data: &Dataset,
     norm: Normalisation,
     observer: &mut dyn Observer,
 ) -> Result<solve::Solved, CalibError> {
-    let problem = setup.problem(ident.active.clone())?;
-    let z = problem.full(solved.report.x.as_slice());
-    let mut robot = registered.clone();
-    robot.geometry = crate::params::Geometry::from_vector(&setup.param.params(&z));
-    let Some(framed) = super::registration::frames(&robot, data, opts.method.device) else {
+    let Some((x0, steps)) = super::regauge::solve_in_device_gauge(
+        setup,
+        ident,
+        solved.report.x.as_slice(),
+        &solved.status,
+        opts.method.device,
+        &opts.lm,
+    ) else {
         return Ok(solved);
     };
-    let zt = setup.param.coordinates_of(&framed.geometry.to_vector());
-    let x0: Vec<f64> = ident.active.iter().map(|&c| zt[c]).collect();
+    let problem = setup.problem(ident.active.clone())?;
     let Ok(start) = problem.normal(&x0, super::blocks::Eval::WithJacobian) else {
         return Ok(solved);
     };
-    let again = solve_from(problem, x0, start, opts, norm, observer);
+    let mut again = solve_from(problem, x0, start, opts, norm, observer);
+    again.report.iterations += solved.report.iterations + steps;
     Ok(if again.report.cost < solved.report.cost {
         again
     } else {

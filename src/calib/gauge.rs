@@ -8,7 +8,9 @@
 //! `B1, B2, B3`. The unknowns are therefore coordinates `z` along fixed
 //! directions of the parameter vector: `P(z) = P_file + sum_k z_k dir_k`.
 
-use crate::params::{leg_offset, param_name, param_unit, Geometry, ParamVector, LEG_PARAMS};
+use crate::params::{
+    leg_offset, param_name, param_unit, Geometry, ParamVector, LEG_PARAMS, POINTS_OFFSET,
+};
 use crate::robot::Pose;
 use crate::rotation::{euler, euler_angles};
 use nalgebra::{Matrix3, Vector3};
@@ -48,9 +50,81 @@ pub enum ParamRole {
     GaugeFixed,
 }
 
-/// A gauge point: leg index, offset of the point in the leg block, and its
-/// free directions with their labels.
-type GaugePoint = (usize, usize, Vec<(String, Vector3<f64>)>);
+/// A gauge point: offset of its `x` in the flat vector, and its free
+/// directions with their labels.
+type GaugePoint = (usize, Vec<(String, Vector3<f64>)>);
+
+/// Three points that fix a side's frame: the first held, the second
+/// moving along the line through the first two, the third in their plane.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct GaugePoints {
+    /// Offsets of the three points' `x` in the flat vector.
+    pub offsets: [usize; 3],
+    /// The letter of their names (`a`, `b`, `t`).
+    pub letter: &'static str,
+}
+
+impl GaugePoints {
+    /// The base joints `A1..A3`: the documented base gauge.
+    pub const BASE_JOINTS: GaugePoints = GaugePoints {
+        offsets: [
+            leg_offset::A,
+            LEG_PARAMS + leg_offset::A,
+            2 * LEG_PARAMS + leg_offset::A,
+        ],
+        letter: "a",
+    };
+    /// The platform joints `B1..B3`: the documented platform gauge.
+    pub const PLATFORM_JOINTS: GaugePoints = GaugePoints {
+        offsets: [
+            leg_offset::B,
+            LEG_PARAMS + leg_offset::B,
+            2 * LEG_PARAMS + leg_offset::B,
+        ],
+        letter: "b",
+    };
+    /// The target points `t1..t3` (a points device with three or more).
+    pub const TARGET_POINTS: GaugePoints = GaugePoints {
+        offsets: [POINTS_OFFSET, POINTS_OFFSET + 3, POINTS_OFFSET + 6],
+        letter: "t",
+    };
+
+    /// The frame the three points of `v` define: origin at the first,
+    /// `x` towards the second, `y` in their plane.
+    pub fn frame(&self, v: &[f64]) -> Pose {
+        let at = |o: usize| Vector3::new(v[o], v[o + 1], v[o + 2]);
+        let [o1, o2, o3] = self.offsets;
+        let (e1, e2) = gauge_axes(&at(o1), &at(o2), &at(o3));
+        Pose {
+            r: Matrix3::from_columns(&[e1, e2, e1.cross(&e2)]),
+            p: at(o1),
+        }
+    }
+
+    /// The three points' free directions in `base`, labelled.
+    fn directions(&self, base: &ParamVector) -> [GaugePoint; 3] {
+        let at = |o: usize| Vector3::new(base[o], base[o + 1], base[o + 2]);
+        let [o1, o2, o3] = self.offsets;
+        let (e1, e2) = gauge_axes(&at(o1), &at(o2), &at(o3));
+        let letter = self.letter;
+        let up = letter.to_uppercase();
+        let line = format!("{up}1{up}2");
+        [
+            (o1, vec![]),
+            (o2, vec![(format!("{letter}2 along {line}"), e1)]),
+            (
+                o3,
+                vec![
+                    (format!("{letter}3 along {line}"), e1),
+                    (
+                        format!("{letter}3 in plane {line}{up}3, normal to {line}"),
+                        e2,
+                    ),
+                ],
+            ),
+        ]
+    }
+}
 
 /// The calibration unknowns of one problem.
 #[derive(Clone, Debug)]
@@ -63,9 +137,49 @@ pub struct Parametrisation {
     pub roles: Vec<ParamRole>,
 }
 
-fn point(v: &ParamVector, leg: usize, off: usize) -> Vector3<f64> {
-    let o = leg * LEG_PARAMS + off;
-    Vector3::new(v[o], v[o + 1], v[o + 2])
+/// The coordinates of the gauge point at offset `o` moving along `dirs`
+/// (where all three of its components are free), and its roles.
+fn gauge_coordinates(
+    o: usize,
+    dirs: Vec<(String, Vector3<f64>)>,
+    free: &[bool],
+    roles: &mut [ParamRole],
+    coords: &mut Vec<Coordinate>,
+) {
+    let all_free = (0..3).all(|k| free[o + k]);
+    for k in 0..3 {
+        roles[o + k] = if free[o + k] {
+            ParamRole::GaugeFixed
+        } else {
+            ParamRole::Fixed
+        };
+    }
+    if !all_free || dirs.is_empty() {
+        return;
+    }
+    for k in 0..3 {
+        roles[o + k] = ParamRole::Gauge;
+    }
+    for (label, e) in dirs {
+        coords.push(Coordinate {
+            label,
+            components: (0..3)
+                .map(|k| (o + k, e[k]))
+                .filter(|(_, w)| *w != 0.0)
+                .collect(),
+            to_file: 1.0,
+        });
+    }
+    // A component no gauge direction moves (b3.z of a planar platform)
+    // is held by the gauge.
+    for k in 0..3 {
+        if !coords
+            .iter()
+            .any(|c| c.components.iter().any(|&(i, _)| i == o + k))
+        {
+            roles[o + k] = ParamRole::GaugeFixed;
+        }
+    }
 }
 
 /// Orthonormal gauge axes `(e1, e2)` of three points: `e1` along `P1 P2`,
@@ -86,92 +200,39 @@ impl Parametrisation {
     /// (whose `A1..A3`, `B1..B3` define the gauge line and plane). A gauge
     /// point moves only if all three of its coordinates are free.
     pub fn new(start: &Geometry, free: &[bool]) -> Parametrisation {
+        Self::with_gauge(
+            start,
+            free,
+            &[GaugePoints::BASE_JOINTS, GaugePoints::PLATFORM_JOINTS],
+        )
+    }
+
+    /// [`Self::new`] with the gauge fixed by the point triples `gauges`
+    /// instead; a side without one has its points free like any other
+    /// parameter (its frame is then held by the caller, for example at
+    /// the device frame).
+    pub fn with_gauge(start: &Geometry, free: &[bool], gauges: &[GaugePoints]) -> Parametrisation {
         let base = start.to_vector();
         let n = base.len();
         assert_eq!(free.len(), n, "one flag per parameter");
         let mut roles = vec![ParamRole::Fixed; n];
-        let mut coords = Vec::new();
-        let mut gauge_dirs: Vec<GaugePoint> = Vec::new();
-        for (off, letter) in [(leg_offset::A, "a"), (leg_offset::B, "b")] {
-            let (e1, e2) = gauge_axes(
-                &point(&base, 0, off),
-                &point(&base, 1, off),
-                &point(&base, 2, off),
-            );
-            let (p1, p2) = (letter.to_uppercase() + "1", letter.to_uppercase() + "2");
-            gauge_dirs.push((0, off, vec![]));
-            gauge_dirs.push((1, off, vec![(format!("{letter}2 along {p1}{p2}"), e1)]));
-            gauge_dirs.push((
-                2,
-                off,
-                vec![
-                    (format!("{letter}3 along {p1}{p2}"), e1),
-                    (
-                        format!(
-                            "{letter}3 in plane {p1}{p2}{letter_up}3, normal to {p1}{p2}",
-                            letter_up = letter.to_uppercase()
-                        ),
-                        e2,
-                    ),
-                ],
-            ));
-        }
+        let gauge_dirs: Vec<GaugePoint> = gauges.iter().flat_map(|g| g.directions(&base)).collect();
         let mut gauge_param = vec![false; n];
-        for (leg, off, _) in &gauge_dirs {
-            for k in 0..3 {
-                gauge_param[leg * LEG_PARAMS + off + k] = true;
-            }
+        for (o, _) in &gauge_dirs {
+            (0..3).for_each(|k| gauge_param[o + k] = true);
         }
-        for idx in 0..n {
-            if gauge_param[idx] {
-                continue;
-            }
-            if free[idx] {
-                roles[idx] = ParamRole::Identified;
-                coords.push(Coordinate {
-                    label: param_name(idx).to_string(),
-                    components: vec![(idx, 1.0)],
-                    to_file: param_unit(idx).to_file(),
-                });
-            }
+        let mut coords = Vec::new();
+        for idx in (0..n).filter(|&i| free[i] && !gauge_param[i]) {
+            roles[idx] = ParamRole::Identified;
+            coords.push(Coordinate {
+                label: param_name(idx).to_string(),
+                components: vec![(idx, 1.0)],
+                to_file: param_unit(idx).to_file(),
+            });
         }
         // Gauge coordinates after the others, in leg order.
-        for (leg, off, dirs) in gauge_dirs {
-            let o = leg * LEG_PARAMS + off;
-            let all_free = (0..3).all(|k| free[o + k]);
-            for k in 0..3 {
-                roles[o + k] = if free[o + k] {
-                    ParamRole::GaugeFixed
-                } else {
-                    ParamRole::Fixed
-                };
-            }
-            if !all_free || dirs.is_empty() {
-                continue;
-            }
-            for k in 0..3 {
-                roles[o + k] = ParamRole::Gauge;
-            }
-            for (label, e) in dirs {
-                coords.push(Coordinate {
-                    label,
-                    components: (0..3)
-                        .map(|k| (o + k, e[k]))
-                        .filter(|(_, w)| *w != 0.0)
-                        .collect(),
-                    to_file: 1.0,
-                });
-            }
-            // A component no gauge direction moves (b3.z of a planar
-            // platform) is held by the gauge.
-            for k in 0..3 {
-                if !coords
-                    .iter()
-                    .any(|c| c.components.iter().any(|&(i, _)| i == o + k))
-                {
-                    roles[o + k] = ParamRole::GaugeFixed;
-                }
-            }
+        for (o, dirs) in gauge_dirs {
+            gauge_coordinates(o, dirs, free, &mut roles, &mut coords);
         }
         Parametrisation {
             base,

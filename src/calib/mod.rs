@@ -34,6 +34,7 @@ pub mod lm;
 pub mod model;
 pub mod normal;
 pub mod options;
+pub mod regauge;
 pub mod registration;
 pub mod restarts;
 pub mod result;

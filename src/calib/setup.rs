@@ -90,6 +90,11 @@ impl<'a> Setup<'a> {
         })
     }
 
+    /// Whether any unknown has hard bounds.
+    pub fn has_bounds(&self) -> bool {
+        !self.bounds.is_empty()
+    }
+
     /// Labels of the unknowns.
     pub fn labels(&self) -> Vec<String> {
         self.param.coords.iter().map(|c| c.label.clone()).collect()

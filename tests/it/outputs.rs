@@ -101,7 +101,7 @@ fn the_robot_file_and_the_report_record_the_verdict_and_one_run_id() {
 
     let o = calibrate(&d, "mirror.csv", "bad.toml", &["--report", "bad.json"]);
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
-    assert!(stderr(&o).contains("mirrored"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("left-handed"), "{}", stderr(&o));
     let toml = std::fs::read_to_string(d.join("bad.toml")).unwrap();
     assert!(
         toml.contains("verdict = \"untrusted\"\nexit_status = 3\ngates = [\"reflection\"]"),

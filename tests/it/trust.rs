@@ -399,31 +399,97 @@ fn clean_runs_on_four_geometries_all_exit_0() {
                 if free && s != Setup::M2 {
                     o.free = hexcal::params::ParamSet::parse(["gain*"]).unwrap();
                 }
-                let (v, gates) = verdict(&nominal, &data, &o);
+                let c = calibrate(&nominal, &sim::dataset(&data, "<clean>"), &o).unwrap();
                 runs += 1;
-                if v != Verdict::Trusted {
-                    alarms.push(format!("geometry {g} seed {seed} {s:?}: {v:?} {gates:?}"));
+                if c.verdict() != Verdict::Trusted || c.lm.iterations > 20 {
+                    let gates: Vec<Gate> = c.warnings.iter().map(|w| w.gate).collect();
+                    let steps = c.lm.iterations;
+                    alarms.push(format!(
+                        "geometry {g} seed {seed} {s:?}: {gates:?} in {steps}"
+                    ));
                 }
             }
         }
     }
     assert_eq!(runs, 112);
-    // The one false alarm left: on the Jugglebot-like design (condition
-    // number near 6e4), with its tracker upside down 1.8 m above it and the
-    // gains free, the solver still crawls along the curved valley where the
-    // device frame's rotation trades off against its origin and the base
-    // joints, even after three closed-form refits of the frames, and stops
-    // unconverged (1 of the 112 runs; issue 31's solver item, open). Every
-    // other clean run is trusted.
-    let crawls = alarms
-        .iter()
-        .filter(|a| a.starts_with("geometry 3") && a.ends_with("Untrusted Some([NotConverged])"))
-        .count();
+    assert!(alarms.is_empty(), "{} of {runs}: {alarms:#?}", alarms.len());
+}
+
+/// The clean run that crawls in the documented gauge: the Jugglebot-like
+/// design with free gains, M-I, its tracker upside down 1.8 m above it.
+/// Finished in the device's gauge it converges within 20 accepted steps
+/// to the minimum that Levenberg-Marquardt in the documented gauge alone
+/// reaches only after hundreds (662 on this machine), the same to 1e-9
+/// of the cost and 1e-3 standard deviations of every unknown.
+#[test]
+fn a_curved_gauge_valley_is_finished_in_the_device_gauge() {
+    use hexcal::calib::{identifiability, lm, registration, setup, structural};
+    let (nominal, truth, free) = clean_truth(&geometries()[3], 3);
+    assert!(free);
+    let data = sim::dataset(&samples(&truth, 30, 33), "<crawl>");
+    let mut o = options(Setup::M1);
+    o.free = hexcal::params::ParamSet::parse(["gain*"]).unwrap();
+    let c = calibrate(&nominal, &data, &o).unwrap();
     assert!(
-        crawls == alarms.len() && crawls <= 1,
-        "{} of {runs}: {alarms:#?}",
-        alarms.len()
+        c.lm.termination.converged() && c.lm.iterations <= 20,
+        "{:?} in {}",
+        c.lm.termination,
+        c.lm.iterations
     );
+    assert_eq!(c.verdict(), Verdict::Trusted, "{:?}", c.warnings);
+    // The oracle: the documented gauge alone, with 20,000 trials.
+    let (registered, _) = registration::register(&nominal, &data, &o);
+    let setup = setup::Setup::new(&registered, &data, &o).unwrap();
+    let own = structural::assess(&registered, &o).unwrap_or_default();
+    let ident = identifiability::assess(&setup, &own).unwrap();
+    let problem = setup.problem(ident.active.clone()).unwrap();
+    let long_opts = lm::LmOptions {
+        max_iterations: 20_000,
+        ..o.lm
+    };
+    let x0 = nalgebra::DVector::from_vec(ident.start_point(&setup));
+    let long = lm::minimize(&problem, x0, &long_opts);
+    assert!(
+        long.termination.converged() && long.iterations > 200,
+        "{:?} in {}",
+        long.termination,
+        long.iterations
+    );
+    assert!(
+        (c.lm.cost - long.cost).abs() <= 1e-9 * long.cost,
+        "{} against {}",
+        c.lm.cost,
+        long.cost
+    );
+    let labels = setup.labels();
+    let mut compared = 0;
+    for (j, &k) in ident.active.iter().enumerate() {
+        let Some(p) = c.parameters.iter().find(|p| p.name == labels[k]) else {
+            continue;
+        };
+        let to_file = setup.param.coords[k].to_file;
+        let mut d = c.lm.x[j] - long.x[j];
+        if to_file != 1.0 {
+            d = (d + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+        }
+        assert!(
+            (d * to_file).abs() <= 1e-3 * p.std,
+            "{}: {} against {} (std {})",
+            p.name,
+            c.lm.x[j],
+            long.x[j],
+            p.std
+        );
+        compared += 1;
+    }
+    // Every named unknown (the gauge directions, such as "a2 along A1A2",
+    // are not parameters of their own).
+    let named = ident
+        .active
+        .iter()
+        .filter(|&&k| setup.param.coords[k].components.len() == 1)
+        .count();
+    assert_eq!((compared, named), (42, 42));
 }
 
 /// M-I data with configurations 6 and 13 mis-joined: the legs of one pose
@@ -685,4 +751,37 @@ fn the_issues_ill_conditioned_tracker_converges_within_50_iterations() {
         "{} after {its}",
         r["termination"]
     );
+}
+
+/// A workspace a fifth of the example robot's, its tracker 2 m away
+/// turned 147 deg: the rank analysis holds `a0.z` (tied to the leg
+/// offsets), so the device's gauge cannot simply swap the frame for the
+/// gauge joints. It holds the whole frame, drops what its own rank
+/// analysis finds dependent, and the polish in the documented gauge
+/// converges: a reported rank deficiency (exit 4) instead of a solve
+/// that stops after 200 trials.
+#[test]
+fn a_partly_held_device_frame_still_converges_through_the_device_gauge() {
+    let (nominal, mut truth, free) = clean_truth(&geometries()[0], 1);
+    assert!(!free);
+    let w = &mut truth.workspace;
+    for r in w.xyz.iter_mut().chain(w.angles.iter_mut()) {
+        *r = [r[0] * 0.2, r[1] * 0.2];
+    }
+    let data = sim::dataset(&samples(&truth, 30, 10), "<small>");
+    let c = calibrate(&nominal, &data, &options(Setup::M1)).unwrap();
+    let held: Vec<&str> = c
+        .parameters
+        .iter()
+        .filter(|p| p.is_dependent())
+        .map(|p| p.name.as_str())
+        .collect();
+    assert_eq!(held, ["a0.z"]);
+    assert!(
+        c.lm.termination.converged() && c.lm.iterations <= 50,
+        "{:?} in {}",
+        c.lm.termination,
+        c.lm.iterations
+    );
+    assert_eq!(c.verdict(), Verdict::RankDeficient, "{:?}", c.warnings);
 }
