@@ -4,16 +4,16 @@
 use crate::data::load;
 use crate::robot::PyRobot;
 use crate::{py_err, py_file_err};
+use hexcal::calib::request::UnknownName;
 use hexcal::calib::summary::Provenance;
 use hexcal::calib::{
-    calibrate as run_calibration, Calibration, CalibrationOptions, OutlierPolicy, Route,
+    calibrate as run_calibration, Calibration, CalibrationOptions, CalibrationRequest, RequestError,
 };
 use hexcal::io::method_file::{method_by_name_or_file, method_to_toml, MethodChoiceError};
 use hexcal::method::MethodSpec;
-use hexcal::params::ParamSet;
 use hexcal::report::{html, validation};
 use hexcal::robot::Pose;
-use hexcal::sensors::{Device, NoiseModel};
+use hexcal::sensors::{Device, NoiseModel, SigmaOverrides};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
@@ -45,9 +45,8 @@ pub struct Sigmas {
 }
 
 impl Sigmas {
-    /// Apply the overrides (mm, deg); zero only when `allow_zero`.
-    fn apply(&self, n: &mut NoiseModel, allow_zero: bool) -> PyResult<()> {
-        use hexcal::sensors::{Sigma, SigmaOverrides};
+    /// The overrides, the device by its name.
+    fn overrides(&self) -> PyResult<SigmaOverrides> {
         let device = match &self.device {
             None => None,
             Some(name) => Some(
@@ -61,22 +60,31 @@ impl Sigmas {
                     })?,
             ),
         };
-        let o = SigmaOverrides {
+        Ok(SigmaOverrides {
             device,
             leg: self.leg,
             encoder: self.encoder,
             device_point: self.device_sigma,
             point: self.point,
-        };
-        o.apply(n, allow_zero).map_err(|e| {
-            let name = match e.which {
-                Sigma::Leg => "sigma_leg",
-                Sigma::Encoder => "sigma_encoder",
-                Sigma::DevicePoint => "sigma_device",
-                Sigma::Point => "sigma_point",
-            };
-            py_err(format!("{name}: {e}"))
         })
+    }
+
+    /// Apply the overrides (mm, deg); zero only when `allow_zero`.
+    fn apply(&self, n: &mut NoiseModel, allow_zero: bool) -> PyResult<()> {
+        self.overrides()?
+            .apply(n, allow_zero)
+            .map_err(|e| py_err(format!("{}: {e}", sigma_keyword(e.which))))
+    }
+}
+
+/// The keyword of a standard deviation.
+fn sigma_keyword(which: hexcal::sensors::Sigma) -> &'static str {
+    use hexcal::sensors::Sigma;
+    match which {
+        Sigma::Leg => "sigma_leg",
+        Sigma::Encoder => "sigma_encoder",
+        Sigma::DevicePoint => "sigma_device",
+        Sigma::Point => "sigma_point",
     }
 }
 
@@ -183,90 +191,62 @@ pub struct CalibrateArgs {
     seed: u64,
 }
 
-fn positive(name: &str, v: f64) -> PyResult<f64> {
-    if v.is_finite() && v > 0.0 {
-        Ok(v)
-    } else {
-        Err(py_err(format!(
-            "{name}: expected a positive number, found {v}"
-        )))
+/// A name parsed by its `FromStr`, the error naming the keyword.
+fn parse<T: std::str::FromStr<Err = UnknownName>>(keyword: &str, value: &str) -> PyResult<T> {
+    value.parse().map_err(|e| py_err(format!("{keyword}: {e}")))
+}
+
+/// The request of `a` (the CLI's `ProblemArgs`, as keyword arguments).
+fn request(a: &CalibrateArgs) -> PyResult<CalibrationRequest> {
+    let mut r = CalibrationRequest::new(method(&a.method)?);
+    r.route = parse("route", &a.route)?;
+    r.fix = a.fix.clone();
+    r.free = a.free.clone();
+    r.ujoint_defects = a.ujoint_defects;
+    r.weights = parse("weights", &a.weights)?;
+    r.sigmas = a.sigmas.overrides()?;
+    r.reject = a.reject;
+    r.loss = a.loss.as_deref().map(|l| parse("loss", l)).transpose()?;
+    r.loss_scale = a.loss_scale;
+    r.max_reject = a.max_reject;
+    r.prior = a.prior.clone();
+    r.max_s2 = a.max_s2;
+    r.max_change = a.max_change;
+    r.max_iterations = Some(a.max_iterations);
+    r.restarts = a.restarts;
+    r.seed = a.seed;
+    Ok(r)
+}
+
+/// A request error with the keyword's name.
+fn request_error(e: RequestError) -> PyErr {
+    use hexcal::calib::RequestOption as O;
+    let keyword = |o: O| match o {
+        O::LossScale => "loss_scale",
+        O::Reject => "reject",
+        O::MaxReject => "max_reject",
+        O::MaxS2 => "max_s2",
+        O::MaxChange => "max_change",
+        O::Fix => "fix",
+        O::Free => "free",
+    };
+    let prefix = match &e {
+        RequestError::NotPositive { option, .. }
+        | RequestError::NotFraction { option, .. }
+        | RequestError::Pattern { option, .. } => keyword(*option),
+        RequestError::Sigma(s) => sigma_keyword(s.which),
+        RequestError::RejectAndLoss => return py_err("reject and loss exclude each other"),
+        RequestError::Prior(_) => "prior",
+    };
+    match e {
+        RequestError::Prior(f) => py_file_err(f),
+        e => py_err(format!("{prefix}: {e}")),
     }
 }
 
-fn fraction(name: &str, v: f64) -> PyResult<f64> {
-    if v.is_finite() && (0.0..=1.0).contains(&v) {
-        Ok(v)
-    } else {
-        Err(py_err(format!(
-            "{name}: expected a fraction in [0, 1], found {v}"
-        )))
-    }
-}
-
-fn outliers(a: &CalibrateArgs) -> PyResult<OutlierPolicy> {
-    use hexcal::calib::robust::Loss;
-    let scale = positive("loss_scale", a.loss_scale)?;
-    match (a.reject, a.loss.as_deref()) {
-        (Some(_), Some(_)) => Err(py_err("reject and loss exclude each other")),
-        (Some(k), None) => Ok(OutlierPolicy::Reject(positive("reject", k)?)),
-        (None, Some("huber")) => Ok(OutlierPolicy::Robust(Loss::Huber(scale))),
-        (None, Some("cauchy")) => Ok(OutlierPolicy::Robust(Loss::Cauchy(scale))),
-        (None, Some(other)) => Err(py_err(format!(
-            "loss: expected \"huber\" or \"cauchy\", found \"{other}\""
-        ))),
-        (None, None) => Ok(OutlierPolicy::None),
-    }
-}
-
-fn param_set(option: &str, patterns: &[String]) -> PyResult<ParamSet> {
-    ParamSet::parse(patterns).map_err(|e| py_err(format!("{option}: {e}")))
-}
-
-/// The calibration options of `a` for `robot` (the CLI's `ProblemArgs`).
+/// The calibration options of `a` for `robot`.
 fn options(robot: &hexcal::robot::Robot, a: &CalibrateArgs) -> PyResult<CalibrationOptions> {
-    let mut o = CalibrationOptions::for_spec(method(&a.method)?);
-    o.route = match a.route.as_str() {
-        "auto" => Route::Auto,
-        "general" => Route::General,
-        other => {
-            return Err(py_err(format!(
-                "route: expected \"auto\" or \"general\", found \"{other}\""
-            )))
-        }
-    };
-    o.priors = robot.setup.priors.clone();
-    o.bounds = robot.setup.bounds.clone();
-    if let Some(pf) = &a.prior {
-        let (p, b) = hexcal::io::robot_file::read_priors(pf, &robot.geometry.space())
-            .map_err(py_file_err)?;
-        o.priors.extend(p);
-        o.bounds.extend(b);
-    }
-    o.outliers = outliers(a)?;
-    o.max_reject = fraction("max_reject", a.max_reject)?;
-    o.fix = param_set("fix", &a.fix)?;
-    o.free = param_set("free", &a.free)?;
-    o.ujoint_defects = a.ujoint_defects;
-    o.weights = match a.weights.as_str() {
-        "none" => None,
-        "paper" => {
-            let mut n = NoiseModel::for_device(o.method.device);
-            a.sigmas.apply(&mut n, false)?;
-            Some(n)
-        }
-        other => {
-            return Err(py_err(format!(
-                "weights: expected \"paper\" or \"none\", found \"{other}\""
-            )))
-        }
-    };
-    o.gates.max_s2 = positive("max_s2", a.max_s2)?;
-    o.gates.max_change = positive("max_change", a.max_change)?;
-    o.gates.tolerances = robot.setup.tolerances.clone();
-    o.restarts = a.restarts;
-    o.seed = a.seed;
-    o.lm.max_iterations = a.max_iterations;
-    Ok(o)
+    request(a)?.options(robot).map_err(request_error)
 }
 
 /// The result of a calibration.

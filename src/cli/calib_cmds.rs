@@ -1,10 +1,12 @@
 //! Commands of calibration: `calibrate`, `observe`.
 
-use super::{check_outputs, emit, load_method, load_robot, param_set, CliError, Outcome};
+use super::{check_outputs, emit, load_method, load_robot, CliError, Outcome};
 use clap::{Args, ValueEnum};
+use hexcal::calib::request::{LossKind, Weights};
 use hexcal::calib::summary::{ObservabilityReport, Provenance};
 use hexcal::calib::{
-    calibrate, calibrate_observed, observe, CalibrationOptions, OutlierPolicy, Route,
+    calibrate, calibrate_observed, observe, CalibrationOptions, CalibrationRequest, RequestError,
+    Route,
 };
 use hexcal::io::robot_file::robot_to_toml;
 use hexcal::report::{self, html, terminal};
@@ -125,62 +127,58 @@ pub struct ProblemArgs {
 }
 
 impl ProblemArgs {
-    fn outliers(&self) -> Result<OutlierPolicy, CliError> {
-        if !(self.loss_scale.is_finite() && self.loss_scale > 0.0) {
-            return Err(CliError(format!(
-                "--loss-scale: expected a positive number, found {}",
-                self.loss_scale
-            )));
-        }
-        use hexcal::calib::robust::Loss;
-        Ok(match (self.reject, self.loss) {
-            (Some(k), _) if !(k.is_finite() && k > 0.0) => {
-                return Err(CliError(format!(
-                    "--reject: expected a positive number of sigma, found {k}"
-                )))
-            }
-            (Some(k), _) => OutlierPolicy::Reject(k),
-            (None, Some(LossArg::Huber)) => OutlierPolicy::Robust(Loss::Huber(self.loss_scale)),
-            (None, Some(LossArg::Cauchy)) => OutlierPolicy::Robust(Loss::Cauchy(self.loss_scale)),
-            (None, None) => OutlierPolicy::None,
-        })
+    /// The request these arguments make (restarts and the solver's limit
+    /// are `calibrate`'s own).
+    fn request(&self) -> Result<CalibrationRequest, CliError> {
+        let mut r = CalibrationRequest::new(load_method(&self.method)?);
+        r.route = self.route.into();
+        r.fix = self.fix.clone();
+        r.free = self.free.clone();
+        r.ujoint_defects = !self.no_ujoint_defects;
+        r.weights = match self.weights {
+            WeightsArg::Paper => Weights::Paper,
+            WeightsArg::None => Weights::None,
+        };
+        r.sigmas = self.sigma.overrides();
+        r.reject = self.reject;
+        r.loss = self.loss.map(|l| match l {
+            LossArg::Huber => LossKind::Huber,
+            LossArg::Cauchy => LossKind::Cauchy,
+        });
+        r.loss_scale = self.loss_scale;
+        r.max_reject = self.max_reject;
+        r.prior = self.prior.clone();
+        r.max_s2 = self.max_s2;
+        r.max_change = self.max_change;
+        Ok(r)
     }
 
     /// The calibration options for `robot`.
     pub fn options(&self, robot: &hexcal::robot::Robot) -> Result<CalibrationOptions, CliError> {
-        let mut o = CalibrationOptions::for_spec(load_method(&self.method)?);
-        o.route = self.route.into();
-        o.priors = robot.setup.priors.clone();
-        o.bounds = robot.setup.bounds.clone();
-        if let Some(pf) = &self.prior {
-            let (p, b) = hexcal::io::robot_file::read_priors(pf, &robot.geometry.space())?;
-            o.priors.extend(p);
-            o.bounds.extend(b);
-        }
-        o.outliers = self.outliers()?;
-        if !(self.max_reject.is_finite() && (0.0..=1.0).contains(&self.max_reject)) {
-            return Err(CliError(format!(
-                "--max-reject: expected a fraction in [0, 1], found {}",
-                self.max_reject
-            )));
-        }
-        o.max_reject = self.max_reject;
-        o.fix = param_set("--fix", &self.fix)?;
-        o.free = param_set("--free", &self.free)?;
-        o.ujoint_defects = !self.no_ujoint_defects;
-        o.weights = self.weights.noise(&self.sigma, o.method.device)?;
-        for (flag, v) in [("--max-s2", self.max_s2), ("--max-change", self.max_change)] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(CliError(format!(
-                    "{flag}: expected a positive number, found {v}"
-                )));
-            }
-        }
-        o.gates.max_s2 = self.max_s2;
-        o.gates.max_change = self.max_change;
-        o.gates.tolerances = robot.setup.tolerances.clone();
-        Ok(o)
+        self.request()?.options(robot).map_err(request_error)
     }
+}
+
+/// A request error with the command line's flag.
+fn request_error(e: RequestError) -> CliError {
+    use hexcal::calib::RequestOption as O;
+    let flag = |o: O| match o {
+        O::LossScale => "--loss-scale",
+        O::Reject => "--reject",
+        O::MaxReject => "--max-reject",
+        O::MaxS2 => "--max-s2",
+        O::MaxChange => "--max-change",
+        O::Fix => "--fix",
+        O::Free => "--free",
+    };
+    CliError(match &e {
+        RequestError::NotPositive { option, .. }
+        | RequestError::NotFraction { option, .. }
+        | RequestError::Pattern { option, .. } => format!("{}: {e}", flag(*option)),
+        RequestError::Sigma(s) => format!("{}: {e}", super::sigma_flag(s.which)),
+        RequestError::RejectAndLoss => "--reject and --loss exclude each other".into(),
+        RequestError::Prior(_) => e.to_string(),
+    })
 }
 
 /// Configurations above which `calibrate` shows its progress.
@@ -229,10 +227,11 @@ pub fn calibrate_cmd(a: CalibrateArgs) -> Result<Outcome, CliError> {
     }
     let robot = load_robot(&p.robot)?;
     let data = super::load_data(&robot, &a.data, &p.files.read())?;
-    let mut o = p.options(&robot)?;
-    o.restarts = a.restarts;
-    o.seed = a.seed;
-    o.lm.max_iterations = a.max_iterations;
+    let mut request = p.request()?;
+    request.restarts = a.restarts;
+    request.seed = a.seed;
+    request.max_iterations = Some(a.max_iterations);
+    let o = request.options(&robot).map_err(request_error)?;
     super::progress::info(&format!(
         "calibrating with {} on {} poses ...",
         o.method.name,

@@ -238,29 +238,37 @@ pub struct SigmaArgs {
 }
 
 impl SigmaArgs {
+    /// The overrides as the library takes them.
+    pub fn overrides(&self) -> hexcal::sensors::SigmaOverrides {
+        hexcal::sensors::SigmaOverrides {
+            device: self.device,
+            leg: self.sigma_leg,
+            encoder: self.sigma_encoder,
+            device_point: self.sigma_device,
+            point: self.sigma_point,
+        }
+    }
+
     /// Apply the overrides; zero is accepted only when `allow_zero`.
     pub fn apply(
         &self,
         n: &mut hexcal::sensors::NoiseModel,
         allow_zero: bool,
     ) -> Result<(), CliError> {
-        use hexcal::sensors::{Sigma, SigmaOverrides};
-        let o = SigmaOverrides {
-            device: self.device,
-            leg: self.sigma_leg,
-            encoder: self.sigma_encoder,
-            device_point: self.sigma_device,
-            point: self.sigma_point,
-        };
-        o.apply(n, allow_zero).map_err(|e| {
-            let flag = match e.which {
-                Sigma::Leg => "--sigma-leg",
-                Sigma::Encoder => "--sigma-encoder",
-                Sigma::DevicePoint => "--sigma-device",
-                Sigma::Point => "--sigma-point",
-            };
-            CliError(format!("{flag}: {e}"))
-        })
+        self.overrides()
+            .apply(n, allow_zero)
+            .map_err(|e| CliError(format!("{}: {e}", sigma_flag(e.which))))
+    }
+}
+
+/// The command-line flag of a standard deviation.
+pub fn sigma_flag(which: hexcal::sensors::Sigma) -> &'static str {
+    use hexcal::sensors::Sigma;
+    match which {
+        Sigma::Leg => "--sigma-leg",
+        Sigma::Encoder => "--sigma-encoder",
+        Sigma::DevicePoint => "--sigma-device",
+        Sigma::Point => "--sigma-point",
     }
 }
 
