@@ -94,7 +94,8 @@ pub fn calibrate_observed(
 }
 
 /// Trials of a device calibration's first solve before it continues in
-/// the device's gauge ([`gauge_again`]): clean runs converge within 20.
+/// the device's gauge ([`gauge_again`]): on the clean catalogue a solve
+/// that converges in the documented gauge does so within 9 accepted steps.
 const GAUGE_SWITCH_TRIES: usize = 30;
 
 /// The solve of a calibration with a device: in the documented gauge for

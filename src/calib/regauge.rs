@@ -130,9 +130,12 @@ fn to_device_gauge(g: &Geometry, start: &Geometry, side: PlatformSide) -> Geomet
 /// From the documented gauge's active unknowns `x` (configuration
 /// statuses `status`), a solve with the device frame held; its solution
 /// moved back into the documented gauge as active unknowns, to polish
-/// there, with the solve's accepted steps. `None` where the device frame
-/// is not free, the problem has priors or bounds, or the start cannot be
-/// evaluated.
+/// there, with the solve's accepted steps. The held-frame problem drops
+/// what its own rank analysis at its start cannot identify (where the
+/// documented analysis held part of the frame, the two problems differ
+/// by that, and the result only starts the polish). `None` where no
+/// unknown of the device frame is free, the problem has priors or bounds,
+/// or the start cannot be evaluated.
 pub fn solve_in_device_gauge(
     setup: &Setup,
     ident: &Identifiability,
