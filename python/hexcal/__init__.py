@@ -52,6 +52,7 @@ __all__ = [
     "simulate",
     "random_poses",
     "calibrate",
+    "observe",
     "plan",
     "validate",
     "join",
@@ -492,6 +493,32 @@ class Calibration:
         )
 
 
+def _calibration_args(
+    method, route, free, fix, ujoint_defects, weights, sigmas, reject, loss, loss_scale,
+    max_reject, prior, max_s2, max_change, max_iterations, restarts, seed,
+) -> Dict[str, Any]:
+    """The options of ``calibrate`` and ``observe`` as the native module takes them."""
+    return {
+        "method": os.fspath(method),
+        "route": route,
+        "free": list(free),
+        "fix": list(fix),
+        "ujoint_defects": ujoint_defects,
+        "weights": weights,
+        "sigmas": sigmas,
+        "reject": reject,
+        "loss": loss,
+        "loss_scale": loss_scale,
+        "max_reject": max_reject,
+        "prior": None if prior is None else os.fspath(prior),
+        "max_s2": max_s2,
+        "max_change": max_change,
+        "max_iterations": max_iterations,
+        "restarts": restarts,
+        "seed": seed,
+    }
+
+
 def calibrate(
     robot: Robot,
     data: Any,
@@ -530,25 +557,11 @@ def calibrate(
     deg|rad, zyx|xyz-fixed). A failed sanity gate emits a
     :class:`HexcalWarning` and sets ``status``.
     """
-    args = {
-        "method": os.fspath(method),
-        "route": route,
-        "free": list(free),
-        "fix": list(fix),
-        "ujoint_defects": ujoint_defects,
-        "weights": weights,
-        "sigmas": _sigmas(device, sigma_leg, sigma_encoder, sigma_device, sigma_point),
-        "reject": reject,
-        "loss": loss,
-        "loss_scale": loss_scale,
-        "max_reject": max_reject,
-        "prior": None if prior is None else os.fspath(prior),
-        "max_s2": max_s2,
-        "max_change": max_change,
-        "max_iterations": max_iterations,
-        "restarts": restarts,
-        "seed": seed,
-    }
+    args = _calibration_args(
+        method, route, free, fix, ujoint_defects, weights,
+        _sigmas(device, sigma_leg, sigma_encoder, sigma_device, sigma_point),
+        reject, loss, loss_scale, max_reject, prior, max_s2, max_change, max_iterations, restarts, seed,
+    )
     native = _native.calibrate(robot._r, args, units=units, angles=angles, euler=euler, **_columns(data))
     cal = Calibration(native)
     for w in native.data_warnings:
@@ -556,6 +569,49 @@ def calibrate(
     for w in cal.warnings:
         _warnings.warn(w, HexcalWarning, stacklevel=2)
     return cal
+
+
+def observe(
+    robot: Robot,
+    method: PathLike = "m1",
+    data: Any = None,
+    free: Iterable[str] = (),
+    fix: Iterable[str] = (),
+    weights: str = "paper",
+    device: Optional[str] = None,
+    sigma_leg: Optional[float] = None,
+    sigma_encoder: Optional[float] = None,
+    sigma_device: Optional[float] = None,
+    sigma_point: Optional[float] = None,
+    prior: Optional[PathLike] = None,
+    route: str = "auto",
+    ujoint_defects: bool = True,
+    count: int = 60,
+    per_experiment: int = 8,
+    seed: int = 1,
+    units: Optional[str] = None,
+    angles: Optional[str] = None,
+    euler: Optional[str] = None,
+) -> Dict[str, Any]:
+    """What ``method`` can identify on ``robot`` at its file's parameters,
+    as ``hexcal observe`` does: on ``data`` (as in :func:`calibrate`), or
+    without data on ``count`` drawn reachable configurations with exact
+    readings (seed ``seed``). Returns the report of ``hexcal observe
+    --report``: ``rank``, ``parameters``, ``unknowns``,
+    ``not_identifiable`` (each with the unknowns it is tied to),
+    ``condition_number`` and the singular values.
+    """
+    args = _calibration_args(
+        method, route, free, fix, ujoint_defects, weights,
+        _sigmas(device, sigma_leg, sigma_encoder, sigma_device, sigma_point),
+        None, None, 3.0, 0.2, prior, 25.0, 10.0, 200, 0, seed,
+    )
+    where = {} if data is None else _columns(data)
+    text = _native.observe(
+        robot._r, args, units=units, angles=angles, euler=euler,
+        count=count, per_experiment=per_experiment, seed=seed, **where,
+    )
+    return json.loads(text)
 
 
 def plan(

@@ -130,6 +130,28 @@ def calibrate(
     angles: Optional[str] = None,
     euler: Optional[str] = None,
 ) -> Calibration: ...
+def observe(
+    robot: Robot,
+    method: PathLike = "m1",
+    data: Optional[Data] = None,
+    free: Iterable[str] = (),
+    fix: Iterable[str] = (),
+    weights: str = "paper",
+    device: Optional[str] = None,
+    sigma_leg: Optional[float] = None,
+    sigma_encoder: Optional[float] = None,
+    sigma_device: Optional[float] = None,
+    sigma_point: Optional[float] = None,
+    prior: Optional[PathLike] = None,
+    route: str = "auto",
+    ujoint_defects: bool = True,
+    count: int = 60,
+    per_experiment: int = 8,
+    seed: int = 1,
+    units: Optional[str] = None,
+    angles: Optional[str] = None,
+    euler: Optional[str] = None,
+) -> Dict[str, Any]: ...
 def plan(
     robot: Robot,
     method: PathLike,

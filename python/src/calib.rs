@@ -369,6 +369,54 @@ pub fn calibrate(
     })
 }
 
+/// The observability of the method of `args` for `robot` (`hexcal
+/// observe`), at the robot file's parameters: on measurement data (a path
+/// or columns), or without them on `count` drawn reachable configurations
+/// with exact readings (`per_experiment` to a lock, seed `seed`). The JSON
+/// report of `hexcal observe --report`, as text.
+#[pyfunction]
+#[pyo3(signature = (robot, args, path = None, columns = None, units = None, angles = None, euler = None, count = 60, per_experiment = 8, seed = 1))]
+#[allow(clippy::too_many_arguments)]
+pub fn observe(
+    py: Python<'_>,
+    robot: &PyRobot,
+    args: CalibrateArgs,
+    path: Option<PathBuf>,
+    columns: Columns<'_>,
+    units: Option<&str>,
+    angles: Option<&str>,
+    euler: Option<&str>,
+    count: usize,
+    per_experiment: usize,
+    seed: u64,
+) -> PyResult<String> {
+    use hexcal::calib::summary::ObservabilityReport;
+    use hexcal::design::observe::{observe_table, DrawOptions};
+    let o = options(&robot.robot, &args)?;
+    let r = &robot.robot;
+    let (obs, labels) = if path.is_none() && columns.is_none() {
+        let draw = DrawOptions {
+            count,
+            per_experiment,
+            seed,
+        };
+        let t = py.detach(|| observe_table(r, &o, &draw)).map_err(py_err)?;
+        (t.observability, t.labels)
+    } else {
+        let data = load(r, path, columns, units, angles, euler)?;
+        py.detach(|| hexcal::calib::observe(r, &data, &o))
+            .map_err(py_err)?
+    };
+    let j = hexcal::report::ObserveReport {
+        format: "hexcal-report/1",
+        command: "observe",
+        method: o.method.cli_name().to_string(),
+        unknowns: &labels,
+        observability: ObservabilityReport::new(&obs, &labels),
+    };
+    Ok(hexcal::report::json_text(&j))
+}
+
 /// Planned poses `(count, 6)` for `method` (`hexcal plan`): DETMAX, then
 /// with `criterion` "i" or "g" the test-pose exchange over `at` (the
 /// workspace grid of `grid` points per axis when `None`) in `frame`.

@@ -68,6 +68,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(calib::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(calib::random_poses, m)?)?;
     m.add_function(wrap_pyfunction!(calib::calibrate, m)?)?;
+    m.add_function(wrap_pyfunction!(calib::observe, m)?)?;
     m.add_function(wrap_pyfunction!(calib::plan, m)?)?;
     m.add_function(wrap_pyfunction!(calib::validate, m)?)?;
     m.add_function(wrap_pyfunction!(calib::method_toml, m)?)?;

@@ -458,3 +458,27 @@ def test_predict_equals_the_cli_report(tmp_path):
     for a, b in zip(got["points"], want["points"]):
         assert abs(a["position_mm"] - b["position_mm"]) <= 1e-9 * b["position_mm"]
     assert got["summary"]["position_mm"]["max"] == pytest.approx(want["summary"]["position_mm"]["max"], rel=1e-9)
+
+
+def test_observe_equals_the_cli_report(tmp_path):
+    """hexcal.observe returns the report `hexcal observe --report` writes,
+    with drawn configurations and on a data file; M-II with free gains has
+    no scale (rank 71 of 72, issue 31's case)."""
+    for args in (["example-robot", "--out", "r.toml"],
+                 ["observe", "--robot", "r.toml", "--method", "m2", "--free", "gain*", "--report", "o.json"],
+                 ["poses", "--robot", "r.toml", "--count", "20", "--seed", "4", "--out", "p.csv"],
+                 ["simulate", "--robot", "r.toml", "--poses", "p.csv", "--seed", "5", "--method", "m1",
+                  "--out", "d.csv"],
+                 ["observe", "--robot", "r.toml", "--method", "m1", "--data", "d.csv", "--report", "d.json"]):
+        r = run_cli(*args, cwd=tmp_path)
+        assert r.returncode in (0, 4), r.stderr
+    robot = hexcal.Robot.load(tmp_path / "r.toml")
+    drawn = hexcal.observe(robot, "m2", free=["gain*"])
+    assert drawn == json.loads((tmp_path / "o.json").read_text())
+    assert (drawn["rank"], drawn["parameters"]) == (71, 72)
+    assert len(drawn["not_identifiable"]) == 1
+    on_data = hexcal.observe(robot, "m1", data=tmp_path / "d.csv")
+    assert on_data == json.loads((tmp_path / "d.json").read_text())
+    assert (on_data["rank"], on_data["parameters"]) == (42, 42)
+    with pytest.raises(hexcal.HexcalError, match="weights: expected"):
+        hexcal.observe(robot, "m1", weights="Paper")
