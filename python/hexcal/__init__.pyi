@@ -2,16 +2,46 @@
 native module hexcal._native)."""
 
 import os
-from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Union
+from typing import Any, Dict, Iterable, List, Literal, Mapping, Optional, Sequence, Union
 
 import numpy as np
 import numpy.typing as npt
 
 PathLike = Union[str, os.PathLike[str]]
+# A built-in method's name, or a method file's path.
+Method = Union[Literal["m1", "m2", "m2-distance", "m3"], str, os.PathLike[str]]
+Weights = Literal["paper", "none"]
+Route = Literal["auto", "general"]
+Loss = Literal["huber", "cauchy"]
+Device = Literal["cmm", "laser-tracker", "mocap"]
+Units = Literal["mm", "cm", "m"]
+Angles = Literal["deg", "rad"]
+Euler = Literal["zyx", "xyz-fixed"]
+Errors = Literal["raise", "nan"]
 Poses = npt.ArrayLike  # (N, 6) x, y, z, rz, ry, rx (mm, deg) or (N, 4, 4)
 Data = Union[PathLike, Mapping[str, npt.ArrayLike], Any]  # file, dict of columns, DataFrame
 
 __version__: str
+__all__ = [
+    "HexcalError",
+    "HexcalOSError",
+    "HexcalFileNotFoundError",
+    "HexcalWarning",
+    "Robot",
+    "Calibration",
+    "LabelledMatrix",
+    "simulate",
+    "random_poses",
+    "calibrate",
+    "observe",
+    "plan",
+    "validate",
+    "predict",
+    "join",
+    "method_toml",
+    "pose_matrices",
+    "__version__",
+]
 
 class HexcalError(ValueError):
     """An error with the command line's one-line message."""
@@ -24,10 +54,12 @@ class HexcalWarning(UserWarning):
 
 class LabelledMatrix(np.ndarray):
     names: List[str]
+    def __new__(cls, values: np.ndarray, names: Sequence[str]) -> LabelledMatrix: ...
     def entry(self, row: str, column: str) -> float: ...
     def to_frame(self) -> Any: ...
 
 class Robot:
+    def __init__(self, native: Any) -> None: ...
     @staticmethod
     def load(path: PathLike) -> Robot: ...
     @staticmethod
@@ -46,17 +78,18 @@ class Robot:
     @property
     def home(self) -> np.ndarray: ...
     def with_params(self, values: Mapping[str, float]) -> Robot: ...
-    def ik(self, poses: Poses, errors: str = "raise") -> np.ndarray: ...
+    def ik(self, poses: Poses, errors: Errors = "raise") -> np.ndarray: ...
     def fk(
         self,
         legs: npt.ArrayLike,
         start: Optional[Poses] = None,
         track: bool = False,
-        errors: str = "raise",
+        errors: Errors = "raise",
         threads: Optional[int] = None,
     ) -> np.ndarray: ...
 
 class Calibration:
+    def __init__(self, native: Any) -> None: ...
     @property
     def robot(self) -> Robot: ...
     @property
@@ -92,11 +125,11 @@ def random_poses(robot: Robot, count: int, seed: int = 1) -> np.ndarray: ...
 def simulate(
     robot: Robot,
     poses: Poses,
-    method: Optional[PathLike] = "m1",
-    noise: str = "paper",
+    method: Optional[Method] = "m1",
+    noise: Weights = "paper",
     seed: int = 1,
     per_experiment: int = 8,
-    device: Optional[str] = None,
+    device: Optional[Device] = None,
     sigma_leg: Optional[float] = None,
     sigma_encoder: Optional[float] = None,
     sigma_device: Optional[float] = None,
@@ -105,83 +138,83 @@ def simulate(
 def calibrate(
     robot: Robot,
     data: Data,
-    method: PathLike = "m1",
+    method: Method = "m1",
     free: Iterable[str] = (),
     fix: Iterable[str] = (),
     reject: Optional[float] = None,
-    loss: Optional[str] = None,
+    loss: Optional[Loss] = None,
     loss_scale: float = 3.0,
     max_reject: float = 0.2,
-    weights: str = "paper",
-    device: Optional[str] = None,
+    weights: Weights = "paper",
+    device: Optional[Device] = None,
     sigma_leg: Optional[float] = None,
     sigma_encoder: Optional[float] = None,
     sigma_device: Optional[float] = None,
     sigma_point: Optional[float] = None,
     prior: Optional[PathLike] = None,
-    route: str = "auto",
+    route: Route = "auto",
     ujoint_defects: bool = True,
     max_iterations: int = 200,
     max_s2: float = 25.0,
     max_change: float = 10.0,
     restarts: int = 0,
     seed: int = 1,
-    units: Optional[str] = None,
-    angles: Optional[str] = None,
-    euler: Optional[str] = None,
+    units: Optional[Units] = None,
+    angles: Optional[Angles] = None,
+    euler: Optional[Euler] = None,
 ) -> Calibration: ...
 def observe(
     robot: Robot,
-    method: PathLike = "m1",
+    method: Method = "m1",
     data: Optional[Data] = None,
     free: Iterable[str] = (),
     fix: Iterable[str] = (),
-    weights: str = "paper",
-    device: Optional[str] = None,
+    weights: Weights = "paper",
+    device: Optional[Device] = None,
     sigma_leg: Optional[float] = None,
     sigma_encoder: Optional[float] = None,
     sigma_device: Optional[float] = None,
     sigma_point: Optional[float] = None,
     prior: Optional[PathLike] = None,
-    route: str = "auto",
+    route: Route = "auto",
     ujoint_defects: bool = True,
     count: int = 60,
     per_experiment: int = 8,
     seed: int = 1,
-    units: Optional[str] = None,
-    angles: Optional[str] = None,
-    euler: Optional[str] = None,
+    units: Optional[Units] = None,
+    angles: Optional[Angles] = None,
+    euler: Optional[Euler] = None,
 ) -> Dict[str, Any]: ...
 def plan(
     robot: Robot,
-    method: PathLike,
+    method: Method,
     count: int,
     candidates: int = 10000,
     seed: int = 1,
     margin: float = 2.0,
     angle_margin: float = 0.5,
-    criterion: str = "d",
+    criterion: Literal["d", "i", "g"] = "d",
     at: Optional[Poses] = None,
     grid: int = 5,
-    frame: str = "base",
+    frame: Literal["base", "device", "target"] = "base",
 ) -> np.ndarray: ...
 def validate(
     nominal: Robot,
     calibrated: Robot,
     data: Data,
     reidentify_targets: bool = True,
-    units: Optional[str] = None,
-    angles: Optional[str] = None,
-    euler: Optional[str] = None,
-    method: Optional[Union[str, os.PathLike]] = None,
+    units: Optional[Units] = None,
+    angles: Optional[Angles] = None,
+    euler: Optional[Euler] = None,
+    method: Optional[Method] = None,
 ) -> Dict[str, Any]: ...
 def predict(
     robot: Robot,
-    method: Union[str, os.PathLike],
+    method: Method,
     poses: Poses,
     at: Optional[Poses] = None,
     grid: int = 5,
-    frame: str = "base",
+    frame: Literal["base", "device", "target"] = "base",
     tool: Sequence[float] = (0.0, 0.0, 0.0),
 ) -> Dict[str, Any]: ...
 def join(
@@ -190,7 +223,7 @@ def join(
     out: Optional[Union[str, os.PathLike]] = None,
     robot: Optional[Robot] = None,
     allow_missing: bool = False,
-    units: Optional[str] = None,
-    decimal: Optional[str] = None,
+    units: Optional[Units] = None,
+    decimal: Optional[Literal["point", "comma"]] = None,
 ) -> str: ...
 def method_toml(name: str) -> str: ...
