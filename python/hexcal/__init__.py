@@ -391,8 +391,16 @@ class Calibration:
 
     def __init__(self, native: "_native.Calibration"):
         self._c = native
-        self._report = json.loads(native.report_json())
         self._robot = Robot(native.robot)
+        self._report_cache: Optional[Dict[str, Any]] = None
+
+    @property
+    def _report(self) -> Dict[str, Any]:
+        """The JSON report, built on first use (it evaluates the predicted
+        accuracy over the workspace)."""
+        if self._report_cache is None:
+            self._report_cache = json.loads(self._c.report_json())
+        return self._report_cache
 
     @property
     def robot(self) -> Robot:
@@ -402,17 +410,17 @@ class Calibration:
     @property
     def params(self) -> Dict[str, float]:
         """Every named parameter's calibrated value (file units)."""
-        return {p["name"]: p["value"] for p in self._report["parameters"]}
+        return dict(self._c.params)
 
     @property
     def std(self) -> Dict[str, float]:
         """Standard deviation of every identified parameter (file units)."""
-        return {p["name"]: p["std"] for p in self._report["parameters"] if p["param_status"] == "identified"}
+        return dict(self._c.std)
 
     @property
     def rank(self) -> int:
         """Rank of the identification Jacobian at the solution."""
-        return int(self._report["rank"])
+        return int(self._c.rank)
 
     @property
     def unknowns(self) -> List[str]:
@@ -443,10 +451,10 @@ class Calibration:
     def warnings(self) -> List[str]:
         """Why not to trust the result (empty when every gate passed)."""
         out = []
-        for w in self._report["warnings"]:
-            text = w["message"]
-            if w.get("likely_causes"):
-                text += " (likely causes: " + "; ".join(str(c) for c in w["likely_causes"]) + ")"
+        for message, causes in self._c.gate_warnings:
+            text = message
+            if causes:
+                text += " (likely causes: " + "; ".join(causes) + ")"
             out.append(text)
         return out
 
@@ -455,23 +463,30 @@ class Calibration:
         """"trusted", "untrusted" or "rank_deficient": the report's
         ``verdict`` (exit statuses 0, 3 and 4). The calibrated robot file
         records "untrusted" for both of the last two."""
-        return str(self._report["verdict"])
+        return str(self._c.status)
 
     @property
     def notes(self) -> List[Dict[str, Any]]:
         """Remarks that are no reason for distrust: dicts with ``kind``,
         ``parameter`` (where one applies) and ``message``."""
-        return list(self._report["notes"])
+        out = []
+        for kind, parameter, message in self._c.notes:
+            n: Dict[str, Any] = {"kind": kind}
+            if parameter is not None:
+                n["parameter"] = parameter
+            n["message"] = message
+            out.append(n)
+        return out
 
     @property
     def run_id(self) -> str:
         """Deterministic id of the inputs, options and hexcal's version."""
-        return str(self._report["run_id"])
+        return str(self._c.run_id)
 
     @property
     def s2(self) -> float:
         """Residual variance factor (about 1 when the noise model is right)."""
-        return float(self._report["s2"])
+        return float(self._c.s2)
 
     def report(self) -> Dict[str, Any]:
         """The JSON report (``hexcal calibrate --report``) as a dict."""

@@ -249,6 +249,14 @@ fn options(robot: &hexcal::robot::Robot, a: &CalibrateArgs) -> PyResult<Calibrat
     request(a)?.options(robot).map_err(request_error)
 }
 
+/// The word a unit enum serialises to (`snake_case`, as in the report).
+fn word<T: serde::Serialize>(v: &T) -> String {
+    match serde_json::to_value(v) {
+        Ok(serde_json::Value::String(s)) => s,
+        other => format!("{other:?}"),
+    }
+}
+
 /// The result of a calibration.
 #[pyclass(name = "Calibration", module = "hexcal._native", frozen)]
 pub struct PyCalibration {
@@ -264,6 +272,66 @@ impl PyCalibration {
     #[getter]
     fn robot(&self) -> PyRobot {
         PyRobot::new(self.cal.robot.clone())
+    }
+
+    /// Every named parameter's calibrated value (file units).
+    #[getter]
+    fn params(&self) -> Vec<(String, f64)> {
+        let p = &self.cal.parameters;
+        p.iter().map(|p| (p.name.clone(), p.value)).collect()
+    }
+
+    /// The standard deviation of every identified parameter (file units).
+    #[getter]
+    fn std(&self) -> Vec<(String, f64)> {
+        let p = self.cal.parameters.iter().filter(|p| p.identified());
+        p.map(|p| (p.name.clone(), p.std)).collect()
+    }
+
+    /// The rank at the solution.
+    #[getter]
+    fn rank(&self) -> usize {
+        self.cal.observability.rank
+    }
+
+    /// The residual variance factor.
+    #[getter]
+    fn s2(&self) -> f64 {
+        self.cal.s2
+    }
+
+    /// The verdict's name: "trusted", "untrusted" or "rank_deficient".
+    #[getter]
+    fn status(&self) -> String {
+        word(&self.cal.verdict())
+    }
+
+    /// The run id of the calibrated robot file's `[calibration]` record.
+    #[getter]
+    fn run_id(&self) -> String {
+        let c = self.cal.robot.calibration.as_ref();
+        c.and_then(|c| c.run_id.clone()).unwrap_or_default()
+    }
+
+    /// The notes: `(kind, parameter, message)`.
+    #[getter]
+    fn notes(&self) -> Vec<(String, Option<String>, String)> {
+        let n = self.cal.notes.iter();
+        n.map(|n| (word(&n.kind), n.parameter.clone(), n.message.clone()))
+            .collect()
+    }
+
+    /// The failed gates: `(message, likely causes)`.
+    #[getter]
+    fn gate_warnings(&self) -> Vec<(String, Vec<String>)> {
+        let w = self.cal.warnings.iter();
+        w.map(|w| {
+            (
+                w.message.clone(),
+                w.likely_causes.iter().map(word).collect(),
+            )
+        })
+        .collect()
     }
 
     /// The JSON report (`hexcal calibrate --report`) as text.

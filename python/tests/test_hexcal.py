@@ -482,3 +482,49 @@ def test_observe_equals_the_cli_report(tmp_path):
     assert (on_data["rank"], on_data["parameters"]) == (42, 42)
     with pytest.raises(hexcal.HexcalError, match="weights: expected"):
         hexcal.observe(robot, "m1", weights="Paper")
+
+
+def _from_report(report):
+    """The Calibration fields as the JSON report states them."""
+    warnings = []
+    for w in report["warnings"]:
+        text = w["message"]
+        if w.get("likely_causes"):
+            text += " (likely causes: " + "; ".join(str(c) for c in w["likely_causes"]) + ")"
+        warnings.append(text)
+    return {
+        "params": {p["name"]: p["value"] for p in report["parameters"]},
+        "std": {p["name"]: p["std"] for p in report["parameters"] if p["param_status"] == "identified"},
+        "rank": report["rank"],
+        "s2": report["s2"],
+        "status": report["verdict"],
+        "run_id": report["run_id"],
+        "notes": report["notes"],
+        "warnings": warnings,
+    }
+
+
+def test_calibration_fields_are_typed_and_equal_the_report(cell):
+    """Calibration's fields come from the result itself, not from its
+    report, and equal what the report says: on a trusted run, on one with
+    notes (legs 10 mm off the file) and on an untrusted one (metres read
+    as mm), whose warnings name their likely causes."""
+    pd = pytest.importorskip("pandas")
+    nominal = hexcal.Robot.load(cell / "nominal.toml")
+    frame = pd.read_csv(cell / "data.csv", comment="#")
+    far = nominal.with_params({f"l{i}": nominal.params[f"l{i}"] + 10.0 for i in range(1, 7)})
+    metres = frame.copy()
+    for c in ("x", "y", "z"):
+        metres[c] = metres[c] / 1000.0
+    seen = set()
+    for robot, data in ((nominal, frame), (far, frame), (nominal, metres)):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            cal = hexcal.calibrate(robot, data, method="m1")
+        want = _from_report(cal.report())
+        got = {k: getattr(cal, k) for k in want}
+        assert got == want
+        assert isinstance(cal.rank, int) and isinstance(cal.s2, float)
+        seen.add((cal.status, bool(cal.notes), bool(cal.warnings)))
+    assert any(s[0] == "untrusted" and s[2] for s in seen), seen
+    assert any(s[0] == "trusted" and s[1] for s in seen), seen
