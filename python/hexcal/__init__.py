@@ -509,10 +509,13 @@ class Calibration:
 
 
 def _calibration_args(
-    method, route, free, fix, ujoint_defects, weights, sigmas, reject, loss, loss_scale,
-    max_reject, prior, max_s2, max_change, max_iterations, restarts, seed,
+    method, route, free, fix, ujoint_defects, weights, sigmas, prior, seed, *,
+    reject=None, loss=None, loss_scale=3.0, max_reject=0.2, max_s2=25.0, max_change=10.0,
+    max_iterations=200, restarts=0,
 ) -> Dict[str, Any]:
-    """The options of ``calibrate`` and ``observe`` as the native module takes them."""
+    """The options of ``calibrate`` and ``observe`` as the native module
+    takes them; those after ``seed`` (the solve's and the gates') default
+    to ``calibrate``'s defaults, which ``observe`` does not use."""
     return {
         "method": os.fspath(method),
         "route": route,
@@ -574,8 +577,9 @@ def calibrate(
     """
     args = _calibration_args(
         method, route, free, fix, ujoint_defects, weights,
-        _sigmas(device, sigma_leg, sigma_encoder, sigma_device, sigma_point),
-        reject, loss, loss_scale, max_reject, prior, max_s2, max_change, max_iterations, restarts, seed,
+        _sigmas(device, sigma_leg, sigma_encoder, sigma_device, sigma_point), prior, seed,
+        reject=reject, loss=loss, loss_scale=loss_scale, max_reject=max_reject, max_s2=max_s2,
+        max_change=max_change, max_iterations=max_iterations, restarts=restarts,
     )
     native = _native.calibrate(robot._r, args, units=units, angles=angles, euler=euler, **_columns(data))
     cal = Calibration(native)
@@ -618,8 +622,7 @@ def observe(
     """
     args = _calibration_args(
         method, route, free, fix, ujoint_defects, weights,
-        _sigmas(device, sigma_leg, sigma_encoder, sigma_device, sigma_point),
-        None, None, 3.0, 0.2, prior, 25.0, 10.0, 200, 0, seed,
+        _sigmas(device, sigma_leg, sigma_encoder, sigma_device, sigma_point), prior, seed,
     )
     where = {} if data is None else _columns(data)
     text = _native.observe(

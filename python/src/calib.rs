@@ -475,13 +475,8 @@ pub fn observe(
         py.detach(|| hexcal::calib::observe(r, &data, &o))
             .map_err(py_err)?
     };
-    let j = hexcal::report::ObserveReport {
-        format: "hexcal-report/1",
-        command: "observe",
-        method: o.method.cli_name().to_string(),
-        unknowns: &labels,
-        observability: ObservabilityReport::new(&obs, &labels),
-    };
+    let rep = ObservabilityReport::new(&obs, &labels);
+    let j = hexcal::report::ObserveReport::new(&o.method, &labels, rep);
     Ok(hexcal::report::json_text(&j))
 }
 

@@ -122,14 +122,29 @@ fn device_solve(
     if solved.report.termination.converged() || opts.lm.max_iterations <= GAUGE_SWITCH_TRIES {
         return Ok(solved);
     }
-    let problem = setup.problem(ident.active.clone())?;
     let x = solved.report.x.as_slice().to_vec();
-    let Ok(start) = problem.normal(&x, super::blocks::Eval::WithJacobian) else {
+    let Some(mut resumed) = solve_at(setup, ident, x, opts, norm, observer)? else {
         return Ok(solved);
     };
-    let mut resumed = solve_from(problem, x, start, opts, norm, observer);
     resumed.report.iterations += solved.report.iterations;
     Ok(resumed)
+}
+
+/// The solve stage from the active unknowns `x` (`None` where the model
+/// cannot be evaluated there).
+fn solve_at(
+    setup: &Setup,
+    ident: &Identifiability,
+    x: Vec<f64>,
+    opts: &CalibrationOptions,
+    norm: Normalisation,
+    observer: &mut dyn Observer,
+) -> Result<Option<solve::Solved>, CalibError> {
+    let problem = setup.problem(ident.active.clone())?;
+    let Ok(start) = problem.normal(&x, super::blocks::Eval::WithJacobian) else {
+        return Ok(None);
+    };
+    Ok(Some(solve_from(problem, x, start, opts, norm, observer)))
 }
 
 /// A solve with a device that stopped unconverged, solved again with the
@@ -154,11 +169,9 @@ fn gauge_again(
     ) else {
         return Ok(solved);
     };
-    let problem = setup.problem(ident.active.clone())?;
-    let Ok(start) = problem.normal(&x0, super::blocks::Eval::WithJacobian) else {
+    let Some(mut again) = solve_at(setup, ident, x0, opts, norm, observer)? else {
         return Ok(solved);
     };
-    let mut again = solve_from(problem, x0, start, opts, norm, observer);
     again.report.iterations += solved.report.iterations + steps;
     Ok(if again.report.cost < solved.report.cost {
         again

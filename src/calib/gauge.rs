@@ -103,9 +103,9 @@ impl GaugePoints {
 
     /// The three points' free directions in `base`, labelled.
     fn directions(&self, base: &ParamVector) -> [GaugePoint; 3] {
-        let at = |o: usize| Vector3::new(base[o], base[o + 1], base[o + 2]);
+        let r = self.frame(base).r;
+        let (e1, e2) = (r.column(0).into_owned(), r.column(1).into_owned());
         let [o1, o2, o3] = self.offsets;
-        let (e1, e2) = gauge_axes(&at(o1), &at(o2), &at(o3));
         let letter = self.letter;
         let up = letter.to_uppercase();
         let line = format!("{up}1{up}2");
@@ -273,19 +273,12 @@ impl Parametrisation {
 /// `nominal`: base points map as `x -> base * x`, platform points as
 /// `b -> platform * b`, and platform poses as `base * pose * platform^-1`.
 pub fn gauge_transforms(g: &Geometry, nominal: &Geometry) -> (Pose, Pose) {
-    let frame = |p: [Vector3<f64>; 3]| {
-        let (e1, e2) = gauge_axes(&p[0], &p[1], &p[2]);
-        Pose {
-            r: Matrix3::from_columns(&[e1, e2, e1.cross(&e2)]),
-            p: p[0],
-        }
-    };
-    let pts = |geo: &Geometry, b: bool| -> [Vector3<f64>; 3] {
-        std::array::from_fn(|i| if b { geo.legs[i].b } else { geo.legs[i].a })
-    };
-    let base = frame(pts(nominal, false)).compose(&frame(pts(g, false)).inverse());
-    let platform = frame(pts(nominal, true)).compose(&frame(pts(g, true)).inverse());
-    (base, platform)
+    let (v, n) = (g.to_vector(), nominal.to_vector());
+    let mover = |points: GaugePoints| points.frame(&n).compose(&points.frame(&v).inverse());
+    (
+        mover(GaugePoints::BASE_JOINTS),
+        mover(GaugePoints::PLATFORM_JOINTS),
+    )
 }
 
 /// The same robot described in the gauge of `nominal`: base and platform
@@ -294,19 +287,26 @@ pub fn gauge_transforms(g: &Geometry, nominal: &Geometry) -> (Pose, Pose) {
 /// Every reading (leg, encoder, device) is unchanged by this move.
 pub fn to_gauge(g: &Geometry, nominal: &Geometry) -> Geometry {
     let (tb, tp) = gauge_transforms(g, nominal);
+    moved_rigidly(g, &tb, &tp)
+}
+
+/// `g` with its base side (`a_i`, `Ra_i`, `a0`, `Ra0`) moved by `tb` and
+/// its platform side (`b_i`, `b0`, `Rb0`, the target points) by `tp`:
+/// the same robot in other frames, every reading unchanged.
+pub fn moved_rigidly(g: &Geometry, tb: &Pose, tp: &Pose) -> Geometry {
     let map = |t: &Pose, x: &Vector3<f64>| t.p + t.r * x;
     let mut out = g.clone();
     for leg in &mut out.legs {
-        leg.a = map(&tb, &leg.a);
+        leg.a = map(tb, &leg.a);
         leg.ra = euler_angles(&(tb.r * euler(&leg.ra)));
-        leg.b = map(&tp, &leg.b);
+        leg.b = map(tp, &leg.b);
     }
-    out.target.a0 = map(&tb, &g.target.a0);
+    out.target.a0 = map(tb, &g.target.a0);
     out.target.ra0 = euler_angles(&(tb.r * euler(&g.target.ra0)));
-    out.target.b0 = map(&tp, &g.target.b0);
+    out.target.b0 = map(tp, &g.target.b0);
     out.target.rb0 = euler_angles(&(tp.r * euler(&g.target.rb0)));
     for (t, src) in out.target.points.iter_mut().zip(&g.target.points) {
-        *t = map(&tp, src);
+        *t = map(tp, src);
     }
     out
 }

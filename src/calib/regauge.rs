@@ -17,7 +17,7 @@
 
 use super::analysis;
 use super::blocks::Eval;
-use super::gauge::{to_gauge, GaugePoints, ParamRole, Parametrisation};
+use super::gauge::{moved_rigidly, to_gauge, GaugePoints, ParamRole, Parametrisation};
 use super::identifiability::Identifiability;
 use super::lm::{self, LmOptions};
 use super::normal::{PoseStatus, Problem};
@@ -25,8 +25,6 @@ use super::setup::Setup;
 use crate::method::DeviceKind;
 use crate::params::{target_offset, Geometry, ParamVector, POINTS_OFFSET, TARGET_OFFSET};
 use crate::robot::Pose;
-use crate::rotation::{euler, euler_angles};
-use nalgebra::Vector3;
 
 /// The parameter indices of a frame's origin and angles.
 fn frame_indices(origin: usize, angles: usize) -> [usize; 6] {
@@ -92,15 +90,13 @@ fn device_gauge(
 /// one taking `(b0, Rb0)`, or the frame of `t1..t3`, to the start's
 /// (every reading unchanged).
 fn to_device_gauge(g: &Geometry, start: &Geometry, side: PlatformSide) -> Geometry {
-    let frame = |p: Vector3<f64>, angles: &Vector3<f64>| Pose {
-        r: euler(angles),
-        p,
-    };
     let mover = |to: Pose, from: Pose| to.compose(&from.inverse());
     let (s, t) = (&start.target, &g.target);
-    let tb = mover(frame(s.a0, &s.ra0), frame(t.a0, &t.ra0));
+    let tb = mover(Pose::from_euler(s.a0, s.ra0), Pose::from_euler(t.a0, t.ra0));
     let tp = match side {
-        PlatformSide::TargetFrame => mover(frame(s.b0, &s.rb0), frame(t.b0, &t.rb0)),
+        PlatformSide::TargetFrame => {
+            mover(Pose::from_euler(s.b0, s.rb0), Pose::from_euler(t.b0, t.rb0))
+        }
         PlatformSide::TargetPoints => {
             let points = GaugePoints::TARGET_POINTS;
             mover(
@@ -110,21 +106,7 @@ fn to_device_gauge(g: &Geometry, start: &Geometry, side: PlatformSide) -> Geomet
         }
         PlatformSide::Joints => Pose::identity(),
     };
-    let map = |m: &Pose, x| m.p + m.r * x;
-    let mut out = g.clone();
-    for leg in &mut out.legs {
-        leg.a = map(&tb, leg.a);
-        leg.ra = euler_angles(&(tb.r * euler(&leg.ra)));
-        leg.b = map(&tp, leg.b);
-    }
-    out.target.a0 = map(&tb, t.a0);
-    out.target.ra0 = euler_angles(&(tb.r * euler(&t.ra0)));
-    out.target.b0 = map(&tp, t.b0);
-    out.target.rb0 = euler_angles(&(tp.r * euler(&t.rb0)));
-    for p in &mut out.target.points {
-        *p = map(&tp, *p);
-    }
-    out
+    moved_rigidly(g, &tb, &tp)
 }
 
 /// From the documented gauge's active unknowns `x` (configuration

@@ -90,18 +90,6 @@ pub fn register(robot: &Robot, data: &Dataset, opts: &CalibrationOptions) -> (Ro
     (registered, Registration::Registered(note))
 }
 
-/// `robot` with its device frames fitted to `data` at the poses its own
-/// forward kinematics gives (no comparison with its present frames):
-/// the frames that best go with a geometry, which a solve along the
-/// frames' curved valley (a device far from the robot) reaches slowly.
-pub fn frames(robot: &Robot, data: &Dataset, device: DeviceKind) -> Option<Robot> {
-    let poses = nominal_poses(robot, data);
-    if poses.iter().filter(|p| p.is_some()).count() < 3 {
-        return None;
-    }
-    fit_frames(robot, data, &poses, device)
-}
-
 /// `robot` with the frames of its `device` fitted at the platform poses
 /// `poses` (`None` for no device, or degenerate equations).
 fn fit_frames(

@@ -392,13 +392,7 @@ fn observe_report(
     rp: &std::path::Path,
     inputs: &[(&str, &std::path::Path)],
 ) -> Result<(), CliError> {
-    let j = report::ObserveReport {
-        format: "hexcal-report/1",
-        command: "observe",
-        method: o.method.cli_name().to_string(),
-        unknowns: labels,
-        observability: rep.clone(),
-    };
+    let j = report::ObserveReport::new(&o.method, labels, rep.clone());
     emit(&Some(rp.to_path_buf()), inputs, &report::json_text(&j))
 }
 

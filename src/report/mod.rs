@@ -45,6 +45,24 @@ pub struct ObserveReport<'a> {
     pub observability: ObservabilityReport,
 }
 
+impl<'a> ObserveReport<'a> {
+    /// The report of `observability`, an analysis of `method` whose
+    /// unknowns have `labels`.
+    pub fn new(
+        method: &crate::method::MethodSpec,
+        labels: &'a [String],
+        observability: ObservabilityReport,
+    ) -> ObserveReport<'a> {
+        ObserveReport {
+            format: "hexcal-report/1",
+            command: "observe",
+            method: method.cli_name().to_string(),
+            unknowns: labels,
+            observability,
+        }
+    }
+}
+
 /// A calibration's report: its summary and, beside the parameter table,
 /// the pose accuracy it predicts (docs/formats.md).
 #[derive(Serialize)]
