@@ -8,9 +8,9 @@ import re
 import shutil
 import subprocess
 import sys
+import threading
 import time
 import warnings
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -318,22 +318,29 @@ def test_data_in_metres_read_as_mm_is_untrusted(cell):
 
 
 def test_fk_releases_the_gil():
-    """Two FK calls of one thread each, side by side, take about the time of
-    one (under 1.6x; 2x if the GIL were held)."""
+    """While FK runs in another thread, this thread keeps running Python:
+    counting in a loop it gets at least a quarter of the counts it gets
+    alone in the same time (a held GIL would stop it for the whole call:
+    about none)."""
     if (os.cpu_count() or 1) < 2:
         pytest.skip("needs two cores")
     r = hexcal.Robot.example()
     legs = r.ik(hexcal.random_poses(r, 2_000, seed=1))
     legs = np.tile(legs, (100, 1))  # 200,000 rows
     r.fk(legs[:1000], threads=1)
+
+    def count_while(thread: threading.Thread) -> int:
+        n = 0
+        thread.start()
+        while thread.is_alive():
+            n += 1
+        return n
+
     t = time.perf_counter()
-    r.fk(legs, threads=1)
-    one = time.perf_counter() - t
-    with ThreadPoolExecutor(2) as pool:
-        t = time.perf_counter()
-        list(pool.map(lambda _: r.fk(legs, threads=1), range(2)))
-        two = time.perf_counter() - t
-    assert two < 1.6 * one, (one, two)
+    during = count_while(threading.Thread(target=lambda: r.fk(legs, threads=1)))
+    elapsed = time.perf_counter() - t
+    alone = count_while(threading.Thread(target=time.sleep, args=(elapsed,)))
+    assert during >= 0.25 * alone, (during, alone, elapsed)
 
 
 @pytest.mark.skipif(not hasattr(os, "fork"), reason="needs fork")
