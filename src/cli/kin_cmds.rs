@@ -104,6 +104,14 @@ pub struct FkArgs {
     /// Closed form from leg readings plus U-joint encoders instead of Newton.
     #[arg(long, conflicts_with_all = ["start", "track"])]
     encoders: bool,
+    /// Every real solution of each row (every assembly mode), one line per
+    /// solution: row, solution, pose, det_sign, newton, within_limits.
+    #[arg(long, conflicts_with_all = ["track", "encoders"])]
+    all: bool,
+    /// With --all: a JSON report of each row's root counts (real, complex,
+    /// at_infinity, singular) and certificate.
+    #[arg(long, requires = "all", value_name = "FILE")]
+    report: Option<PathBuf>,
     /// Pose file of Newton start poses: one per row of --data (or, with
     /// --track, one for the first row). Default: the robot's home pose.
     #[arg(long, value_name = "POSEFILE")]
@@ -149,11 +157,26 @@ pub fn fk(a: FkArgs) -> Result<(), CliError> {
     if let Some(s) = &a.start {
         inputs.push(("--start", s.as_path()));
     }
-    check_outputs(&[&a.out], &inputs)?;
+    check_outputs(&[&a.out, &a.report], &inputs)?;
     let robot = load_robot(&a.robot)?;
     let data = super::load_data(&robot, &a.data, &a.files.read_inputs_of_writer())?;
     let kin = Kinematics::new(&robot);
     let format = a.files.format(a.rotation.rotation);
+    if a.all {
+        data.require(&[Group::Legs], "fk --all")?;
+        let starts = fk_starts(&a, data.len())?;
+        return super::fk_all_cmd::run(&super::fk_all_cmd::FkAll {
+            kin: &kin,
+            legs: data.legs.as_ref().expect("checked"),
+            lines: &data.lines,
+            data: &a.data,
+            starts: starts.as_deref(),
+            format: &format,
+            out: &a.out,
+            report: &a.report,
+            inputs: &inputs,
+        });
+    }
     if a.encoders {
         data.require(&[Group::Legs, Group::Encoders], "fk --encoders")?;
         let legs = data.legs.as_ref().expect("checked");

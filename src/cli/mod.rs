@@ -3,6 +3,7 @@
 mod calib_cmds;
 mod demo_cmd;
 mod export_cmd;
+mod fk_all_cmd;
 mod join_cmd;
 mod kin_cmds;
 mod method_cmd;

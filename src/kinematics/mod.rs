@@ -3,6 +3,7 @@
 //! limit checks, sensor readings, the external-device reading, and forward
 //! kinematics (module [`fk`]).
 
+pub mod assembly;
 pub mod design_check;
 pub mod fk;
 mod lanes;

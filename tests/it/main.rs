@@ -8,6 +8,7 @@ mod common;
 mod conventions;
 mod design;
 mod export;
+mod fk_all_cli;
 mod fk_cli;
 mod formats;
 mod gates;

@@ -109,6 +109,21 @@ impl CsvText {
         self.text.push('\n');
     }
 
+    /// Append a row of numbers followed by words (`true`, `false`).
+    pub fn row_then_words(&mut self, cells: &[f64], words: &[&str]) {
+        for (k, &x) in cells.iter().enumerate() {
+            if k > 0 {
+                self.text.push(',');
+            }
+            push_number(&mut self.text, &mut self.buf, x, self.round);
+        }
+        for w in words {
+            self.text.push(',');
+            self.text.push_str(w);
+        }
+        self.text.push('\n');
+    }
+
     /// The text.
     pub fn finish(self) -> String {
         self.text
