@@ -250,6 +250,22 @@ class Robot:
         s = None if start is None else _pose_rows(start, "start")
         return self._r._fk(legs_a, s, track, errors, threads)
 
+    def fk_all(self, legs: Any, start: Any = None) -> List[Dict[str, Any]]:
+        """Every real forward-kinematics solution (every assembly mode) of
+        each row of leg readings (N, 6), as ``hexcal fk --all``: per row a
+        dict with ``poses`` (n, 6) nearest home first, ``det_sign``,
+        ``newton`` (the one Newton reaches from home, or from the row's
+        ``start`` pose) and ``within_limits`` per solution, and the counts
+        ``real``, ``complex``, ``at_infinity``, ``singular``,
+        ``unclassified`` and ``certified``. Releases the GIL."""
+        legs_a = np.ascontiguousarray(np.asarray(legs, dtype=float))
+        if legs_a.ndim == 1:
+            legs_a = legs_a[None, :]
+        if legs_a.ndim != 2 or legs_a.shape[1] != 6:
+            raise HexcalError(f"legs: expected an array of shape (N, 6), found {legs_a.shape}")
+        s = None if start is None else _pose_rows(start, "start")
+        return list(self._r._fk_all(legs_a, s))
+
     def __repr__(self) -> str:
         return repr(self._r)
 

@@ -180,3 +180,40 @@ fn fk_nan(
     .unwrap_or_else(|e| match e {});
     parts.into_iter().flatten().collect()
 }
+
+/// Every assembly mode of every row of leg readings (raw sensor values),
+/// rows in parallel; Newton's solution from `starts` (one pose per row) or
+/// from home is marked.
+pub fn fk_all(
+    robot: &Robot,
+    legs: &[[f64; 6]],
+    starts: Option<&[[f64; 6]]>,
+) -> Result<Vec<hexcal::kinematics::assembly::Modes>, RowFailed> {
+    let kin = Kinematics::new(robot);
+    let legs = model_legs(robot, legs);
+    if let Some(s) = starts {
+        if s.len() != legs.len() {
+            return Err(RowFailed {
+                row: 0,
+                message: format!(
+                    "{} start poses; {} expected (one per row)",
+                    s.len(),
+                    legs.len()
+                ),
+            });
+        }
+    }
+    let chunks = hexcal::parallel::chunks(legs.len(), 8);
+    let rows = hexcal::parallel::run_chunks(&chunks, |range| {
+        range
+            .map(|k| {
+                let start = starts.map_or(kin.home, |s| Pose::from_file_row(&s[k]));
+                hexcal::kinematics::assembly::modes(&kin, &legs[k], &start).map_err(|e| RowFailed {
+                    row: k,
+                    message: format!("forward kinematics (all solutions) failed: {e}"),
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()
+    })?;
+    Ok(rows.into_iter().flatten().collect())
+}

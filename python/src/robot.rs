@@ -157,4 +157,45 @@ impl PyRobot {
             .map_err(py_err)?;
         crate::kin::array(py, out)
     }
+
+    /// Every real forward-kinematics solution of each row of leg readings
+    /// `(N, 6)`: per row a dict of `poses` `(n, 6)`, `det_sign`, `newton`,
+    /// `within_limits` (per solution) and the counts `real`, `complex`,
+    /// `at_infinity`, `singular`, `unclassified`, and `certified`, as
+    /// `hexcal fk --all` writes them.
+    #[pyo3(signature = (legs, starts = None))]
+    fn _fk_all<'py>(
+        &self,
+        py: Python<'py>,
+        legs: PyReadonlyArray2<'py, f64>,
+        starts: Option<PyReadonlyArray2<'py, f64>>,
+    ) -> PyResult<Vec<Bound<'py, PyDict>>> {
+        let legs = crate::kin::rows6(&legs, "legs")?;
+        let starts = starts.map(|s| crate::kin::rows6(&s, "start")).transpose()?;
+        let robot = &self.robot;
+        let rows = py
+            .detach(|| crate::kin::fk_all(robot, &legs, starts.as_deref()))
+            .map_err(py_err)?;
+        rows.iter()
+            .map(|m| {
+                let d = PyDict::new(py);
+                let poses: Vec<[f64; 6]> =
+                    m.solutions.iter().map(|s| s.pose.to_file_row()).collect();
+                d.set_item("poses", crate::kin::array(py, poses)?)?;
+                let signs: Vec<i8> = m.solutions.iter().map(|s| s.det_sign).collect();
+                d.set_item("det_sign", signs)?;
+                let newton: Vec<bool> = m.solutions.iter().map(|s| s.newton).collect();
+                d.set_item("newton", newton)?;
+                let limits: Vec<bool> = m.solutions.iter().map(|s| s.within_limits).collect();
+                d.set_item("within_limits", limits)?;
+                d.set_item("real", m.solutions.len())?;
+                d.set_item("complex", m.complex)?;
+                d.set_item("at_infinity", m.at_infinity)?;
+                d.set_item("singular", m.singular)?;
+                d.set_item("unclassified", m.unclassified)?;
+                d.set_item("certified", m.certified)?;
+                Ok(d)
+            })
+            .collect()
+    }
 }

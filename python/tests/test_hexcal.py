@@ -535,3 +535,22 @@ def test_calibration_fields_are_typed_and_equal_the_report(cell):
         seen.add((cal.status, bool(cal.notes), bool(cal.warnings)))
     assert any(s[0] == "untrusted" and s[2] for s in seen), seen
     assert any(s[0] == "trusted" and s[1] for s in seen), seen
+
+
+def test_fk_all_gives_every_mode_with_home_first():
+    """The example robot at home: 16 real solutions in mirror pairs (as
+    many det_sign -1 as +1), home first and Newton's, 12 complex roots, 12
+    paths at infinity, certified; a pose away from home is among its row's."""
+    r = hexcal.Robot.example()
+    home = r.home[None, :]
+    away = np.array([[30.0, -20.0, 610.0, 2.0, -1.5, 1.0]])
+    legs = r.ik(np.vstack([home, away]))
+    rows = r.fk_all(legs)
+    assert len(rows) == 2
+    for row, pose in zip(rows, [home[0], away[0]]):
+        assert (row["real"], row["complex"], row["at_infinity"]) == (16, 12, 12)
+        assert row["certified"] is True
+        assert row["poses"].shape == (16, 6)
+        assert row["newton"].count(True) == 1 and row["newton"][0] is True
+        assert row["det_sign"].count(-1) == 8 and row["det_sign"][0] == 1
+        assert np.allclose(row["poses"][0], pose, atol=1e-6)
