@@ -77,16 +77,16 @@ fn add(a: &Z, k: f64, b: &Z) -> Z {
     std::array::from_fn(|i| a[i] + b[i] * k)
 }
 
-/// The Runge-Kutta prediction at `s + ds`.
-fn predict(h: &Homotopy, z: &Z, s: f64, ds: f64, chart: &Z) -> Option<Z> {
-    let (here, mid, end) = (h.at(s), h.at(s + ds / 2.0), h.at(s + ds));
-    let k1 = tangent(&here, z, chart)?;
+/// The Runge-Kutta prediction at `s + ds`, from `here`, the system at `s`,
+/// with the system at `s + ds`.
+fn predict(h: &Homotopy, here: &Frozen, z: &Z, s: f64, ds: f64, chart: &Z) -> Option<(Z, Frozen)> {
+    let (mid, end) = (h.at(s + ds / 2.0), h.at(s + ds));
+    let k1 = tangent(here, z, chart)?;
     let k2 = tangent(&mid, &add(z, ds / 2.0, &k1), chart)?;
     let k3 = tangent(&mid, &add(z, ds / 2.0, &k2), chart)?;
     let k4 = tangent(&end, &add(z, ds, &k3), chart)?;
-    Some(std::array::from_fn(|i| {
-        z[i] + (k1[i] + (k2[i] + k3[i]) * 2.0 + k4[i]) * (ds / 6.0)
-    }))
+    let next = std::array::from_fn(|i| z[i] + (k1[i] + (k2[i] + k3[i]) * 2.0 + k4[i]) * (ds / 6.0));
+    Some((next, end))
 }
 
 /// One Newton update at `(z, s)` in `chart`: the new point and the
@@ -100,15 +100,14 @@ pub(crate) fn newton_step(at: &Frozen, z: &Z, chart: &Z) -> Option<(Z, f64)> {
     Some((next, norm(&dz)))
 }
 
-/// The corrected point at `s` with the size of the first update relative
-/// to `|z|` (the predictor's error), or `None` where Newton does not
-/// contract.
-fn correct(h: &Homotopy, mut z: Z, s: f64, chart: &Z) -> Option<(Z, f64)> {
-    let at = h.at(s);
+/// The corrected point in the system `at` with the size of the first
+/// update relative to `|z|` (the predictor's error), or `None` where
+/// Newton does not contract.
+fn correct(at: &Frozen, mut z: Z, chart: &Z) -> Option<(Z, f64)> {
     let mut last = f64::INFINITY;
     let mut first = 0.0;
     for k in 0..CORRECTOR_ITERATIONS {
-        let (next, du) = newton_step(&at, &z, chart)?;
+        let (next, du) = newton_step(at, &z, chart)?;
         let scale = norm(&next);
         if !du.is_finite() || (k == 0 && du > FIRST_UPDATE * scale) {
             return None;
@@ -140,13 +139,16 @@ fn recharted(z: &Z) -> (Z, Z) {
 pub(crate) fn track(h: &Homotopy, start: &Z) -> PathEnd {
     let (mut z, mut chart) = recharted(start);
     let mut s = 0.0;
+    let mut here = h.at(0.0);
     let mut step = FIRST_STEP;
     for steps in 1..=MAX_STEPS {
         let next_s = if s + step >= 1.0 { 1.0 } else { s + step };
-        match predict(h, &z, s, next_s - s, &chart).and_then(|p| correct(h, p, next_s, &chart)) {
-            Some((next, error)) => {
+        let predicted = predict(h, &here, &z, s, next_s - s, &chart);
+        match predicted.and_then(|(p, end)| Some((correct(&end, p, &chart)?, end))) {
+            Some(((next, error), end)) => {
                 (z, chart) = recharted(&next);
                 s = next_s;
+                here = end;
                 if s == 1.0 {
                     return PathEnd {
                         z,
