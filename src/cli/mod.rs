@@ -12,6 +12,7 @@ mod plan_cmd;
 mod predict_cmd;
 pub mod progress;
 mod validate_cmd;
+mod workspace_cmd;
 
 use clap::{Parser, Subcommand};
 use hexcal::io::{atomic, robot_file, FileError};
@@ -41,6 +42,9 @@ enum Command {
     /// Forward kinematics: platform poses from leg readings (Newton), or
     /// from leg readings plus U-joint encoders (closed form, --encoders).
     Fk(kin_cmds::FkArgs),
+    /// Scan the workspace box: leg-Jacobian condition numbers, singularities
+    /// inside the box, and the distance to the nearest other assembly mode.
+    Workspace(workspace_cmd::WorkspaceArgs),
     /// Perturb a robot by the paper's error amplitudes (uniform).
     Perturb(kin_cmds::PerturbArgs),
     /// Draw random reachable poses in the workspace box.
@@ -292,6 +296,7 @@ pub fn run() -> i32 {
         Command::NewRobot(a) => done(new_robot_cmd::new_robot(a)),
         Command::Ik(a) => done(kin_cmds::ik(a)),
         Command::Fk(a) => done(kin_cmds::fk(a)),
+        Command::Workspace(a) => done(workspace_cmd::workspace_cmd(a)),
         Command::Perturb(a) => done(kin_cmds::perturb(a)),
         Command::Poses(a) => done(kin_cmds::poses(a)),
         Command::Simulate(a) => done(kin_cmds::simulate(a)),

@@ -7,7 +7,7 @@
 
 use super::Kinematics;
 use crate::robot::Robot;
-use nalgebra::{Matrix6, Vector3};
+use nalgebra::Vector3;
 
 /// A leg shorter than this (mm) at home has zero length.
 const COINCIDENT_MM: f64 = 1e-6;
@@ -75,27 +75,7 @@ fn singular_at_home(
     b: &[Vector3<f64>],
     p: &Vector3<f64>,
 ) -> Option<DesignFault> {
-    let mut j = Matrix6::zeros();
-    for i in 0..6 {
-        let n = (b[i] - a[i]).normalize();
-        let m = (b[i] - p).cross(&n);
-        for k in 0..3 {
-            j[(i, k)] = n[k];
-            j[(i, 3 + k)] = m[k];
-        }
-    }
-    // Moments in mm: scale them by the platform size so that both halves
-    // weigh alike.
-    let size = b
-        .iter()
-        .map(|x| (x - p).norm())
-        .fold(0.0, f64::max)
-        .max(1.0);
-    for i in 0..6 {
-        for k in 3..6 {
-            j[(i, k)] /= size;
-        }
-    }
+    let j = super::jacobian::leg_jacobian(a, b, p);
     let sv = j.singular_values();
     let max = sv.max();
     let rank = sv.iter().filter(|s| **s > RANK_TOLERANCE * max).count();

@@ -6,8 +6,10 @@
 pub mod assembly;
 pub mod design_check;
 pub mod fk;
+pub mod jacobian;
 mod lanes;
 pub mod leg;
+pub mod workspace;
 
 use crate::params::Geometry;
 use crate::robot::{Limits, Pose, Robot};

@@ -30,3 +30,4 @@ mod trust;
 mod uncertainty;
 mod validate_cli;
 mod validation;
+mod workspace;
