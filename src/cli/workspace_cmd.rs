@@ -21,6 +21,9 @@ pub struct WorkspaceArgs {
     /// JSON report.
     #[arg(long, value_name = "FILE")]
     report: PathBuf,
+    /// HTML page: the figures and slices of the box through its centre.
+    #[arg(long, value_name = "FILE")]
+    html: Option<PathBuf>,
 }
 
 /// Offsets from home in file units (mm, deg).
@@ -79,7 +82,7 @@ fn report(robot: &str, s: &Scan, radius: f64) -> Value {
 pub fn workspace_cmd(a: WorkspaceArgs) -> Result<(), CliError> {
     let inputs = [("--robot", a.robot.as_path())];
     let out = Some(a.report.clone());
-    check_outputs(&[&out], &inputs)?;
+    check_outputs(&[&out, &a.html], &inputs)?;
     let robot = load_robot(&a.robot)?;
     let kin = Kinematics::new(&robot);
     let mut progress = Progress::new("workspace");
@@ -95,6 +98,10 @@ pub fn workspace_cmd(a: WorkspaceArgs) -> Result<(), CliError> {
         &inputs,
         &(serde_json::to_string_pretty(&value).expect("JSON") + "\n"),
     )?;
+    if let Some(path) = &a.html {
+        let page = hexcal::report::workspace::page(&a.robot.display().to_string(), &s, radius);
+        emit(&Some(path.clone()), &inputs, &page)?;
+    }
     if let Some(w) = s.worst_condition() {
         println!("worst leg-Jacobian condition number: {:.4e}", w.condition);
     }

@@ -473,7 +473,16 @@ pub fn prediction_slices(page: &mut Page, slices: &[SliceMap]) {
     });
     for s in slices {
         page.plot(
-            &plots::slice_map(&s.title, s.axes, &s.cells, s.step, range, &s.marks),
+            &plots::slice_map(
+                &s.title,
+                s.axes,
+                &s.cells,
+                s.step,
+                range,
+                "mm",
+                &s.marks,
+                "planned pose",
+            ),
             &format!("{}: predicted position error (blue: smallest, red: largest, one scale for every slice); crosses: the planned poses projected onto the slice.", s.title),
         );
     }

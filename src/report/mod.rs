@@ -8,6 +8,7 @@ pub mod plots;
 pub mod study;
 pub mod terminal;
 pub mod validation;
+pub mod workspace;
 
 use crate::calib::summary::{CalibrationSummary, ObservabilityReport};
 use serde::Serialize;

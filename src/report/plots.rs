@@ -438,17 +438,20 @@ pub fn error_map(title: &str, points: &[(f64, f64, f64)], unit: &str) -> String 
     finish(s)
 }
 
-/// A slice of the workspace coloured by an error: one square per grid
-/// cell `(a, b, error)` on the axes `axes`, spaced `step` (mm), with the
-/// colour scale `range` shared between slices and the `marks` (planned
-/// poses, projected onto the slice) as black crosses.
+/// A slice of the workspace coloured by a value in `unit`: one square per
+/// grid cell `(a, b, value)` on the axes `axes`, spaced `step` (mm), with
+/// the colour scale `range` shared between slices and the `marks`
+/// (labelled `mark_label`, projected onto the slice) as black crosses.
+#[allow(clippy::too_many_arguments)]
 pub fn slice_map(
     title: &str,
     axes: (&str, &str),
     cells: &[(f64, f64, f64)],
     step: (f64, f64),
     range: (f64, f64),
+    unit: &str,
     marks: &[(f64, f64)],
+    mark_label: &str,
 ) -> String {
     let mut s = String::new();
     {
@@ -485,9 +488,9 @@ pub fn slice_map(
                 .iter()
                 .map(|m| Cross::new((m.0, m.1), 5, BLACK.stroke_width(2))),
         );
-        let mut items = heat_legend(range.0, range.1, "mm", Mark::Bar);
+        let mut items = heat_legend(range.0, range.1, unit, Mark::Bar);
         if !marks.is_empty() {
-            items.push(("planned pose".into(), BLACK, Mark::Cross));
+            items.push((mark_label.into(), BLACK, Mark::Cross));
         }
         legend(&side, &items);
         let _ = root.present();

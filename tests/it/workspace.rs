@@ -83,4 +83,8 @@ fn the_command_writes_its_report() {
     assert_eq!(w["singularity_inside"], false);
     assert!(w["nearest_other_mode"]["mm"].as_f64().unwrap() > 0.0);
     assert!(w["worst_condition"]["condition"].as_f64().unwrap() > 1.0);
+    // Three planes, coloured by the condition number and by the distance
+    // to the nearest other mode.
+    let html = std::fs::read_to_string(d.join("w.html")).unwrap();
+    assert_eq!(html.matches("<svg").count(), 6);
 }
