@@ -72,6 +72,8 @@ fn the_command_writes_its_report() {
             "2",
             "--report",
             "w.json",
+            "--html",
+            "w.html",
             "--quiet",
         ],
         &d,
