@@ -169,32 +169,3 @@ fn u_joint_offsets_give_polished_uncertified_solutions() {
         }
     }
 }
-
-#[test]
-#[ignore = "timing probe"]
-fn timing_probe() {
-    let cases: Vec<_> = (0..300).map(random_geometry).collect();
-    let _ = start::systems();
-    let t = std::time::Instant::now();
-    let mut steps = 0;
-    let mut bad = 0;
-    for (m, l, _) in &cases {
-        let a = solve(m, l).unwrap();
-        steps += a.steps;
-        if a.real.len() + a.complex != 40 || !a.certified {
-            bad += 1;
-        }
-    }
-    let per = t.elapsed().as_secs_f64() / 300.0 * 1e6;
-    let (model, lengths) = dietmaier();
-    let t = std::time::Instant::now();
-    let mut dsteps = 0;
-    for _ in 0..50 {
-        dsteps = solve(&model, &lengths).unwrap().steps;
-    }
-    let d = t.elapsed().as_secs_f64() / 50.0 * 1e6;
-    eprintln!(
-        "PROBE random {per:.0} us, {:.1} steps/path, bad {bad}; dietmaier {d:.0} us, {dsteps} steps",
-        steps as f64 / 12000.0
-    );
-}
