@@ -26,6 +26,7 @@ pub(crate) struct Homotopy {
 }
 
 /// `a + k b` blockwise.
+#[inline(always)]
 fn axpy(a: &Block, k: f64, b: &Block) -> Block {
     std::array::from_fn(|i| std::array::from_fn(|j| a[i][j] + b[i][j] * k))
 }
@@ -68,6 +69,7 @@ impl Homotopy {
 
     /// The system frozen at `s`: each leg's `E`, `G` and their
     /// `s`-derivatives, computed once for every evaluation at that `s`.
+    #[inline(always)]
     pub fn at(&self, s: f64) -> Frozen {
         let mut f = Frozen {
             e: [[[ZERO; 4]; 4]; 6],
@@ -104,7 +106,7 @@ pub(crate) struct Frozen {
 
 impl Frozen {
     /// `H(z)` in the chart `c·z = 1`, with `dH/dz` written into `jac`.
-    #[inline]
+    #[inline(always)]
     pub fn eval(&self, z: &Z, chart: &Z, jac: &mut [[C; 8]; 8]) -> Z {
         let (e, g) = split(z);
         let mut h = [ZERO; 8];
@@ -130,7 +132,7 @@ impl Frozen {
     }
 
     /// `dH/ds` at `z`.
-    #[inline]
+    #[inline(always)]
     pub fn ds(&self, z: &Z) -> Z {
         let (e, g) = split(z);
         let mut hs = [ZERO; 8];
@@ -151,11 +153,13 @@ impl Frozen {
 }
 
 /// `(e, g)` of a point.
+#[inline(always)]
 pub(crate) fn split(z: &Z) -> ([C; 4], [C; 4]) {
     ([z[0], z[1], z[2], z[3]], [z[4], z[5], z[6], z[7]])
 }
 
 /// `|z|`, the Hermitian norm.
+#[inline(always)]
 pub(crate) fn norm(z: &Z) -> f64 {
     z.iter().map(|x| x.norm_sqr()).sum::<f64>().sqrt()
 }

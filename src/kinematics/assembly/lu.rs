@@ -20,6 +20,7 @@ fn size(x: C) -> f64 {
 
 impl Lu8 {
     /// Factorise `a`, or `None` where a pivot is zero or not finite.
+    #[inline(always)]
     pub fn factor(mut m: [[C; 8]; 8]) -> Option<Lu8> {
         let mut perm = [0, 1, 2, 3, 4, 5, 6, 7];
         for k in 0..8 {
@@ -47,6 +48,7 @@ impl Lu8 {
     }
 
     /// Solve `A x = b`.
+    #[inline(always)]
     pub fn solve(&self, b: &Z) -> Z {
         let mut x: Z = std::array::from_fn(|k| b[self.perm[k]]);
         for i in 1..8 {

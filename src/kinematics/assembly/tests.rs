@@ -169,3 +169,26 @@ fn u_joint_offsets_give_polished_uncertified_solutions() {
         }
     }
 }
+
+/// The AVX2 build of the tracker and the plain one end every path at the
+/// same bits.
+#[test]
+fn the_register_build_and_the_plain_build_agree_to_the_bit() {
+    let (model, lengths, _) = random_geometry(3);
+    let norm = params::Normalised::new(&model.base, &model.platform, &lengths).unwrap();
+    let system = &start::systems()[0];
+    let h = Homotopy::new(
+        &system.params.quadrics(),
+        &system.params.midpoint(&norm.params).quadrics(),
+        &norm.params.quadrics(),
+    );
+    for z in &system.roots {
+        let (fast, plain) = (track::track(&h, z), track::track_body(&h, z));
+        assert_eq!(fast.steps, plain.steps);
+        assert_eq!(fast.s.to_bits(), plain.s.to_bits());
+        for k in 0..8 {
+            assert_eq!(fast.z[k].re.to_bits(), plain.z[k].re.to_bits());
+            assert_eq!(fast.z[k].im.to_bits(), plain.z[k].im.to_bits());
+        }
+    }
+}

@@ -65,6 +65,7 @@ pub(crate) struct PathEnd {
 }
 
 /// The tangent `dz/ds` at `(z, s)`, or `None` where `H_z` is singular.
+#[inline(always)]
 fn tangent(at: &Frozen, z: &Z, chart: &Z) -> Option<Z> {
     let mut jac = [[ZERO; 8]; 8];
     at.eval(z, chart, &mut jac);
@@ -73,12 +74,14 @@ fn tangent(at: &Frozen, z: &Z, chart: &Z) -> Option<Z> {
 }
 
 /// `a + k b`.
+#[inline(always)]
 fn add(a: &Z, k: f64, b: &Z) -> Z {
     std::array::from_fn(|i| a[i] + b[i] * k)
 }
 
 /// The Runge-Kutta prediction at `s + ds`, from `here`, the system at `s`,
 /// with the system at `s + ds`.
+#[inline(always)]
 fn predict(h: &Homotopy, here: &Frozen, z: &Z, s: f64, ds: f64, chart: &Z) -> Option<(Z, Frozen)> {
     let (mid, end) = (h.at(s + ds / 2.0), h.at(s + ds));
     let k1 = tangent(here, z, chart)?;
@@ -91,6 +94,7 @@ fn predict(h: &Homotopy, here: &Frozen, z: &Z, s: f64, ds: f64, chart: &Z) -> Op
 
 /// One Newton update at `(z, s)` in `chart`: the new point and the
 /// update's norm.
+#[inline(always)]
 pub(crate) fn newton_step(at: &Frozen, z: &Z, chart: &Z) -> Option<(Z, f64)> {
     let mut jac = [[ZERO; 8]; 8];
     let r = at.eval(z, chart, &mut jac);
@@ -103,6 +107,7 @@ pub(crate) fn newton_step(at: &Frozen, z: &Z, chart: &Z) -> Option<(Z, f64)> {
 /// The corrected point in the system `at` with the size of the first
 /// update relative to `|z|` (the predictor's error), or `None` where
 /// Newton does not contract.
+#[inline(always)]
 fn correct(at: &Frozen, mut z: Z, chart: &Z) -> Option<(Z, f64)> {
     let mut last = f64::INFINITY;
     let mut first = 0.0;
@@ -129,14 +134,37 @@ fn correct(at: &Frozen, mut z: Z, chart: &Z) -> Option<(Z, f64)> {
 }
 
 /// `z` scaled to unit length, with its chart `z̄`.
+#[inline(always)]
 fn recharted(z: &Z) -> (Z, Z) {
     let n = norm(z);
     let unit = z.map(|x| x / n);
     (unit, unit.map(|x| x.conj()))
 }
 
-/// Follow the path from `start` at `s = 0`.
+/// Follow the path from `start` at `s = 0`, in the AVX2 build where the
+/// processor has AVX2 (the same results to the bit: no fused
+/// multiply-adds, no reordered sums; only wider registers).
 pub(crate) fn track(h: &Homotopy, start: &Z) -> PathEnd {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor supports AVX2 (checked just above).
+            return unsafe { track_avx2(h, start) };
+        }
+    }
+    track_body(h, start)
+}
+
+/// [`track`] compiled with AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn track_avx2(h: &Homotopy, start: &Z) -> PathEnd {
+    track_body(h, start)
+}
+
+/// [`track`] without the dispatch.
+#[inline(always)]
+pub(crate) fn track_body(h: &Homotopy, start: &Z) -> PathEnd {
     let (mut z, mut chart) = recharted(start);
     let mut s = 0.0;
     let mut here = h.at(0.0);
