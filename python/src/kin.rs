@@ -203,17 +203,11 @@ pub fn fk_all(
             });
         }
     }
-    let chunks = hexcal::parallel::chunks(legs.len(), 8);
-    let rows = hexcal::parallel::run_chunks(&chunks, |range| {
-        range
-            .map(|k| {
-                let start = starts.map_or(kin.home, |s| Pose::from_file_row(&s[k]));
-                hexcal::kinematics::assembly::modes(&kin, &legs[k], &start).map_err(|e| RowFailed {
-                    row: k,
-                    message: format!("forward kinematics (all solutions) failed: {e}"),
-                })
-            })
-            .collect::<Result<Vec<_>, _>>()
-    })?;
-    Ok(rows.into_iter().flatten().collect())
+    let starts: Option<Vec<Pose>> = starts.map(|s| s.iter().map(Pose::from_file_row).collect());
+    hexcal::kinematics::assembly::modes_rows(&kin, &legs, starts.as_deref(), |_, _| {}).map_err(
+        |e| RowFailed {
+            row: e.row,
+            message: format!("forward kinematics (all solutions) failed: {}", e.source),
+        },
+    )
 }

@@ -10,9 +10,6 @@ use hexcal::kinematics::Kinematics;
 use hexcal::robot::Pose;
 use std::path::{Path, PathBuf};
 
-/// Rows solved between two progress lines.
-const BLOCK: usize = 256;
-
 /// What `fk --all` needs from the command line.
 pub struct FkAll<'a> {
     /// The robot's kinematics.
@@ -35,35 +32,23 @@ pub struct FkAll<'a> {
     pub inputs: &'a [(&'a str, &'a Path)],
 }
 
-/// Solve every row (in parallel, in blocks with a progress line each).
+/// Solve every row (in parallel, with a progress line per block).
 fn solve_rows(job: &FkAll) -> Result<Vec<Modes>, CliError> {
-    let n = job.legs.len();
     let mut progress = Progress::new("fk --all");
-    let mut out = Vec::with_capacity(n);
-    for block in (0..n).step_by(BLOCK) {
-        let rows = block..(block + BLOCK).min(n);
-        let chunks = hexcal::parallel::chunks(rows.len(), 8);
-        let solved = hexcal::parallel::run_chunks(&chunks, |range| {
-            range
-                .map(|k| {
-                    let row = block + k;
-                    let start = job.starts.map_or(job.kin.home, |s| s[row]);
-                    assembly::modes(job.kin, &job.legs[row], &start).map_err(|e| {
-                        CliError(format!(
-                            "{}:{}: forward kinematics (all solutions) failed: {e}",
-                            job.data.display(),
-                            job.lines[row]
-                        ))
-                    })
-                })
-                .collect::<Result<Vec<_>, _>>()
-        })?;
-        out.extend(solved.into_iter().flatten());
-        if n > BLOCK {
-            progress.step(&format!("{} of {n} rows", out.len()));
+    let n = job.legs.len();
+    assembly::modes_rows(job.kin, job.legs, job.starts, |done, all| {
+        if n > 256 {
+            progress.step(&format!("{done} of {all} rows"));
         }
-    }
-    Ok(out)
+    })
+    .map_err(|e| {
+        CliError(format!(
+            "{}:{}: forward kinematics (all solutions) failed: {}",
+            job.data.display(),
+            job.lines[e.row],
+            e.source
+        ))
+    })
 }
 
 /// The pose file: `row`, `solution`, the pose, `det_sign`, `newton`,

@@ -6,11 +6,22 @@
 //! determinant changes sign (a singularity inside the box), each crossing
 //! located by bisection.
 
-use super::assembly::{self, ModesError};
+use super::assembly::{self, pose_distance, ModesError};
 use super::jacobian;
-use super::Kinematics;
+use super::{Kinematics, KinematicsError};
 use crate::robot::{Pose, Workspace};
 use crate::rotation::angle_between;
+
+/// Why a grid pose cannot be scanned.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum WorkspaceError {
+    /// Its leg lengths cannot be computed.
+    #[error("a grid pose's leg lengths: {0}")]
+    Legs(#[from] KinematicsError),
+    /// Its forward-kinematics solutions cannot be computed.
+    #[error(transparent)]
+    Modes(#[from] ModesError),
+}
 
 /// Bisections of a crossing edge (the crossing is then known to 2^-40 of
 /// the edge).
@@ -69,11 +80,14 @@ impl Scan {
     /// The grid pose nearest another assembly mode (by mm plus the platform
     /// radius times rad, as `fk --all` sorts).
     pub fn nearest_other_mode(&self, radius: f64) -> Option<&GridPose> {
-        let key = |g: &GridPose| g.other_mode.map(|(mm, deg)| mm + radius * deg.to_radians());
         self.poses
             .iter()
-            .filter(|g| g.other_mode.is_some())
-            .min_by(|a, b| key(a).unwrap().total_cmp(&key(b).unwrap()))
+            .filter_map(|g| {
+                g.other_mode
+                    .map(|(mm, deg)| (g, mm + radius * deg.to_radians()))
+            })
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(g, _)| g)
     }
 }
 
@@ -102,19 +116,17 @@ fn grid_pose(
     index: [usize; 6],
     home_sign: f64,
     radius: f64,
-) -> Result<GridPose, ModesError> {
+) -> Result<GridPose, WorkspaceError> {
     let offsets = offsets(&ws.ranges(), grid, &index);
     let pose = ws.pose_at(&offsets);
     let j = jacobian::at_pose(kin, &pose);
     let det = j.determinant() * home_sign;
-    let readings: [f64; 6] = std::array::from_fn(|i| {
-        let q3 = (kin.platform_point(i, &pose) - kin.legs[i].a).norm();
-        kin.legs[i].reading_from_q3(q3)
-    });
+    let mut readings = [0.0; 6];
+    for (i, r) in readings.iter_mut().enumerate() {
+        *r = kin.legs[i].reading_from_q3(kin.leg_length(i, &pose)?);
+    }
     let modes = assembly::modes(kin, &readings, &pose)?;
-    let near = |m: &&assembly::Mode| {
-        (m.pose.p - pose.p).norm() + radius * angle_between(&m.pose.r, &pose.r)
-    };
+    let near = |m: &&assembly::Mode| pose_distance(&pose, &m.pose, radius);
     let other = modes
         .solutions
         .iter()
@@ -160,7 +172,7 @@ pub fn scan(
     ws: &Workspace,
     grid: usize,
     mut progress: impl FnMut(usize, usize),
-) -> Result<Scan, ModesError> {
+) -> Result<Scan, WorkspaceError> {
     let grid = grid.max(1);
     let n = grid.pow(6);
     let home_sign = determinant(kin, &kin.home).signum();

@@ -61,9 +61,10 @@ impl Homotopy {
     /// The leg quadrics at `s`.
     #[cfg(test)]
     pub fn quadrics_at(&self, s: f64) -> [LegQuadric; 6] {
-        self.legs.map(|l| LegQuadric {
-            e: axpy(&l.e[0], s, &axpy(&l.e[1], s, &l.e[2])),
-            g: axpy(&l.g[0], s, &l.g[1]),
+        let f = self.at(s);
+        std::array::from_fn(|i| LegQuadric {
+            e: f.e[i],
+            g: f.g[i],
         })
     }
 

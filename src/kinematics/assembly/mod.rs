@@ -20,7 +20,10 @@ mod track;
 use crate::robot::Pose;
 use certify::{alpha_test, polish, Certified};
 use homotopy::{norm, split, Homotopy};
-pub use modes::{modes, platform_radius, point_model, Mode, Modes, ModesError};
+pub use modes::{
+    modes, modes_rows, platform_radius, point_model, pose_distance, Mode, Modes, ModesError,
+    ModesRowError,
+};
 use nalgebra::{Matrix3, Vector3};
 use params::{Normalised, Params};
 use study::{dot, to_motion, C, Z};
@@ -34,6 +37,35 @@ pub struct PointModel {
     pub base: [Vector3<f64>; 6],
     /// Platform points in the platform frame.
     pub platform: [Vector3<f64>; 6],
+}
+
+/// Dietmaier's platform with 40 real postures (Advances in Robot
+/// Kinematics, 1998; also in the Ibex solver benchmarks) and its leg
+/// lengths: the reference case of the solver's tests and benchmark.
+pub fn dietmaier() -> (PointModel, [f64; 6]) {
+    let v = |x: f64, y: f64, z: f64| Vector3::new(x, y, z);
+    let model = PointModel {
+        base: [
+            v(0.0, 0.0, 0.0),
+            v(1.107915, 0.0, 0.0),
+            v(0.549094, 0.756063, 0.0),
+            v(0.735077, -0.223935, 0.525991),
+            v(0.514188, -0.526063, -0.368418),
+            v(0.590473, 0.094733, -0.205018),
+        ],
+        platform: [
+            v(0.0, 0.0, 0.0),
+            v(0.542805, 0.0, 0.0),
+            v(0.956919, -0.528915, 0.0),
+            v(0.665885, -0.353482, 1.402538),
+            v(0.478359, 1.158742, 0.107672),
+            v(-0.137087, -0.235121, 0.353913),
+        ],
+    };
+    (
+        model,
+        [1.0, 0.645275, 1.086284, 1.503439, 1.281933, 0.771071],
+    )
 }
 
 /// Why the solutions cannot be computed.
@@ -84,9 +116,6 @@ const INFINITY_RATIO: f64 = 1e-6;
 const REAL_CANDIDATE: f64 = 1e-6;
 /// A stalled path this close to `s = 1` has an end point to classify.
 const NEAR_END: f64 = 1e-4;
-/// Start systems tried, one after the other, until every path of one is
-/// classified and its roots are distinct.
-const ROUTES: usize = 3;
 
 /// Every real solution of the point model at `lengths`, with the count of
 /// the other roots and the certificate.
@@ -106,25 +135,22 @@ pub fn solve(model: &PointModel, lengths: &[f64; 6]) -> Result<AllSolutions, All
     // it) is followed again from another start system: another route
     // through the complex geometries.
     let mut best: Option<AllSolutions> = None;
-    for system in start::systems().iter().take(ROUTES) {
+    let mut steps = 0;
+    for system in start::systems() {
         let all = classify(&norm, &track_all(system, &norm.params));
-        let steps = best.as_ref().map_or(0, |b| b.steps) + all.steps;
+        steps += all.steps;
         if all.certified {
             return Ok(AllSolutions { steps, ..all });
         }
-        let better = best
+        if best
             .as_ref()
-            .is_none_or(|b| all.unclassified < b.unclassified);
-        best = Some(if better {
-            AllSolutions { steps, ..all }
-        } else {
-            AllSolutions {
-                steps,
-                ..best.expect("set")
-            }
-        });
+            .is_none_or(|b| all.unclassified < b.unclassified)
+        {
+            best = Some(all);
+        }
     }
-    Ok(best.expect("at least one start system"))
+    let best = best.expect("at least one start system");
+    Ok(AllSolutions { steps, ..best })
 }
 
 /// The 40 paths from a start system to `target`.

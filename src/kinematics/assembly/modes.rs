@@ -54,6 +54,50 @@ pub enum ModesError {
     Solve(#[from] AllSolutionsError),
 }
 
+/// A row of [`modes_rows`] whose modes cannot be computed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("row {row}: {source}")]
+pub struct ModesRowError {
+    /// The row (0-based).
+    pub row: usize,
+    /// Why.
+    #[source]
+    pub source: ModesError,
+}
+
+/// Rows solved between two calls of [`modes_rows`]' progress.
+const BLOCK: usize = 256;
+
+/// [`modes`] of every row of leg readings, rows in parallel; Newton's
+/// start is the row's pose of `starts`, or home. `progress` is called with
+/// the rows done and the rows in all after each block of 256.
+pub fn modes_rows(
+    kin: &Kinematics,
+    readings: &[[f64; 6]],
+    starts: Option<&[Pose]>,
+    mut progress: impl FnMut(usize, usize),
+) -> Result<Vec<Modes>, ModesRowError> {
+    let n = readings.len();
+    let mut out = Vec::with_capacity(n);
+    for block in (0..n).step_by(BLOCK) {
+        let rows = block..(block + BLOCK).min(n);
+        let chunks = crate::parallel::chunks(rows.len(), 8);
+        let solved = crate::parallel::run_chunks(&chunks, |range| {
+            range
+                .map(|k| {
+                    let row = block + k;
+                    let start = starts.map_or(kin.home, |s| s[row]);
+                    modes(kin, &readings[row], &start)
+                        .map_err(|source| ModesRowError { row, source })
+                })
+                .collect::<Result<Vec<_>, _>>()
+        })?;
+        out.extend(solved.into_iter().flatten());
+        progress(out.len(), n);
+    }
+    Ok(out)
+}
+
 /// The robot's legs as the point model: base joints `A_i`, platform joints
 /// `B_i`, and whether that model is the robot's own (every `d_i = 0`, so
 /// that `q_i3 = |B_i − A_i|`).
@@ -71,14 +115,15 @@ pub fn platform_radius(kin: &Kinematics) -> f64 {
     kin.legs.iter().map(|l| l.b.norm()).sum::<f64>() / 6.0
 }
 
-/// The distance of `pose` from `home` (mm plus radius times rad).
-fn distance(home: &Pose, pose: &Pose, radius: f64) -> f64 {
-    (pose.p - home.p).norm() + radius * angle_between(&home.r, &pose.r)
+/// The distance between two poses: mm of position plus `radius` times the
+/// rotation angle (rad), the order of `fk --all`'s solutions.
+pub fn pose_distance(a: &Pose, b: &Pose, radius: f64) -> f64 {
+    (b.p - a.p).norm() + radius * angle_between(&a.r, &b.r)
 }
 
 /// Whether two poses are one (1e-6 mm and 1e-9 rad, scaled by the radius).
 fn same(a: &Pose, b: &Pose, radius: f64) -> bool {
-    distance(a, b, radius) <= 1e-6 * (1.0 + radius)
+    pose_distance(a, b, radius) <= 1e-6 * (1.0 + radius)
 }
 
 /// The sign of the leg Jacobian's determinant at `pose`, relative to
@@ -126,7 +171,7 @@ pub fn modes(kin: &Kinematics, readings: &[f64; 6], start: &Pose) -> Result<Mode
             det_sign: det_sign(kin, &pose, home_positive),
             newton: newton.is_some_and(|n| same(&n, &pose, radius)),
             within_limits: kin.inverse_checked(&pose).is_ok(),
-            distance: distance(&kin.home, &pose, radius),
+            distance: pose_distance(&kin.home, &pose, radius),
         });
     }
     solutions.sort_by(|a, b| a.distance.total_cmp(&b.distance));

@@ -118,41 +118,14 @@ fn derived(from: &StartSystem, seed: u64) -> Option<StartSystem> {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::super::certify::{alpha_test, polish};
+    use super::super::dietmaier;
     use super::super::homotopy::Homotopy;
     use super::super::params::Normalised;
     use super::super::reference::many_start;
     use super::super::study::{dot, from_pose, C, Z};
     use super::super::track::{track, Outcome};
-    use super::super::PointModel;
     use super::*;
-    use nalgebra::Vector3;
     use rand::{Rng, SeedableRng};
-
-    /// Dietmaier's platform with 40 real postures (Advances in Robot
-    /// Kinematics, 1998) and its leg lengths.
-    pub(crate) fn dietmaier() -> (PointModel, [f64; 6]) {
-        let v = |x: f64, y: f64, z: f64| Vector3::new(x, y, z);
-        let model = PointModel {
-            base: [
-                v(0.0, 0.0, 0.0),
-                v(1.107915, 0.0, 0.0),
-                v(0.549094, 0.756063, 0.0),
-                v(0.735077, -0.223935, 0.525991),
-                v(0.514188, -0.526063, -0.368418),
-                v(0.590473, 0.094733, -0.205018),
-            ],
-            platform: [
-                v(0.0, 0.0, 0.0),
-                v(0.542805, 0.0, 0.0),
-                v(0.956919, -0.528915, 0.0),
-                v(0.665885, -0.353482, 1.402538),
-                v(0.478359, 1.158742, 0.107672),
-                v(-0.137087, -0.235121, 0.353913),
-            ],
-        };
-        let lengths = [1.0, 0.645275, 1.086284, 1.503439, 1.281933, 0.771071];
-        (model, lengths)
-    }
 
     /// Every start system has its 40 roots.
     #[test]

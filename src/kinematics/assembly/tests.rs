@@ -2,7 +2,6 @@
 //! random 6-6 geometries checked by many-start Newton.
 
 use super::reference::many_start;
-use super::start::tests::dietmaier;
 use super::*;
 use nalgebra::Matrix3;
 
